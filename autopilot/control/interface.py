@@ -1,0 +1,77 @@
+"""The seam between the flight-control cores and the shells around them.
+
+The autopilot process (MAVLink, modes, scheduler) and the in-process simulation both talk to a
+controller only through these types. Everything here is pure: arrays in, arrays out, no clock.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """The controller's view of the vehicle (PX4 conventions: NED world, FRD body).
+
+    Attributes
+    ----------
+    time_us : vehicle time of the sample [µs]
+    q_ned_frd : attitude quaternion (w, x, y, z), FRD body relative to NED
+    omega_frd_rad_s : body angular rates p, q, r [rad/s]
+    pos_ned_m : position in NED [m]
+    vel_ned_m_s : velocity in NED [m/s]
+    """
+
+    time_us: int
+    q_ned_frd: np.ndarray
+    omega_frd_rad_s: np.ndarray
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeAltitudeSetpoint:
+    """What a pilot, a flight mode or an offboard client asks of the LPV loop.
+
+    `altitude_m` (up) holds an altitude target; when it is None, `climb_rate_m_s` (up) is
+    integrated into one by the reference generator. `body_rate_ff_rad_s` is an optional
+    feed-forward of body rates (SET_ATTITUDE_TARGET), None when masked.
+    """
+
+    phi_rad: float = 0.0
+    theta_rad: float = 0.0
+    psi_rad: float = 0.0
+    altitude_m: float | None = None
+    climb_rate_m_s: float = 0.0
+    body_rate_ff_rad_s: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """One control step's result.
+
+    rotor_omega_cmd_rad_s : rotor speed commands (prefilter output u = xu), clipped to
+        [0, OMEGA_MAX] [rad/s]
+    prefilter_input_rad_s : the LPV design input w (Apkarian prefilter input) [rad/s]
+    rho : scheduling vector used for K(rho) (8,), before clipping to the box
+    rho_outside_box : True when rho left the design box this step (the guarantee was left)
+    x_ref : augmented reference state the loop tracked (12,)
+    """
+
+    rotor_omega_cmd_rad_s: np.ndarray
+    prefilter_input_rad_s: np.ndarray
+    rho: np.ndarray
+    rho_outside_box: bool
+    x_ref: np.ndarray = field(default_factory=lambda: np.zeros(12))
+
+
+class AttitudeAltitudeController(Protocol):
+    """A complete attitude/altitude loop: reference generator + one LPV scheme + prefilter."""
+
+    def reset(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> None:
+        """Start from `state` (reference generator and prefilter initialised on it)."""
+
+    def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
+        """Advance one control period (the period is fixed at construction)."""

@@ -1,0 +1,157 @@
+"""Quasi-LPV design model of the quadrotor's attitude and altitude (thesis ch. 3, DESIGN §3–§4).
+
+State (thesis 3.29), altitude z up:  x = [z', z, phi', phi, theta', theta, psi', psi]
+Input: rotor speeds u = [O1, O2, O3, O4] [rad/s]
+
+Nonlinear design model (3.23c–f corrected, Euler rates in place of p, q, r):
+
+    z''     = -g + cos(phi) cos(theta) b (O1² + O2² + O3² + O4²) / m
+    phi''   = (Iyy - Izz)/Ixx theta' psi' - J_TP/Ixx Or theta' + b l (O4² - O2²) / Ixx
+    theta'' = (Izz - Ixx)/Iyy phi' psi'   + J_TP/Iyy Or phi'   + b l (O1² - O3²) / Iyy
+    psi''   = (Ixx - Iyy)/Izz phi' theta' + d (O1² + O3² - O2² - O4²) / Izz
+    Or      = O2 + O4 - O1 - O3
+
+Exact quasi-LPV embedding f(x, u) = A(rho) x + B(rho) u + c with the scheduling vector (3.28)
+rho = (O1, O2, O3, O4, cos(phi) cos(theta), phi', theta', psi'); the coupling products are split
+half on each rate as in the thesis (3.34–3.39), the gravity term stays affine in c (DESIGN §4: the
+seed's a23 = -g / (2 max(|x3|, eps)) is unbounded near hover and is not used).
+
+Apkarian prefilter (3.42–3.46): xu' = -100 xu + 100 w, u = xu, so that the augmented model
+[x; xu]' = A_aug(rho) [x; xu] + B_AUG w + c_aug has a constant input matrix.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadrotor.vehicle import VehicleParams
+
+IZ_DOT, IZ, IPHI_DOT, IPHI, ITHETA_DOT, ITHETA, IPSI_DOT, IPSI = range(8)
+N_X = 8
+N_U = 4
+N_AUG = N_X + N_U
+N_RHO = 8
+PREFILTER_POLE_RAD_S = 100.0
+
+RHO_NAMES = ("omega1", "omega2", "omega3", "omega4", "cphi_ctheta", "phi_dot", "theta_dot", "psi_dot")
+STATE_NAMES = ("z_dot", "z", "phi_dot", "phi", "theta_dot", "theta", "psi_dot", "psi")
+
+B_AUG = np.vstack([np.zeros((N_X, N_U)), PREFILTER_POLE_RAD_S * np.eye(N_U)])
+B_AUG.setflags(write=False)
+
+
+def design_vector_field(x: np.ndarray, omega_rad_s: np.ndarray, vehicle: VehicleParams) -> np.ndarray:
+    """Nonlinear design model f(x, u) (module docstring; thesis 3.23c–f corrected, DESIGN §3).
+
+    Parameters
+    ----------
+    x : (8,) design state [z', z, phi', phi, theta', theta, psi', psi] (z altitude up) [m, m/s, rad, rad/s]
+    omega_rad_s : (4,) rotor speeds [rad/s]
+    vehicle : the controller's model of the vehicle
+
+    Returns
+    -------
+    (8,) state derivative.
+    """
+    v = vehicle
+    zd, _, phd, ph, thd, th, psd, _ = x
+    o1, o2, o3, o4 = omega_rad_s
+    sq = (o1 * o1, o2 * o2, o3 * o3, o4 * o4)
+    o_r = o2 + o4 - o1 - o3
+    b, bl, d = v.thrust_coeff_n_s2, v.thrust_coeff_n_s2 * v.arm_length_m, v.drag_coeff_n_m_s2
+    ixx, iyy, izz, jtp = v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2, v.j_tp_n_m_s2
+    out = np.empty(N_X)
+    out[IZ_DOT] = -v.gravity_m_s2 + math.cos(ph) * math.cos(th) * b * sum(sq) / v.mass_kg
+    out[IZ] = zd
+    out[IPHI_DOT] = ((iyy - izz) * thd * psd - jtp * o_r * thd + bl * (sq[3] - sq[1])) / ixx
+    out[IPHI] = phd
+    out[ITHETA_DOT] = ((izz - ixx) * phd * psd + jtp * o_r * phd + bl * (sq[0] - sq[2])) / iyy
+    out[ITHETA] = thd
+    out[IPSI_DOT] = ((ixx - iyy) * phd * thd + d * (sq[0] + sq[2] - sq[1] - sq[3])) / izz
+    out[IPSI] = psd
+    return out
+
+
+def scheduling_vector(x: np.ndarray, omega_rad_s: np.ndarray) -> np.ndarray:
+    """rho = (O1, O2, O3, O4, cos(phi) cos(theta), phi', theta', psi') (thesis 3.28)."""
+    return np.array(
+        [
+            omega_rad_s[0],
+            omega_rad_s[1],
+            omega_rad_s[2],
+            omega_rad_s[3],
+            math.cos(x[IPHI]) * math.cos(x[ITHETA]),
+            x[IPHI_DOT],
+            x[ITHETA_DOT],
+            x[IPSI_DOT],
+        ]
+    )
+
+
+class LpvModel:
+    """A(rho), B(rho), c and the prefiltered (augmented) form of the design model.
+
+    Every entry of A and B is multi-affine in rho, so the bounding-box polytope with multilinear
+    weights is exact inside the box (Apkarian, Gahinet & Becker 1995).
+    """
+
+    def __init__(self, vehicle: VehicleParams):
+        self.vehicle = vehicle
+        v = vehicle
+        self._kx = (v.iyy_kg_m2 - v.izz_kg_m2) / v.ixx_kg_m2
+        self._ky = (v.izz_kg_m2 - v.ixx_kg_m2) / v.iyy_kg_m2
+        self._kz = (v.ixx_kg_m2 - v.iyy_kg_m2) / v.izz_kg_m2
+        self._jx = v.j_tp_n_m_s2 / v.ixx_kg_m2
+        self._jy = v.j_tp_n_m_s2 / v.iyy_kg_m2
+        self._b_m = v.thrust_coeff_n_s2 / v.mass_kg
+        self._bl_x = v.thrust_coeff_n_s2 * v.arm_length_m / v.ixx_kg_m2
+        self._bl_y = v.thrust_coeff_n_s2 * v.arm_length_m / v.iyy_kg_m2
+        self._d_z = v.drag_coeff_n_m_s2 / v.izz_kg_m2
+        c = np.zeros(N_X)
+        c[IZ_DOT] = -v.gravity_m_s2
+        c.setflags(write=False)
+        self.c = c
+        c_aug = np.concatenate([c, np.zeros(N_U)])
+        c_aug.setflags(write=False)
+        self.c_aug = c_aug
+
+    def a(self, rho: np.ndarray) -> np.ndarray:
+        """A(rho) (8, 8): kinematic integrators, rate couplings split half/half, gyroscopic term."""
+        o1, o2, o3, o4, _, phd, thd, psd = rho
+        o_r = o2 + o4 - o1 - o3
+        a = np.zeros((N_X, N_X))
+        a[IZ, IZ_DOT] = 1.0
+        a[IPHI, IPHI_DOT] = 1.0
+        a[ITHETA, ITHETA_DOT] = 1.0
+        a[IPSI, IPSI_DOT] = 1.0
+        a[IPHI_DOT, ITHETA_DOT] = 0.5 * self._kx * psd - self._jx * o_r
+        a[IPHI_DOT, IPSI_DOT] = 0.5 * self._kx * thd
+        a[ITHETA_DOT, IPHI_DOT] = 0.5 * self._ky * psd + self._jy * o_r
+        a[ITHETA_DOT, IPSI_DOT] = 0.5 * self._ky * phd
+        a[IPSI_DOT, IPHI_DOT] = 0.5 * self._kz * thd
+        a[IPSI_DOT, ITHETA_DOT] = 0.5 * self._kz * phd
+        return a
+
+    def b(self, rho: np.ndarray) -> np.ndarray:
+        """B(rho) (8, 4): thrust and torques as (coefficient x O_k) x O_k."""
+        o1, o2, o3, o4, cc = rho[0], rho[1], rho[2], rho[3], rho[4]
+        b = np.zeros((N_X, N_U))
+        b[IZ_DOT] = cc * self._b_m * np.array([o1, o2, o3, o4])
+        b[IPHI_DOT] = self._bl_x * np.array([0.0, -o2, 0.0, o4])
+        b[ITHETA_DOT] = self._bl_y * np.array([o1, 0.0, -o3, 0.0])
+        b[IPSI_DOT] = self._d_z * np.array([o1, -o2, o3, -o4])
+        return b
+
+    def a_aug(self, rho: np.ndarray) -> np.ndarray:
+        """A_aug(rho) = [[A(rho), B(rho)], [0, -100 I]] (3.44, 3.47)."""
+        out = np.zeros((N_AUG, N_AUG))
+        out[:N_X, :N_X] = self.a(rho)
+        out[:N_X, N_X:] = self.b(rho)
+        out[N_X:, N_X:] = -PREFILTER_POLE_RAD_S * np.eye(N_U)
+        return out
+
+    def vector_field_lpv(self, x: np.ndarray, omega_rad_s: np.ndarray) -> np.ndarray:
+        """A(rho) x + B(rho) u + c with rho = scheduling_vector(x, u); equals design_vector_field."""
+        rho = scheduling_vector(x, omega_rad_s)
+        return self.a(rho) @ x + self.b(rho) @ np.asarray(omega_rad_s, dtype=float) + self.c

@@ -1,0 +1,159 @@
+"""The plant: a model, its coefficients, the RK4 integrator and the simulated clock.
+
+The one place where the vector field is integrated; the in-process simulation and the
+`lpv-sitl` process both drive this class. Each physics step:
+
+1. the rotor command is held (zero-order hold) and saturated to [0, OMEGA_MAX];
+2. one RK4 step of `f(t, x, u, params)` with `dt = 1 / physics_hz`;
+3. the quaternion is renormalised, rotor speeds are clipped to [0, OMEGA_MAX], and the state is
+   projected onto the ground (`d <= ground`, no downward speed on it: an inelastic contact).
+
+Time is kept as an integer step count, so `time_us` is exact and deterministic.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from quadrotor import frames
+from quadrotor.vehicle import BRESCIANI, VehicleParams
+from sitl.coefficients import PlantCoefficients
+from sitl.environment import CALM, Environment
+from sitl.initial import InitialCondition
+from sitl.integrator import rk4_step
+from sitl.model import PlantModel, model_by_name
+from sitl.truth import PlantTruth
+
+
+class Plant:
+    """A quadrotor plant integrated at a fixed physics rate.
+
+    Parameters
+    ----------
+    model : "rigid" (quaternion Newton-Euler, the truth) or "thesis" (Euler-angle eq. 3.23), or a
+        `PlantModel`
+    vehicle : physical parameters of the plant (separate from the autopilot's, DESIGN §3)
+    environment : ground, drag, wind
+    initial : initial condition; `reset()` returns to it
+    physics_hz : integration rate [Hz]; 1e6 / physics_hz need not be an integer (time_us rounds down)
+    """
+
+    def __init__(
+        self,
+        model: str | PlantModel = "rigid",
+        vehicle: VehicleParams = BRESCIANI,
+        environment: Environment = CALM,
+        initial: InitialCondition = InitialCondition(),
+        physics_hz: float = 1000.0,
+    ) -> None:
+        if not (math.isfinite(physics_hz) and physics_hz > 0):
+            raise ValueError(f"physics_hz must be positive, got {physics_hz!r}")
+        self.model = model_by_name(model) if isinstance(model, str) else model
+        self.vehicle = vehicle
+        self.environment = environment
+        self.coefficients = PlantCoefficients(vehicle, environment)
+        self.initial = initial
+        self.physics_hz = float(physics_hz)
+        self.dt_s = 1.0 / self.physics_hz
+        self._omega_max = vehicle.omega_max_rad_s
+        self._ground = environment.ground_down_m
+        self.reset()
+
+    # -- state -----------------------------------------------------------------------------
+    def reset(self, initial: InitialCondition | None = None) -> None:
+        """Back to t = 0 at `initial` (default: the constructor's), rotor command = initial speed."""
+        ic = initial or self.initial
+        omega0 = min(max(ic.rotor_speed(self.vehicle, self._ground), 0.0), self._omega_max)
+        q = frames.quat_from_euler_zyx(ic.phi_rad, ic.theta_rad, ic.psi_rad)
+        self.x = self.model.from_kinematics(
+            (ic.n_m, ic.e_m, ic.d_m), (ic.vn_m_s, ic.ve_m_s, ic.vd_m_s), q,
+            (ic.p_rad_s, ic.q_rad_s, ic.r_rad_s), (omega0,) * 4,
+        )
+        self.steps = 0
+        self.command = [omega0] * 4
+        self._project_ground()
+
+    @property
+    def time_s(self) -> float:
+        return self.steps / self.physics_hz
+
+    @property
+    def time_us(self) -> int:
+        return int(self.steps * 1_000_000 // self.physics_hz)
+
+    def set_command(self, rotor_omega_cmd_rad_s: Sequence[float]) -> None:
+        """Hold a rotor speed command [rad/s], saturated to [0, OMEGA_MAX]; non-finite values raise."""
+        if len(rotor_omega_cmd_rad_s) != 4:
+            raise ValueError(f"rotor command needs 4 values, got {len(rotor_omega_cmd_rad_s)}")
+        cmd = [float(c) for c in rotor_omega_cmd_rad_s]
+        if not all(math.isfinite(c) for c in cmd):
+            raise ValueError(f"rotor command must be finite, got {cmd!r}")
+        omax = self._omega_max
+        self.command = [0.0 if c < 0.0 else omax if c > omax else c for c in cmd]
+
+    # -- integration -----------------------------------------------------------------------
+    def step(self, n_steps: int = 1) -> None:
+        """Advance `n_steps` physics steps with the held command."""
+        f, p, dt, u = self.model.f, self.coefficients, self.dt_s, self.command
+        rotor = self.model.rotor
+        lag = self.coefficients.rotor_lag
+        normalize = self.model.normalize_attitude
+        omax = self._omega_max
+        for _ in range(n_steps):
+            if not lag:
+                self.x[rotor] = u
+            x = rk4_step(f, self.steps * dt, self.x, u, p, dt)
+            normalize(x)
+            x[rotor] = [0.0 if o < 0.0 else omax if o > omax else o for o in x[rotor]]
+            self.x = x
+            self.steps += 1
+            self._project_ground()
+
+    def advance(self, rotor_omega_cmd_rad_s: Sequence[float], n_steps: int) -> None:
+        """`set_command` then `step(n_steps)`: one control period of a zero-order-hold controller."""
+        self.set_command(rotor_omega_cmd_rad_s)
+        self.step(n_steps)
+
+    def _project_ground(self) -> None:
+        g = self._ground
+        x = self.x
+        if g is not None and x[2] >= g:
+            x[2] = g
+            if x[5] > 0.0:
+                x[5] = 0.0
+
+    # -- outputs ---------------------------------------------------------------------------
+    def derivative(self) -> list[float]:
+        """f(t, x, u) at the current state and held command."""
+        u = self.command
+        x = list(self.x)
+        if not self.coefficients.rotor_lag:
+            x[self.model.rotor] = u
+        return self.model.f(self.time_s, x, u, self.coefficients)
+
+    def truth(self) -> PlantTruth:
+        """The true state now, with the acceleration of the current command."""
+        pos, vel, q, omega, rotor = self.model.kinematics(self.x)
+        dx = self.derivative()
+        acc = dx[3:6]
+        g = self.vehicle.gravity_m_s2
+        qw, qx, qy, qz = q
+        # R^T (a - g e3), R = dcm_frd_to_ned(q)
+        fn, fe, fd = acc[0], acc[1], acc[2] - g
+        sf = (
+            (1 - 2 * (qy * qy + qz * qz)) * fn + 2 * (qx * qy + qw * qz) * fe + 2 * (qx * qz - qw * qy) * fd,
+            2 * (qx * qy - qw * qz) * fn + (1 - 2 * (qx * qx + qz * qz)) * fe + 2 * (qy * qz + qw * qx) * fd,
+            2 * (qx * qz + qw * qy) * fn + 2 * (qy * qz - qw * qx) * fe + (1 - 2 * (qx * qx + qy * qy)) * fd,
+        )
+        return PlantTruth(
+            time_us=self.time_us,
+            pos_ned_m=np.array(pos),
+            vel_ned_m_s=np.array(vel),
+            accel_ned_m_s2=np.array(acc),
+            q_ned_frd=np.array(q),
+            omega_frd_rad_s=np.array(omega),
+            specific_force_frd_m_s2=np.array(sf),
+            rotor_omega_rad_s=np.array(rotor),
+        )

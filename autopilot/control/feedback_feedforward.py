@@ -1,0 +1,31 @@
+"""Scheme 1: feedback with feed-forward (thesis 4.12).
+
+    w[k] = w_ref[k] + K(rho[k]) (x_aug[k] - x_aug_ref[k]),   x_aug_ref = [x_ref; u_ref]
+
+the particular case G = I, Q = I, M = 0 of (4.6). x_ref, u_ref come from the reference
+generator and the design-model inverse (`LpvLoop`); w_ref is the exact one-period prefilter
+inverse of u_ref. For the design model the tracking error obeys
+e_aug' = (A_aug(rho) + B_AUG K(rho)) e_aug + d, where d = f(x_ref + e) - f(x_ref) - A(rho) e
+collects what the quasi-LPV form does not make linear in e (d = 0 at e = 0).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.control.loop import LpvLoop
+from autopilot.lpv.model import N_X
+
+
+class FeedbackFeedforward(LpvLoop):
+    """Scheme 1 (module docstring)."""
+
+    scheme = 1
+    name = "feedback + feed-forward"
+
+    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        e = self.aug_error(x, self.prefilter.xu, self.x_ref, self.u_ref)
+        w = self.w_ref + self.schedule.feedback(rho_c, e)
+        x_ref_aug = np.empty(N_X + 4)
+        x_ref_aug[:N_X] = self.x_ref
+        x_ref_aug[N_X:] = self.u_ref
+        return w, x_ref_aug

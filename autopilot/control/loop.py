@@ -1,0 +1,211 @@
+"""What the three LPV schemes share: input sanitising, the reference, the prefilter and rho.
+
+`LpvLoop.step` runs, every control period k:
+
+1. the design state x[k] from the `VehicleState` (non-finite input: the last good x is held and
+   `invalid_input_count` counts it; a non-finite setpoint holds the last good setpoint);
+2. the reference generator: x_ref[k], u_ref[k] are known; it advances to x_ref[k+1] and the
+   feed-forward u_ref[k+1] = f⁻¹(x_ref[k+1], x_ref''[k+1]) (design-model inverse); the
+   prefilter feed-forward is the exact one-period inverse
+   w_ref[k] = (u_ref[k+1] - a u_ref[k]) / (1 - a), so that xu follows u_ref without lag;
+3. rho[k] = scheduling_vector(x[k], xu[k]) (3.28) and its clipped copy inside the design box;
+4. the scheme's law gives the prefilter input w[k] (subclasses: `_law`);
+5. the prefilter advances, xu[k+1] = a xu[k] + (1 - a) w[k], clipped to [0, OMEGA_MAX]; xu[k+1]
+   is the rotor command for the coming period.
+
+Angles are Euler angles; the yaw error is wrapped to [-pi, pi).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.control.feedforward import DesignModelInverse
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
+from autopilot.control.limits import ReferenceLimits
+from autopilot.control.prefilter import DiscretePrefilter
+from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory, wrap_pi
+from autopilot.control.state import design_state_from_vehicle_state
+from autopilot.lpv.model import IPSI, N_AUG, N_X, PREFILTER_POLE_RAD_S, scheduling_vector
+from quadrotor.vehicle import VehicleParams
+
+W_ABS_MAX_FACTOR = 4.0  # |w| is bounded by this times OMEGA_MAX (keeps a wild gain finite)
+
+
+class LpvLoop:
+    """Base of the three schemes (module docstring). Implements `AttitudeAltitudeController`.
+
+    Parameters
+    ----------
+    schedule : gain schedule with `feedback(rho, e_aug) -> (4,)` = K(rho) e_aug (w = K x
+        stabilises A_aug + B_AUG K)
+    polytope : the design box with `clip(rho) -> (rho_clipped, outside)`
+    model : `LpvModel` of the design (used by the reference model of scheme 2)
+    vehicle : the controller's vehicle parameters
+    limits : reference generator limits
+    loop_hz : control rate [Hz]
+    trajectory : optional analytic reference r(t); when set, setpoints are ignored and t is
+        measured from the `time_us` of `reset` (or `t0_us`)
+    """
+
+    scheme = 0
+    name = "base"
+
+    def __init__(
+        self,
+        schedule,
+        polytope,
+        model,
+        vehicle: VehicleParams,
+        limits: ReferenceLimits,
+        loop_hz: float,
+        trajectory: Trajectory | None = None,
+        t0_us: int | None = None,
+    ):
+        if not (math.isfinite(loop_hz) and loop_hz > 0):
+            raise ValueError(f"loop_hz must be positive, got {loop_hz!r}")
+        self.schedule = schedule
+        self.polytope = polytope
+        self.model = model
+        self.vehicle = vehicle
+        self.limits = limits
+        self.loop_hz = float(loop_hz)
+        self.dt_s = 1.0 / self.loop_hz
+        self.trajectory = trajectory
+        self.t0_us = t0_us
+        self.generator = ReferenceGenerator(limits, self.dt_s)
+        self.setpoint_target = SetpointTarget(limits, self.dt_s)
+        self.inverse = DesignModelInverse(vehicle)
+        self.prefilter = DiscretePrefilter(PREFILTER_POLE_RAD_S, self.dt_s, vehicle.omega_max_rad_s)
+        self._w_abs_max = W_ABS_MAX_FACTOR * vehicle.omega_max_rad_s
+        # buffers
+        self.x = np.zeros(N_X)
+        self.x_ref = np.zeros(N_X)
+        self.u_ref = np.zeros(4)
+        self._x_ref_next = np.zeros(N_X)
+        self._acc_ref_next = np.zeros(4)
+        self._u_ref_next = np.zeros(4)
+        self.acc_ref = np.zeros(4)
+        self.w_ref = np.zeros(4)
+        self._e_aug = np.zeros(N_AUG)
+        self._target = np.zeros((N_CH, N_ORDERS))
+        self._or_ref = 0.0
+        self._setpoint = AttitudeAltitudeSetpoint()
+        self.invalid_input_count = 0
+        self.invalid_setpoint_count = 0
+        self.last_input_valid = True
+        self.steps = 0
+
+    # -- protocol -------------------------------------------------------------------------------
+    def set_trajectory(self, trajectory: Trajectory | None, t0_us: int | None = None) -> None:
+        """Follow an analytic r(t) from now on (None: back to setpoints)."""
+        self.trajectory = trajectory
+        self.t0_us = t0_us
+
+    def reset(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> None:
+        x = design_state_from_vehicle_state(state)
+        if not np.all(np.isfinite(x)):
+            x = np.zeros(N_X)
+            self.invalid_input_count += 1
+        self.x[:] = x
+        if self.trajectory is not None and self.t0_us is None:
+            self.t0_us = int(state.time_us)
+        self._setpoint = setpoint if _setpoint_finite(setpoint) else AttitudeAltitudeSetpoint(psi_rad=float(x[IPSI]))
+        self.generator.reset(x[1::2], x[0::2])
+        self.setpoint_target.reset(float(x[1]))
+        self.generator.design_state(self.x_ref)
+        self.generator.acceleration(self.acc_ref)
+        self._or_ref = 0.0
+        self.inverse(self.x_ref, self.acc_ref, self.u_ref, self._or_ref)
+        self.prefilter.reset(self.u_ref)
+        self.steps = 0
+        self._reset_scheme(x)
+
+    def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
+        x = self._measure(state)
+        target = self._target_now(state, setpoint)
+        # reference at k+1 and the prefilter feed-forward
+        gen = self.generator
+        gen.step(target)
+        gen.design_state(self._x_ref_next)
+        gen.acceleration(self._acc_ref_next)
+        u_next = self.inverse(self._x_ref_next, self._acc_ref_next, self._u_ref_next, self._or_ref)
+        self._or_ref = u_next[1] + u_next[3] - u_next[0] - u_next[2]
+        self.prefilter.input_for(u_next, self.u_ref, self.w_ref)
+        # scheduling
+        xu = self.prefilter.xu
+        rho = scheduling_vector(x, xu)
+        rho_c, outside = self.polytope.clip(rho)
+        w, x_ref_aug = self._law(x, rho, rho_c)
+        if not np.all(np.isfinite(w)):
+            w = self.w_ref.copy()
+        np.clip(w, -self._w_abs_max, self._w_abs_max, out=w)
+        cmd = self.prefilter.advance(w).copy()
+        out = ControlOutput(
+            rotor_omega_cmd_rad_s=cmd,
+            prefilter_input_rad_s=w,
+            rho=rho,
+            rho_outside_box=outside,
+            x_ref=x_ref_aug,
+        )
+        # shift the reference
+        self.x_ref, self._x_ref_next = self._x_ref_next, self.x_ref
+        self.acc_ref, self._acc_ref_next = self._acc_ref_next, self.acc_ref
+        self.u_ref, self._u_ref_next = self._u_ref_next, self.u_ref
+        self.steps += 1
+        return out
+
+    # -- helpers --------------------------------------------------------------------------------
+    def _measure(self, state: VehicleState) -> np.ndarray:
+        try:
+            x = design_state_from_vehicle_state(state)
+            ok = bool(np.all(np.isfinite(x)))
+        except (TypeError, ValueError, IndexError):
+            ok = False
+        self.last_input_valid = ok
+        if ok:
+            self.x[:] = x
+        else:
+            self.invalid_input_count += 1
+        return self.x
+
+    def _target_now(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> np.ndarray:
+        if self.trajectory is not None:
+            t_s = (int(state.time_us) - int(self.t0_us or 0)) * 1e-6 if self.last_input_valid else self.steps * self.dt_s
+            tgt = self.trajectory.derivatives(t_s)
+            if np.all(np.isfinite(tgt)):
+                self._target[:] = tgt
+            return self.generator.clamp_target(self._target)
+        if _setpoint_finite(setpoint):
+            self._setpoint = setpoint
+        else:
+            self.invalid_setpoint_count += 1
+        self._target[:] = self.setpoint_target.update(self._setpoint)
+        return self.generator.clamp_target(self._target)
+
+    def aug_error(self, x: np.ndarray, xu: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray) -> np.ndarray:
+        """e_aug = [x - x_ref; xu - u_ref] with the yaw error wrapped (a shared buffer)."""
+        e = self._e_aug
+        np.subtract(x, x_ref, out=e[:N_X])
+        e[IPSI] = wrap_pi(e[IPSI])
+        np.subtract(xu, u_ref, out=e[N_X:])
+        return e
+
+    def _reset_scheme(self, x: np.ndarray) -> None:  # pragma: no cover - overridden
+        pass
+
+    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+def _setpoint_finite(sp: AttitudeAltitudeSetpoint) -> bool:
+    vals = [sp.phi_rad, sp.theta_rad, sp.psi_rad, sp.climb_rate_m_s]
+    if sp.altitude_m is not None:
+        vals.append(sp.altitude_m)
+    if sp.body_rate_ff_rad_s is not None:
+        vals.extend(sp.body_rate_ff_rad_s)
+    try:
+        return all(math.isfinite(float(v)) for v in vals)
+    except (TypeError, ValueError):
+        return False

@@ -1,0 +1,94 @@
+"""Scheme 3: model reference with model matching and the simplified reference model
+(thesis 4.6–4.9, 4.15–4.16).
+
+Simplified reference model (4.15), cos(phi) cos(theta) taken from the measured attitude:
+
+    z̄'' = -g + cos(phi) cos(theta) V1 / m,  phī'' = V2 / Ixx,  thetā'' = V3 / Iyy,  psī'' = V4 / Izz
+
+Control law (4.6): u = K(rho) [x - G x̄] + M(rho) x̄ + Q V, with G, M, Q solving the matching
+conditions C̄ = C G (4.7), G B̄ = B Q (4.8), G Ā(rho) = B M(rho) + A(rho) G (4.9).
+
+Exact matching is impossible here (docs/control_schemes.md): in the prefiltered form the inputs
+enter only the prefilter rows (B_AUG = [0; 100 I]) while V enters the acceleration rows, so
+(4.8) has no solution; in the plain form B depends on rho (on the rotor speeds themselves), so
+Q and M must depend on rho too and the matching holds only pointwise. We therefore take G = I
+(4.7 with C = C̄ = I) and solve (4.8)–(4.9) pointwise on the nonlinear design model: the matching
+input is the rotor-speed vector for which the design model, at the measured state, produces the
+reference model's accelerations,
+
+    u_mm = f⁻¹(x, x̄'')        (cancels the couplings and gyroscopic terms of 4.16 exactly)
+
+and the prefilter lag is compensated with the planner's smooth feed-forward rate. Then
+
+    w = u_mm + (u_ref[k+1] - u_ref[k]) / (1 - a) + K(rho) ([x; xu] - [x̄; u_mm]).
+
+The planner drives the reference model like in scheme 2: V realises
+x̄'' = a_des = x_ref'' + k_d (x_ref' - x̄') + k_p (x_ref - x̄), integrated exactly (constant
+acceleration over the period).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.control.loop import LpvLoop
+from autopilot.control.reference import wrap_pi
+from autopilot.lpv.model import N_X
+
+
+class ModelMatching(LpvLoop):
+    """Scheme 3 (module docstring). `reference_model_state` is x̄ (8,), `reference_input` V (4,)
+    [N, N m, N m, N m]."""
+
+    scheme = 3
+    name = "model reference + model matching"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        lim = self.limits
+        w = np.array([lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3)
+        self._kp = w * w
+        self._kd = 2.0 * w
+        self.reference_model_state = np.zeros(N_X)
+        self.reference_input = np.zeros(4)
+        self._a_des = np.zeros(4)
+        self._u_mm = np.zeros(4)
+        self._or_mm = 0.0
+        v = self.vehicle
+        self._inertia = (v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2)
+
+    def _reset_scheme(self, x: np.ndarray) -> None:
+        self.reference_model_state[:] = x
+        self._u_mm[:] = self.u_ref
+
+    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xb = self.reference_model_state
+        xr, ar = self.x_ref, self.acc_ref
+        a_des = self._a_des
+        for c in range(4):
+            dp = xr[2 * c + 1] - xb[2 * c + 1]
+            if c == 3:
+                dp = wrap_pi(dp)
+            a_des[c] = ar[c] + self._kd[c] * (xr[2 * c] - xb[2 * c]) + self._kp[c] * dp
+        veh = self.vehicle
+        cc = max(float(rho[4]), 0.05)
+        vin = self.reference_input
+        vin[0] = veh.mass_kg * (a_des[0] + veh.gravity_m_s2) / cc
+        vin[1] = self._inertia[0] * a_des[1]
+        vin[2] = self._inertia[1] * a_des[2]
+        vin[3] = self._inertia[2] * a_des[3]
+        u_mm = self.inverse(x, a_des, self._u_mm, self._or_mm)
+        self._or_mm = u_mm[1] + u_mm[3] - u_mm[0] - u_mm[2]
+        e = self.aug_error(x, self.prefilter.xu, xb, u_mm)
+        lag = (self.w_ref - self.u_ref) * 1.0  # = (u_ref[k+1] - u_ref[k]) / (1 - a)
+        w = u_mm + lag + self.schedule.feedback(rho_c, e)
+        x_ref_aug = np.empty(N_X + 4)
+        x_ref_aug[:N_X] = xb
+        x_ref_aug[N_X:] = u_mm
+        # advance the simplified reference model (constant acceleration over the period)
+        h = self.dt_s
+        for c in range(4):
+            xb[2 * c + 1] += xb[2 * c] * h + 0.5 * a_des[c] * h * h
+            xb[2 * c] += a_des[c] * h
+        if xb[7] > np.pi or xb[7] < -np.pi:
+            xb[7] = wrap_pi(xb[7])
+        return w, x_ref_aug

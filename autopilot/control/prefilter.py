@@ -1,0 +1,41 @@
+"""The Apkarian prefilter (thesis 3.42–3.46) discretised exactly for the loop rate.
+
+Continuous: xu' = -p xu + p w, u = xu (p = 100 rad/s, unit DC gain, DESIGN §4). With w held over
+a period dt (zero-order hold), xu[k+1] = a xu[k] + (1 - a) w[k], a = exp(-p dt). Its exact
+inverse, the input that takes xu from xu[k] to a wanted xu[k+1] in one period, is
+w = (xu[k+1] - a xu[k]) / (1 - a).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class DiscretePrefilter:
+    """xu[k+1] = a xu[k] + (1 - a) w[k] with the state clipped to [0, omega_max] (anti-windup)."""
+
+    def __init__(self, pole_rad_s: float, dt_s: float, omega_max_rad_s: float):
+        if not (pole_rad_s > 0 and dt_s > 0):
+            raise ValueError("prefilter pole and period must be positive")
+        self.a = math.exp(-pole_rad_s * dt_s)
+        self.one_minus_a = 1.0 - self.a
+        self.omega_max_rad_s = float(omega_max_rad_s)
+        self.xu = np.zeros(4)
+
+    def reset(self, xu: np.ndarray) -> None:
+        self.xu[:] = np.clip(xu, 0.0, self.omega_max_rad_s)
+
+    def input_for(self, xu_next: np.ndarray, xu_now: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The w that moves the prefilter from `xu_now` to `xu_next` in one period, into `out`."""
+        np.subtract(xu_next, self.a * xu_now, out=out)
+        out /= self.one_minus_a
+        return out
+
+    def advance(self, w: np.ndarray) -> np.ndarray:
+        """One period with input w; returns the new (clipped) state (the rotor command)."""
+        xu = self.xu
+        xu *= self.a
+        xu += self.one_minus_a * w
+        np.clip(xu, 0.0, self.omega_max_rad_s, out=xu)
+        return xu

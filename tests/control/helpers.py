@@ -1,0 +1,83 @@
+"""Shared test fixtures for the control cores: a stand-in gain, state builders, a small RK4."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from autopilot.control.interface import VehicleState
+from autopilot.lpv.box import SchedulingBox
+from autopilot.lpv.model import B_AUG, LpvModel, design_vector_field
+from autopilot.lpv.polytope import Polytope
+from quadrotor import frames
+from quadrotor.vehicle import BRESCIANI, VehicleParams
+
+
+class FrozenLqrSchedule:
+    """K from an LQR design on A_aug at hover (frozen rho): a stand-in with the GainSchedule API.
+
+    The schemes do not care where K comes from; tests that need the LMI certificate use the real
+    design (marked `solver`).
+    """
+
+    def __init__(self, vehicle: VehicleParams = BRESCIANI, rho: np.ndarray | None = None):
+        model = LpvModel(vehicle)
+        if rho is None:
+            h = vehicle.hover_omega_rad_s
+            rho = np.array([h, h, h, h, 1.0, 0.0, 0.0, 0.0])
+        self.rho = rho
+        a = model.a_aug(rho)
+        q = np.diag([4.0, 40.0, 1.0, 400.0, 1.0, 400.0, 1.0, 100.0, 1e-4, 1e-4, 1e-4, 1e-4])
+        r = np.eye(4) * 1e-4
+        p = scipy.linalg.solve_continuous_are(a, B_AUG, q, r)
+        self.k = -np.linalg.solve(r, B_AUG.T @ p)
+
+    def gain(self, rho: np.ndarray) -> np.ndarray:
+        return self.k
+
+    def feedback(self, rho: np.ndarray, e_aug: np.ndarray) -> np.ndarray:
+        return self.k @ e_aug
+
+
+def wide_polytope() -> Polytope:
+    return Polytope(SchedulingBox.wide())
+
+
+def vehicle_state(x: np.ndarray, time_us: int = 0) -> VehicleState:
+    """A VehicleState whose design state is x (z up, Euler rates -> body rates)."""
+    zd, z, phd, ph, thd, th, psd, ps = (float(v) for v in x)
+    q = frames.quat_from_euler_zyx(ph, th, ps)
+    pqr = frames.body_rates_from_euler_rates(ph, th, phd, thd, psd)
+    return VehicleState(
+        time_us=int(time_us),
+        q_ned_frd=q,
+        omega_frd_rad_s=pqr,
+        pos_ned_m=np.array([0.0, 0.0, -z]),
+        vel_ned_m_s=np.array([0.0, 0.0, -zd]),
+    )
+
+
+def rk4(f, x: np.ndarray, h: float) -> np.ndarray:
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def fly_design_model(controller, x0: np.ndarray, duration_s: float, setpoint, substeps: int = 4,
+                     vehicle: VehicleParams = BRESCIANI):
+    """Close the loop on the nonlinear design model (3.23c–f corrected), rotor commands held."""
+    dt = controller.dt_s
+    x = np.array(x0, dtype=float)
+    controller.reset(vehicle_state(x, 0), setpoint)
+    n = int(round(duration_s / dt))
+    xs, refs, cmds = np.zeros((n, 8)), np.zeros((n, 12)), np.zeros((n, 4))
+    for k in range(n):
+        out = controller.step(vehicle_state(x, int(round(k * dt * 1e6))), setpoint)
+        xs[k], refs[k], cmds[k] = x, out.x_ref, out.rotor_omega_cmd_rad_s
+        u = out.rotor_omega_cmd_rad_s.copy()
+        for _ in range(substeps):
+            x = rk4(lambda s: design_vector_field(s, u, vehicle), x, dt / substeps)
+    return xs, refs, cmds

@@ -122,3 +122,43 @@ def wrap_pi(angle_rad: float) -> float:
 def altitude_m_from_ned_z(z_ned_m: float) -> float:
     """h = -z_ned (DESIGN §2)."""
     return -z_ned_m
+
+
+# --- geodetic <-> local NED (appended for the SITL plant) -------------------------------------
+EARTH_RADIUS_M = 6371000.0  # PX4 CONSTANTS_RADIUS_OF_EARTH
+
+
+def geodetic_from_ned(
+    n_m: float, e_m: float, d_m: float, lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m) of a NED offset from a reference point.
+
+    Azimuthal equidistant projection on a sphere, as PX4's `MapProjection::reproject`
+    (lib/geo), so that an autopilot using PX4's projection recovers `n_m, e_m` exactly;
+    altitude `alt = alt0 - d`.
+    """
+    lat0, lon0 = math.radians(lat0_deg), math.radians(lon0_deg)
+    x_rad, y_rad = n_m / EARTH_RADIUS_M, e_m / EARTH_RADIUS_M
+    c = math.sqrt(x_rad * x_rad + y_rad * y_rad)
+    if c > 0.0:
+        sin_c, cos_c = math.sin(c), math.cos(c)
+        lat = math.asin(cos_c * math.sin(lat0) + x_rad * sin_c * math.cos(lat0) / c)
+        lon = lon0 + math.atan2(y_rad * sin_c, c * math.cos(lat0) * cos_c - x_rad * math.sin(lat0) * sin_c)
+    else:
+        lat, lon = lat0, lon0
+    return math.degrees(lat), math.degrees(lon), alt0_m - d_m
+
+
+def ned_from_geodetic(
+    lat_deg: float, lon_deg: float, alt_m: float, lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> tuple[float, float, float]:
+    """(n_m, e_m, d_m) of a geodetic point from a reference point (PX4 `MapProjection::project`)."""
+    lat0, lon0 = math.radians(lat0_deg), math.radians(lon0_deg)
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    cos_d_lon = math.cos(lon - lon0)
+    arg = max(-1.0, min(1.0, math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * cos_d_lon))
+    c = math.acos(arg)
+    k = 1.0 if abs(c) < 1e-12 else c / math.sin(c)
+    n = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * cos_d_lon) * EARTH_RADIUS_M
+    e = k * math.cos(lat) * math.sin(lon - lon0) * EARTH_RADIUS_M
+    return n, e, alt0_m - alt_m

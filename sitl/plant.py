@@ -157,3 +157,14 @@ class Plant:
             specific_force_frd_m_s2=np.array(sf),
             rotor_omega_rad_s=np.array(rotor),
         )
+
+
+def substeps_per_period(physics_hz: float, control_hz: float) -> int:
+    """physics_hz / control_hz, which must be a positive integer."""
+    if not (math.isfinite(control_hz) and control_hz > 0):
+        raise ValueError(f"control_hz must be positive, got {control_hz!r}")
+    ratio = physics_hz / control_hz
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+        raise ValueError(f"physics rate {physics_hz} Hz is not an integer multiple of the control rate {control_hz} Hz")
+    return n

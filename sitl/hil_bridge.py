@@ -129,16 +129,17 @@ class HilCodec:
     def hil_state_quaternion(self, state: VehicleState, specific_force_frd_m_s2) -> bytes:
         """HIL_STATE_QUATERNION from the controller-view state (truth) and the specific force."""
         h = self.home
-        p, v = state.pos_ned_m, state.vel_ned_m_s
-        lat, lon, alt = frames.geodetic_from_ned(float(p[0]), float(p[1]), float(p[2]), h.lat_deg, h.lon_deg, h.alt_msl_m)
-        w = state.omega_frd_rad_s
-        f = specific_force_frd_m_s2
-        speed_cm_s = _u16(100.0 * math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2))
+        n, e, d = state.pos_ned_m.tolist()
+        vn, ve, vd = state.vel_ned_m_s.tolist()
+        lat, lon, alt = frames.geodetic_from_ned(n, e, d, h.lat_deg, h.lon_deg, h.alt_msl_m)
+        p, q, r = state.omega_frd_rad_s.tolist()
+        fx, fy, fz = (float(c) * (1000.0 / G0_M_S2) for c in specific_force_frd_m_s2)
+        speed_cm_s = _u16(100.0 * math.sqrt(vn * vn + ve * ve + vd * vd))
         return self.mav.hil_state_quaternion_encode(
-            state.time_us, [float(c) for c in state.q_ned_frd], float(w[0]), float(w[1]), float(w[2]),
+            state.time_us, state.q_ned_frd.tolist(), p, q, r,
             int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            _i16(v[0] * 100.0), _i16(v[1] * 100.0), _i16(v[2] * 100.0), speed_cm_s, speed_cm_s,
-            _i16(f[0] / G0_M_S2 * 1000.0), _i16(f[1] / G0_M_S2 * 1000.0), _i16(f[2] / G0_M_S2 * 1000.0),
+            _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), speed_cm_s, speed_cm_s,
+            _i16(fx), _i16(fy), _i16(fz),
         ).pack(self.mav)
 
     # -- incoming -----------------------------------------------------------------------------

@@ -101,15 +101,23 @@ class Plant:
         lag = self.coefficients.rotor_lag
         normalize = self.model.normalize_attitude
         omax = self._omega_max
+        ground = math.inf if self._ground is None else self._ground
+        r0, r1 = rotor.start, rotor.stop
+        x = self.x
         for _ in range(n_steps):
             if not lag:
-                self.x[rotor] = u
-            x = rk4_step(f, self.steps * dt, self.x, u, p, dt)
+                x[rotor] = u
+            x = rk4_step(f, self.steps * dt, x, u, p, dt)
             normalize(x)
-            x[rotor] = [0.0 if o < 0.0 else omax if o > omax else o for o in x[rotor]]
-            self.x = x
+            rotors = x[rotor]
+            if min(rotors) < 0.0 or max(rotors) > omax:
+                x[r0:r1] = [0.0 if o < 0.0 else omax if o > omax else o for o in rotors]
+            if x[2] >= ground:  # inelastic ground contact: no tunnelling, no bounce
+                x[2] = ground
+                if x[5] > 0.0:
+                    x[5] = 0.0
             self.steps += 1
-            self._project_ground()
+        self.x = x
 
     def advance(self, rotor_omega_cmd_rad_s: Sequence[float], n_steps: int) -> None:
         """`set_command` then `step(n_steps)`: one control period of a zero-order-hold controller."""

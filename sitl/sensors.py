@@ -137,7 +137,7 @@ def isa_temperature_degc(alt_msl_m: float) -> float:
 
 def _rotate_to_body(q, v) -> tuple[float, float, float]:
     """R^T v for R = dcm_frd_to_ned(q)."""
-    qw, qx, qy, qz = (float(c) for c in q)
+    qw, qx, qy, qz = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
     a, b, c = v
     return (
         (1 - 2 * (qy * qy + qz * qz)) * a + 2 * (qx * qy + qw * qz) * b + 2 * (qx * qz - qw * qy) * c,
@@ -176,7 +176,8 @@ class SensorSuite:
 
     @staticmethod
     def _add(a, b, c=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
-        return (float(a[0]) + b[0] + c[0], float(a[1]) + b[1] + c[1], float(a[2]) + b[2] + c[2])
+        a0, a1, a2 = a.tolist() if isinstance(a, np.ndarray) else a
+        return (a0 + b[0] + c[0], a1 + b[1] + c[1], a2 + b[2] + c[2])
 
     def imu(self, truth: PlantTruth) -> ImuSample:
         n = self.config.imu
@@ -197,9 +198,9 @@ class SensorSuite:
         n, home = self.config.gps, self.config.home
         dh = self._draw(n.pos_h_std_m, 2)
         dv = self._draw(n.pos_v_std_m, 1)[0]
-        pos = truth.pos_ned_m
+        pn, pe, pd = truth.pos_ned_m.tolist()
         lat, lon, alt = frames.geodetic_from_ned(
-            float(pos[0]) + dh[0], float(pos[1]) + dh[1], float(pos[2]) - dv, home.lat_deg, home.lon_deg, home.alt_msl_m
+            pn + dh[0], pe + dh[1], pd - dv, home.lat_deg, home.lon_deg, home.alt_msl_m
         )
         vel = self._add(truth.vel_ned_m_s, self._draw(n.vel_std_m_s, 3))
         return GpsSample(truth.time_us, lat, lon, alt, vel, max(n.pos_h_std_m, 0.01), max(n.pos_v_std_m, 0.01))

@@ -1,0 +1,155 @@
+"""`lpv-autopilot`: the PX4-like vehicle process (DESIGN §1, §8).
+
+    lpv-autopilot [--plant 127.0.0.1:14560] [--gcs 18570:127.0.0.1:14550]
+                  [--offboard 14580:127.0.0.1:14540] [--serial serial:/dev/ttyUSB0:57600]
+                  [--realtime] [--sysid 1] [--compid 1] [--params-file FILE]
+
+Once the gains are loaded (or synthesised: first run may take seconds) the process prints one
+line `READY {json}` on stdout with the bound ports, so scripts and tests can start talking.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import selectors
+import signal
+import sys
+import time
+from pathlib import Path
+
+from autopilot.clock import DeadlineSchedule
+from autopilot.gains import DesignManager
+from autopilot.mavlink.link import Link, LinkMode, SerialTransport, UdpTransport, parse_hostport, parse_serial_url
+from autopilot.params.store import ParamStore
+from autopilot.vehicle import Vehicle, VehicleConfig
+from quadrotor.vehicle import BRESCIANI, parse_param_overrides
+
+log = logging.getLogger("lpv-autopilot")
+
+DEFAULT_PARAMS_FILE = Path.home() / ".lpv-quad" / "autopilot-params.json"
+
+
+def parse_udp_pair(text: str) -> tuple[tuple[str, int], tuple[str, int]]:
+    """`LOCAL_PORT:HOST:REMOTE_PORT` (or `LOCAL_PORT:REMOTE_PORT`) -> ((bind), (remote))."""
+    parts = text.split(":")
+    if len(parts) == 3:
+        local, host, remote = parts
+    elif len(parts) == 2:
+        local, host, remote = parts[0], "127.0.0.1", parts[1]
+    else:
+        raise argparse.ArgumentTypeError(f"expected LOCAL_PORT:HOST:REMOTE_PORT, got {text!r}")
+    try:
+        return ("127.0.0.1", int(local)), (host, int(remote))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad port in {text!r}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lpv-autopilot", description=__doc__.split("\n\n")[0])
+    p.add_argument("--plant", default="127.0.0.1:14560", help="plant (lpv-sitl) address, HOST:PORT")
+    p.add_argument("--plant-local-port", type=int, default=0, help="local UDP port for the plant link (0: any)")
+    p.add_argument("--gcs", type=parse_udp_pair, default="18570:127.0.0.1:14550",
+                   help="GCS link LOCAL_PORT:HOST:REMOTE_PORT ('normal' streams)")
+    p.add_argument("--offboard", type=parse_udp_pair, default="14580:127.0.0.1:14540",
+                   help="offboard API link LOCAL_PORT:HOST:REMOTE_PORT ('onboard' streams)")
+    p.add_argument("--no-gcs", action="store_true", help="no GCS UDP link")
+    p.add_argument("--no-offboard", action="store_true", help="no offboard UDP link")
+    p.add_argument("--serial", default=None, help="extra GCS link on a serial port, serial:/dev/ttyX:BAUD")
+    p.add_argument("--realtime", action="store_true", help="run on a wall-clock deadline schedule (default: lockstep)")
+    p.add_argument("--sysid", type=int, default=1)
+    p.add_argument("--compid", type=int, default=1)
+    p.add_argument("--params-file", type=Path, default=DEFAULT_PARAMS_FILE, help="persisted parameters (JSON)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="autopilot's vehicle model override (model mismatch), e.g. m=1.1")
+    p.add_argument("--flight-log", type=Path, default=None, help="write one JSON line per armed control step")
+    p.add_argument("--max-wall-s", type=float, default=float("inf"), help="exit after this much wall time")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def build_links(args, sysid: int, compid: int) -> tuple[list[Link], Link | None]:
+    links: list[Link] = []
+    if not args.no_gcs:
+        local, remote = args.gcs
+        links.append(Link("gcs", LinkMode.NORMAL, UdpTransport(local, remote), sysid, compid))
+    if not args.no_offboard:
+        local, remote = args.offboard
+        links.append(Link("offboard", LinkMode.ONBOARD, UdpTransport(local, remote), sysid, compid))
+    if args.serial:
+        device, baud = parse_serial_url(args.serial)
+        links.append(Link("serial", LinkMode.NORMAL, SerialTransport(device, baud), sysid, compid))
+    plant = None
+    if args.plant and args.plant != "none":
+        remote = parse_hostport(args.plant)
+        plant = Link("plant", LinkMode.PLANT, UdpTransport(("127.0.0.1", args.plant_local_port), remote,
+                                                           follow_sender=False), sysid, compid)
+    return links, plant
+
+
+def run(vehicle: Vehicle, lockstep: bool, max_wall_s: float, stop: list[bool]) -> None:
+    sel = selectors.DefaultSelector()
+    for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else []):
+        sel.register(link.fileno(), selectors.EVENT_READ)
+    end = time.monotonic() + max_wall_s
+    period_us = int(1e6 / vehicle.params["LPV_RATE_HZ"])
+    schedule = None if lockstep else DeadlineSchedule(period_us, vehicle.now_us() + period_us)
+    while not stop[0] and time.monotonic() < end:
+        if schedule is None:
+            timeout = 0.002
+        else:
+            timeout = min(0.002, schedule.wait_us(vehicle.now_us()) * 1e-6)
+        sel.select(timeout)
+        vehicle.poll_plant()
+        vehicle.poll_gcs()
+        if schedule is not None:
+            new_period = int(1e6 / vehicle.params["LPV_RATE_HZ"])
+            if new_period != schedule.period_us:
+                schedule.period_us = new_period
+            now = vehicle.now_us()
+            if schedule.due(now):
+                schedule.take(now)
+                vehicle.overruns = schedule.overruns
+                vehicle.control_step()
+        vehicle.service()
+    sel.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, stream=sys.stderr,
+                        format="%(name)s: %(message)s")
+    try:
+        vehicle_params = BRESCIANI.replace(**parse_param_overrides(args.param))
+        links, plant = build_links(args, args.sysid, args.compid)
+    except (ValueError, OSError) as exc:
+        print(f"lpv-autopilot: {exc}", file=sys.stderr)
+        return 2
+    params = ParamStore(args.params_file)
+    config = VehicleConfig(sysid=args.sysid, compid=args.compid, lockstep=not args.realtime,
+                           vehicle_params=vehicle_params, flight_log=args.flight_log)
+    vehicle = Vehicle(config, params, links, plant, DesignManager(vehicle_params))
+    error = vehicle.start()
+    stop = [False]
+
+    def on_signal(signum, frame):
+        stop[0] = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    ports = {link.name: link.transport.local_port for link in links if isinstance(link.transport, UdpTransport)}
+    if plant is not None:
+        ports["plant"] = plant.transport.local_port
+    info = {"ports": ports, "sysid": args.sysid, "compid": args.compid,
+            "mode": "realtime" if args.realtime else "lockstep", "flight_ready": error is None,
+            "error": error or ""}
+    print("READY " + json.dumps(info), flush=True)
+    try:
+        run(vehicle, not args.realtime, args.max_wall_s, stop)
+    finally:
+        vehicle.close()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

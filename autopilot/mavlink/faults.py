@@ -1,0 +1,45 @@
+"""Bad input bookkeeping: every kind of bad input is counted, and reported once by STATUSTEXT."""
+from __future__ import annotations
+
+import enum
+from collections import Counter
+
+
+class InputFault(enum.Enum):
+    BAD_FRAME = "malformed or corrupt MAVLink frames"
+    UNKNOWN_MESSAGE = "unknown message ids"
+    FOREIGN_TARGET = "messages for other systems ignored"
+    UNHANDLED_MESSAGE = "unhandled message types ignored"
+    BAD_SETPOINT = "offboard setpoints rejected"
+    SANITISED_SETPOINT = "offboard setpoints sanitised"
+    BAD_PLANT_SAMPLE = "plant samples rejected"
+    SANITISED_PLANT_SAMPLE = "plant quaternions normalised"
+    BAD_COMMAND = "commands with bad parameters"
+    BAD_PARAM_REQUEST = "bad parameter requests"
+
+
+# Faults too ordinary to announce (a GCS sends many message types we do not use).
+QUIET = frozenset({InputFault.UNHANDLED_MESSAGE, InputFault.FOREIGN_TARGET})
+
+
+class FaultCounter:
+    def __init__(self) -> None:
+        self.counts: Counter[InputFault] = Counter()
+        self._announced: set[InputFault] = set()
+        self._pending: list[str] = []
+
+    def record(self, fault: InputFault, detail: str = "", n: int = 1) -> None:
+        if n <= 0:
+            return
+        self.counts[fault] += n
+        if fault not in self._announced and fault not in QUIET:
+            self._announced.add(fault)
+            self._pending.append(f"Input: {detail or fault.value}")
+
+    def drain_reports(self) -> list[str]:
+        out, self._pending = self._pending, []
+        return out
+
+    @property
+    def total(self) -> int:
+        return sum(v for k, v in self.counts.items() if k not in QUIET)

@@ -1,0 +1,88 @@
+"""The parameter protocol: PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET -> PARAM_VALUE.
+
+Values go on the wire with PX4's encoding (INT32 bytewise in the float field). `answer_param_set`
+is the one PARAM_SET -> PARAM_VALUE helper: an accepted value is broadcast on every GCS link, a
+refused one is answered with the value in force plus a STATUSTEXT with the reason.
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.commander.commander import Severity
+from autopilot.mavlink.faults import InputFault
+from autopilot.params import encoding
+from autopilot.params.store import SetResult
+
+if TYPE_CHECKING:
+    from autopilot.mavlink.link import Link
+    from autopilot.vehicle import Vehicle
+
+
+def _name(raw) -> str:
+    if isinstance(raw, (bytes, bytearray)):
+        raw = bytes(raw).split(b"\0", 1)[0].decode("ascii", "replace")
+    return str(raw).split("\0", 1)[0].strip()
+
+
+def param_value_message(v: "Vehicle", index: int) -> mavlink.MAVLink_param_value_message:
+    spec = v.params.specs[index]
+    wire = encoding.encode(v.params[spec.name], spec.type)
+    return mavlink.MAVLink_param_value_message(spec.name.encode(), wire, int(spec.type), len(v.params.specs), index)
+
+
+def handle_request_list(v: "Vehicle", link: "Link", msg) -> None:
+    v.queue_param_list(link)
+
+
+def handle_request_read(v: "Vehicle", link: "Link", msg) -> None:
+    index = int(msg.param_index)
+    specs = v.params.specs
+    if index >= 0:
+        if index >= len(specs):
+            v.faults.record(InputFault.BAD_PARAM_REQUEST, f"param index {index} out of range")
+            return
+    else:
+        name = _name(msg.param_id)
+        try:
+            index = v.params.index_of(name)
+        except KeyError:
+            v.faults.record(InputFault.BAD_PARAM_REQUEST)
+            v.statustext(Severity.ERROR, f"Unknown parameter {name}")
+            return
+    link.send(param_value_message(v, index))
+
+
+def handle_param_set(v: "Vehicle", link: "Link", msg) -> None:
+    answer_param_set(v, link, _name(msg.param_id), float(msg.param_value), int(msg.param_type))
+
+
+def answer_param_set(v: "Vehicle", link: "Link", name: str, wire_value: float, wire_type: int) -> None:
+    from autopilot.params.table import BY_NAME
+
+    spec = BY_NAME.get(name)
+    value = encoding.decode(wire_value, wire_type, spec.type) if spec is not None else wire_value
+    outcome = v.params.set(name, value)
+    if outcome.result is SetResult.UNKNOWN_NAME:
+        v.faults.record(InputFault.BAD_PARAM_REQUEST)
+        v.statustext(Severity.ERROR, f"Param set refused: unknown {name}")
+        return
+    index = v.params.index_of(name)
+    message = param_value_message(v, index)
+    if outcome.ok:
+        for gcs in v.gcs_links():
+            gcs.send(message)
+        if link not in v.gcs_links():
+            link.send(message)
+        return
+    link.send(message)
+    v.statustext(Severity.ERROR, f"Param {name} refused: {outcome.reason}")
+
+
+def flush_param_lists(v: "Vehicle", budget: int) -> None:
+    """Send up to `budget` queued PARAM_VALUEs (bounded work per service tick)."""
+    for link, queue in v.param_queues.items():
+        while queue and budget > 0:
+            link.send(param_value_message(v, queue.pop(0)))
+            budget -= 1

@@ -1,0 +1,114 @@
+"""Incoming MAVLink: one handler per message type in a dispatch table (STYLE 8).
+
+`route()` applies the rules every message shares: drop our own echoes, ignore messages addressed
+to another system/component, count unknown ids, then call the handler for the type.
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.mavlink import commands, ftp, params_protocol
+from autopilot.mavlink.faults import InputFault
+
+if TYPE_CHECKING:
+    from autopilot.mavlink.link import Link
+    from autopilot.vehicle import Vehicle
+
+Handler = Callable[["Vehicle", "Link", object], None]
+
+
+def on_command_long(v: "Vehicle", link: "Link", msg) -> None:
+    commands.answer_command(v, link, commands.request_from_long(msg))
+
+
+def on_command_int(v: "Vehicle", link: "Link", msg) -> None:
+    commands.answer_command(v, link, commands.request_from_int(msg))
+
+
+def on_set_mode(v: "Vehicle", link: "Link", msg) -> None:
+    from autopilot.commander.modes import decode_custom_mode, describe_codes, mode_from_codes
+
+    if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        v.faults.record(InputFault.BAD_COMMAND, "SET_MODE without custom mode flag")
+        return
+    main, sub = decode_custom_mode(int(msg.custom_mode))
+    v.commander.set_mode(mode_from_codes(main, sub), describe_codes(main, sub))
+
+
+def on_set_attitude_target(v: "Vehicle", link: "Link", msg) -> None:
+    v.on_attitude_target(msg)
+
+
+def on_set_position_target_local_ned(v: "Vehicle", link: "Link", msg) -> None:
+    v.on_position_target(msg)
+
+
+def on_timesync(v: "Vehicle", link: "Link", msg) -> None:
+    if msg.tc1 == 0:  # a request: answer with our time (ns) and the requester's ts1
+        link.send(mavlink.MAVLink_timesync_message(v.now_us() * 1000, msg.ts1))
+
+
+def on_file_transfer_protocol(v: "Vehicle", link: "Link", msg) -> None:
+    link.send(ftp.nak_for(msg.payload, msg.get_srcSystem(), msg.get_srcComponent()))
+
+
+def on_mission_request_list(v: "Vehicle", link: "Link", msg) -> None:
+    link.send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
+                                                    getattr(msg, "mission_type", 0)))
+
+
+def on_ignore(v: "Vehicle", link: "Link", msg) -> None:
+    """Messages a ground station sends routinely that need no answer."""
+
+
+GCS_HANDLERS: dict[str, Handler] = {
+    "COMMAND_LONG": on_command_long,
+    "COMMAND_INT": on_command_int,
+    "SET_MODE": on_set_mode,
+    "PARAM_REQUEST_LIST": params_protocol.handle_request_list,
+    "PARAM_REQUEST_READ": params_protocol.handle_request_read,
+    "PARAM_SET": params_protocol.handle_param_set,
+    "SET_ATTITUDE_TARGET": on_set_attitude_target,
+    "SET_POSITION_TARGET_LOCAL_NED": on_set_position_target_local_ned,
+    "TIMESYNC": on_timesync,
+    "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
+    "MISSION_REQUEST_LIST": on_mission_request_list,
+    "HEARTBEAT": on_ignore,
+    "REQUEST_DATA_STREAM": on_ignore,
+    "SYSTEM_TIME": on_ignore,
+    "MANUAL_CONTROL": on_ignore,
+}
+
+
+def is_for_us(msg, sysid: int, compid: int) -> bool:
+    """Messages with a target are ours when addressed to us or broadcast (0)."""
+    target_system = getattr(msg, "target_system", None)
+    if target_system is not None and target_system not in (0, sysid):
+        return False
+    target_component = getattr(msg, "target_component", None)
+    if target_component is not None and target_component not in (0, compid):
+        return False
+    return True
+
+
+def route(v: "Vehicle", link: "Link", msg, handlers: dict[str, Handler]) -> None:
+    mtype = msg.get_type()
+    if mtype.startswith("UNKNOWN_"):
+        v.faults.record(InputFault.UNKNOWN_MESSAGE, f"unknown message id {msg.get_msgId()}")
+        return
+    if msg.get_srcSystem() == v.sysid and msg.get_srcComponent() == v.compid:
+        return  # our own message echoed back
+    if not is_for_us(msg, v.sysid, v.compid):
+        v.faults.record(InputFault.FOREIGN_TARGET)
+        return
+    handler = handlers.get(mtype)
+    if handler is None:
+        v.faults.record(InputFault.UNHANDLED_MESSAGE)
+        return
+    try:
+        handler(v, link, msg)
+    except (ValueError, OverflowError, TypeError, ArithmeticError) as exc:
+        # a value that slipped past the checks must not stop the loop
+        v.faults.record(InputFault.BAD_COMMAND, f"{mtype}: {type(exc).__name__}")

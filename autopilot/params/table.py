@@ -1,0 +1,115 @@
+"""The parameter table: every parameter of the autopilot, declared once (STYLE 5).
+
+The parameter protocol (`autopilot.mavlink.params_protocol`), validation and persistence
+(`autopilot.params.store`) and the documentation (`autopilot.params.doc` -> docs/mavlink.md) all
+read this table. Values are stored in the units given here; where a display unit is not SI
+(degrees), the conversion to SI happens once, in `autopilot.settings`.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+
+class ParamType(enum.IntEnum):
+    """MAVLink MAV_PARAM_TYPE values used by PX4."""
+
+    INT32 = 6
+    REAL32 = 9
+
+
+class ParamGroup(enum.Enum):
+    """What a change of the parameter affects (decides when it may change and what it triggers)."""
+
+    DESIGN = "design"  # LMI design inputs: re-synthesise / load gains; refused while armed
+    CONTROLLER = "controller"  # controller construction: rebuilt; refused while armed
+    RUNTIME = "runtime"  # read every step; may change any time
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    type: ParamType
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    group: ParamGroup = ParamGroup.RUNTIME
+    values: tuple[tuple[int, str], ...] = ()  # enumerated INT32 values (value, meaning)
+
+    def __post_init__(self) -> None:
+        if not (1 <= len(self.name) <= 16) or not self.name.isascii():
+            raise ValueError(f"parameter name {self.name!r} must be 1..16 ASCII characters")
+        if not (self.min <= self.default <= self.max):
+            raise ValueError(f"{self.name}: default {self.default} outside [{self.min}, {self.max}]")
+        if self.type is ParamType.INT32:
+            for v in (self.default, self.min, self.max):
+                if v != int(v) or not (-(2**31) <= v < 2**31):
+                    raise ValueError(f"{self.name}: INT32 bounds/default must be 32-bit integers")
+
+    def accepts(self, value: float) -> bool:
+        """True when `value` is a valid value (finite, in range, integral for INT32)."""
+        if not math.isfinite(value) or not (self.min <= value <= self.max):
+            return False
+        if self.type is ParamType.INT32 and value != int(value):
+            return False
+        if self.values and int(value) not in {v for v, _ in self.values}:
+            return False
+        return True
+
+
+BOX_PRESETS: tuple[str, ...] = ("thesis", "wide")  # LPV_BOX index -> autopilot.lpv.box preset
+
+_I, _F = ParamType.INT32, ParamType.REAL32
+_D, _C, _R = ParamGroup.DESIGN, ParamGroup.CONTROLLER, ParamGroup.RUNTIME
+
+PARAMS: tuple[ParamSpec, ...] = (
+    # --- the LPV loop -----------------------------------------------------------------------
+    ParamSpec("LPV_SCHEME", _I, 1, 1, 3, "", "Control scheme (thesis ch. 4)", _C,
+              ((1, "feedback + feedforward"), (2, "model reference"), (3, "model reference with model matching"))),
+    ParamSpec("LPV_RATE_HZ", _I, 250, 50, 1000, "Hz",
+              "Control loop rate; the gains are verified for this rate (discrete closed loop)", _D),
+    ParamSpec("LPV_ALPHA", _F, 1.0, 0.05, 20.0, "1/s", "LMI region: half-plane Re z < -alpha (decay rate)", _D),
+    ParamSpec("LPV_DISK_R", _F, 150.0, 101.0, 10000.0, "1/s",
+              "LMI region: disk radius r (|z + q| < r; must contain the prefilter pole -100)", _D),
+    ParamSpec("LPV_DISK_Q", _F, 0.0, 0.0, 10000.0, "1/s", "LMI region: disk centre -q", _D),
+    ParamSpec("LPV_CONE_DEG", _F, 45.0, 1.0, 89.0, "deg",
+              "LMI region: cone half-angle t (|Im z| < -Re z tan t)", _D),
+    ParamSpec("LPV_BOX", _I, 0, 0, len(BOX_PRESETS) - 1, "", "Scheduling box preset", _D,
+              tuple(enumerate(BOX_PRESETS))),
+    ParamSpec("LPV_EST", _I, 0, 0, 1, "", "State source", _C,
+              ((0, "HIL_STATE_QUATERNION (full state)"), (1, "complementary filter on HIL_SENSOR"))),
+    ParamSpec("LPV_CF_TAU", _F, 0.5, 0.01, 10.0, "s", "Complementary filter time constant (tilt and altitude)", _C),
+    ParamSpec("LPV_PLANT_TO", _F, 0.5, 0.05, 10.0, "s",
+              "Plant data timeout: no HIL_SENSOR/HIL_STATE_QUATERNION for this long = plant lost"),
+    # --- reference limits ------------------------------------------------------------------
+    ParamSpec("LPV_TILT_MAX", _F, 35.0, 1.0, 60.0, "deg", "Largest roll/pitch setpoint accepted (larger are clipped)"),
+    ParamSpec("LPV_YAWR_MAX", _F, 60.0, 1.0, 360.0, "deg/s", "Largest yaw-rate feed-forward accepted"),
+    ParamSpec("MPC_Z_VEL_MAX_UP", _F, 3.0, 0.1, 8.0, "m/s", "Largest climb rate (offboard thrust 1.0 = this)"),
+    ParamSpec("MPC_Z_VEL_MAX_DN", _F, 1.5, 0.1, 4.0, "m/s", "Largest descent rate (offboard thrust 0.0 = this)"),
+    ParamSpec("MPC_TKO_SPEED", _F, 1.5, 0.1, 5.0, "m/s", "Takeoff climb rate"),
+    ParamSpec("MPC_LAND_SPEED", _F, 0.7, 0.1, 3.0, "m/s", "Landing descent rate"),
+    ParamSpec("LPV_ALT_MAX", _F, 50.0, 1.0, 500.0, "m", "Largest altitude setpoint above home accepted"),
+    # --- missions, land detection, failsafes ---------------------------------------------------
+    ParamSpec("MIS_TAKEOFF_ALT", _F, 2.5, 0.3, 100.0, "m", "Takeoff altitude above home"),
+    ParamSpec("COM_OF_LOSS_T", _F, 1.0, 0.1, 60.0, "s", "Offboard setpoint timeout (entry and loss)"),
+    ParamSpec("COM_OBL_ACT", _I, 0, 0, 1, "", "Action on offboard loss", _R, ((0, "land"), (1, "hold"))),
+    ParamSpec("COM_DISARM_LAND", _F, 2.0, 0.0, 20.0, "s", "Disarm this long after touchdown (0: at once)"),
+    ParamSpec("COM_DISARM_PRFLT", _F, 10.0, 0.0, 60.0, "s",
+              "Disarm when armed this long without taking off (0: never)"),
+    ParamSpec("LNDMC_TRIG_TIME", _F, 1.0, 0.1, 10.0, "s", "Land detector: time near ground and still"),
+    ParamSpec("LNDMC_ALT_MAX", _F, 0.3, 0.05, 5.0, "m", "Land detector: altitude above home counted as ground"),
+    ParamSpec("LNDMC_Z_VEL_MAX", _F, 0.15, 0.01, 2.0, "m/s", "Land detector: vertical speed counted as still"),
+    ParamSpec("MIS_TKO_ACC_RAD", _F, 0.15, 0.01, 2.0, "m", "Takeoff done when this close to the takeoff altitude"),
+)
+
+BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
+if len(BY_NAME) != len(PARAMS):  # pragma: no cover - a table error, caught at import
+    raise ValueError("duplicate parameter names in PARAMS")
+INDEX: dict[str, int] = {p.name: i for i, p in enumerate(PARAMS)}
+
+
+def spec(name: str) -> ParamSpec:
+    return BY_NAME[name]

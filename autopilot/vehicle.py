@@ -1,0 +1,507 @@
+"""The vehicle: the shell that joins links, parameters, commander, estimator, gains and the
+controller (PX4's module layer around pure cores).
+
+It owns no loop: `autopilot.main` calls `poll_plant`, `poll_gcs`, `control_step` (real time)
+and `service` from its scheduler. In lockstep the control step runs inside `poll_plant`, once
+per HIL_SENSOR, answered by exactly one HIL_ACTUATOR_CONTROLS.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.clock import LockstepClock, RealtimeClock
+from autopilot.commander.commander import Commander, GuidanceKind, Observation, Severity, Decision, Verdict
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
+from autopilot.estimator import (ComplementaryEstimator, EstimatorKind, FullStateEstimator, GeodeticOrigin,
+                                 SampleRejection, SensorSample, StateSample, check_quaternion)
+from autopilot.gains import DesignKey, DesignManager
+from autopilot.mavlink import params_protocol, router, telemetry
+from autopilot.mavlink.faults import FaultCounter, InputFault
+from autopilot.mavlink.link import Link, LinkMode
+from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, parse_attitude_target,
+                                         parse_position_target)
+from autopilot.mavlink.streams import STREAMABLE, StreamScheduler
+from autopilot.params.store import ParamStore
+from autopilot.params.table import ParamGroup, ParamSpec
+from quadrotor.frames import euler_zyx_from_quat, quat_from_euler_zyx
+from quadrotor.vehicle import VehicleParams
+
+log = logging.getLogger(__name__)
+
+# Default geodetic origin when the plant gives none (PX4 SITL's default home).
+DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+HIL_LOCKSTEP_FLAG = getattr(mavlink, "HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP", 1)
+PARAM_BUDGET_PER_TICK = 10
+STATS_WINDOW_US = 1_000_000
+
+
+@dataclass
+class LoopMeter:
+    """Loop timing in vehicle time (rate, jitter) and compute time (wall)."""
+
+    period_us: float
+    steps: int = 0
+    last_step_us: int | None = None
+    window_start_us: int = 0
+    window_steps: int = 0
+    rate_hz: float = 0.0
+    jitter_max_us: float = 0.0
+    compute_sum_us: float = 0.0
+    compute_max_us: float = 0.0
+    compute_n: int = 0
+
+    def record(self, t_us: int, compute_us: float) -> None:
+        if self.last_step_us is not None:
+            self.jitter_max_us = max(self.jitter_max_us, abs((t_us - self.last_step_us) - self.period_us))
+        else:
+            self.window_start_us = t_us
+        self.last_step_us = t_us
+        self.steps += 1
+        self.window_steps += 1
+        if t_us - self.window_start_us >= STATS_WINDOW_US:
+            self.rate_hz = (self.window_steps - 1) * 1e6 / (t_us - self.window_start_us) if self.window_steps > 1 else 0.0
+            self.window_start_us, self.window_steps = t_us, 1
+        self.compute_sum_us += compute_us
+        self.compute_n += 1
+        self.compute_max_us = max(self.compute_max_us, compute_us)
+
+    def stats(self, overruns: int) -> telemetry.LoopStats:
+        mean = self.compute_sum_us / self.compute_n if self.compute_n else 0.0
+        load = int(1000 * mean / self.period_us) if self.period_us > 0 else 0
+        return telemetry.LoopStats(self.steps, self.rate_hz, self.jitter_max_us, overruns, mean,
+                                   self.compute_max_us, load)
+
+
+@dataclass
+class VehicleConfig:
+    sysid: int = 1
+    compid: int = 1
+    lockstep: bool = True
+    vehicle_params: VehicleParams = field(default_factory=VehicleParams)
+    flight_log: Path | None = None
+
+
+ControllerFactory = Callable[[int, Any, VehicleParams, Any, float], Any]
+
+
+def default_controller_factory(scheme: int, design: Any, vehicle: VehicleParams, limits: Any, loop_hz: float):
+    from autopilot.control.factory import make_controller
+
+    return make_controller(scheme, design, vehicle, limits, loop_hz)
+
+
+def reference_limits_from_params(p: ParamStore):
+    from autopilot.control.limits import ReferenceLimits
+
+    return ReferenceLimits().replace(max_tilt_rad=math.radians(p["LPV_TILT_MAX"]),
+                                     max_climb_rate_m_s=max(p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]))
+
+
+class Vehicle:
+    def __init__(self, config: VehicleConfig, params: ParamStore, gcs_links: list[Link], plant_link: Link | None,
+                 designs: DesignManager, controller_factory: ControllerFactory = default_controller_factory,
+                 wall_us: Callable[[], int] = lambda: time.monotonic_ns() // 1000) -> None:
+        self.config = config
+        self.sysid, self.compid = config.sysid, config.compid
+        self.params = params
+        self._gcs_links = gcs_links
+        self.plant_link = plant_link
+        self.designs = designs
+        self._controller_factory = controller_factory
+        self._wall_us = wall_us
+        timeout_us = int(params["LPV_PLANT_TO"] * 1e6)
+        self.clock: LockstepClock | RealtimeClock = (LockstepClock(wall_us(), timeout_us) if config.lockstep
+                                                    else RealtimeClock(wall_us()))
+        self.commander = Commander(self.now_us, params)
+        self.faults = FaultCounter()
+        self.streams: dict[int, StreamScheduler] = {id(l): StreamScheduler(l.mode) for l in gcs_links}
+        self.plant_streams = StreamScheduler(LinkMode.PLANT)
+        self.param_queues: dict[Link, list[int]] = {}
+        self._after_ack: list[tuple[Link, Any]] = []
+        self.estimator = self._make_estimator()
+        self.sensor: SensorSample | None = None
+        self.last_plant_us: int | None = None
+        self.controller = None
+        self.controller_error = ""
+        self.output: ControlOutput | None = None
+        self.controls = np.zeros(4)
+        self._was_armed = False
+        self.offboard = OffboardSetpoint()
+        self.setpoint = AttitudeAltitudeSetpoint()
+        self.meter = LoopMeter(1e6 / params["LPV_RATE_HZ"])
+        self.overruns = 0
+        self.rho_outside_steps = 0
+        self.armed_steps = 0
+        self.sensor_steps = 0
+        self._log_file = open(config.flight_log, "w") if config.flight_log else None
+        params.add_veto(self._veto)
+        params.add_listener(self._on_param_change)
+
+    # ---- construction ---------------------------------------------------------------------
+    def _make_estimator(self):
+        if int(self.params["LPV_EST"]) == EstimatorKind.COMPLEMENTARY:
+            return ComplementaryEstimator(self.params["LPV_CF_TAU"])
+        return FullStateEstimator()
+
+    def start(self) -> str | None:
+        """Start-up: load or synthesise the gains for the active parameters (blocking) and build
+        the controller. Returns an error text when the vehicle cannot fly yet (it still runs)."""
+        err = self.designs.load_blocking(DesignKey.from_params(self.params))
+        if err is None:
+            self._rebuild_controller()
+        else:
+            self.statustext(Severity.ERROR, "Gains unavailable: " + err[:30])
+        for w in self.params.load_warnings:
+            self.statustext(Severity.WARNING, w[:50])
+        return err or (self.controller_error or None)
+
+    def _rebuild_controller(self) -> None:
+        design = self.designs.active_design
+        if design is None:
+            self.controller, self.controller_error = None, "no verified design"
+            return
+        try:
+            self.controller = self._controller_factory(int(self.params["LPV_SCHEME"]), design,
+                                                       self.config.vehicle_params,
+                                                       reference_limits_from_params(self.params),
+                                                       float(self.params["LPV_RATE_HZ"]))
+            self.controller_error = ""
+        except Exception as exc:  # the controller package missing or refusing the design
+            self.controller, self.controller_error = None, f"{type(exc).__name__}: {exc}"
+            log.warning("controller unavailable: %s", self.controller_error)
+
+    # ---- parameters --------------------------------------------------------------------------
+    def _veto(self, spec: ParamSpec, value: float) -> str | None:
+        if spec.group is not ParamGroup.RUNTIME and self.commander.armed:
+            return "refused while armed"
+        return None
+
+    def _on_param_change(self, spec: ParamSpec, value: float) -> None:
+        if spec.name == "LPV_PLANT_TO" and isinstance(self.clock, LockstepClock):
+            self.clock.plant_timeout_us = int(value * 1e6)
+        if spec.group is ParamGroup.DESIGN:
+            key = DesignKey.from_params(self.params)
+            self.meter.period_us = 1e6 / self.params["LPV_RATE_HZ"]
+            if self.designs.verified_for(key):
+                self._rebuild_controller()
+            elif self.designs.request(key):
+                self.statustext(Severity.INFO, "Gains: designing for new parameters")
+        elif spec.group is ParamGroup.CONTROLLER:
+            if spec.name in ("LPV_EST", "LPV_CF_TAU"):
+                self.estimator = self._make_estimator()
+            self._rebuild_controller()
+
+    def gains_verified(self) -> bool:
+        return self.designs.verified_for(DesignKey.from_params(self.params))
+
+    # ---- links ---------------------------------------------------------------------------------
+    def gcs_links(self) -> list[Link]:
+        return self._gcs_links
+
+    def streams_for(self, link: Link) -> StreamScheduler:
+        return self.streams[id(link)]
+
+    def now_us(self) -> int:
+        return self.clock.now(self._wall_us())
+
+    def statustext(self, severity: Severity, text: str) -> None:
+        msg = telemetry.statustext(severity, text)
+        for link in self._gcs_links:
+            link.send(msg)
+
+    def queue_param_list(self, link: Link) -> None:
+        self.param_queues[link] = list(range(len(self.params.specs)))
+
+    def bad_command(self, req, reason: str) -> Decision:
+        self.faults.record(InputFault.BAD_COMMAND, reason[:43])
+        self.statustext(Severity.ERROR, reason)
+        return Decision(Verdict.DENIED, reason)
+
+    def home_alt_amsl_m(self) -> float:
+        return self.origin().alt_amsl_m
+
+    def origin(self) -> GeodeticOrigin:
+        est = self.estimator.horizontal if isinstance(self.estimator, ComplementaryEstimator) else self.estimator
+        return est.origin or DEFAULT_ORIGIN
+
+    def send_requested_message(self, msg_id: int, link: Link, after_ack: bool = False) -> bool:
+        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            msgs = [telemetry.autopilot_version(self.sysid)]
+        elif msg_id == mavlink.MAVLINK_MSG_ID_PARAM_VALUE:
+            return False
+        else:
+            name = next((n for n, i in STREAMABLE.items() if i == msg_id), None)
+            if name is None:
+                return False
+            msgs = telemetry.BUILDERS[name](self.frame())
+            if not msgs:
+                return False
+        for m in msgs:
+            if after_ack:
+                self._after_ack.append((link, m))
+            else:
+                link.send(m)
+        return True
+
+    def flush_after_ack(self, link: Link) -> None:
+        pending, self._after_ack = self._after_ack, []
+        for target, msg in pending:
+            target.send(msg)
+        self._flush_notices()
+
+    def _flush_notices(self) -> None:
+        for notice in self.commander.drain_notices():
+            self.statustext(notice.severity, notice.text)
+        for text in self.faults.drain_reports():
+            self.statustext(Severity.WARNING, text)
+
+    # ---- input ---------------------------------------------------------------------------------
+    def poll_gcs(self, max_chunks: int = 32) -> None:
+        for link in self._gcs_links:
+            before = link.counters.bad_frames
+            for msg in link.poll(max_chunks):
+                router.route(self, link, msg, router.GCS_HANDLERS)
+            self.faults.record(InputFault.BAD_FRAME, n=link.counters.bad_frames - before)
+        self._flush_notices()
+
+    def poll_plant(self, max_chunks: int = 64) -> int:
+        """Read plant messages; in lockstep run one control step per HIL_SENSOR. Returns steps run."""
+        link = self.plant_link
+        if link is None:
+            return 0
+        steps = 0
+        before = link.counters.bad_frames
+        for msg in link.poll(max_chunks):
+            mtype = msg.get_type()
+            if mtype == "HIL_STATE_QUATERNION":
+                self._on_hil_state(msg)
+            elif mtype == "HIL_SENSOR":
+                if self._on_hil_sensor(msg) and self.config.lockstep:
+                    self.control_step()
+                    steps += 1
+            elif mtype.startswith("UNKNOWN_"):
+                self.faults.record(InputFault.UNKNOWN_MESSAGE)
+        self.faults.record(InputFault.BAD_FRAME, n=link.counters.bad_frames - before)
+        return steps
+
+    def _plant_time_us(self, time_usec: int) -> int:
+        if isinstance(self.clock, LockstepClock):
+            return self.clock.on_sensor(int(time_usec), self._wall_us())
+        return self.now_us()
+
+    def _on_hil_state(self, msg) -> None:
+        t = self._plant_time_us(msg.time_usec)
+        q_raw = np.array(msg.attitude_quaternion, dtype=float)
+        _, why, normalised = check_quaternion(q_raw)
+        sample = StateSample(t, q_raw, np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed], float),
+                             msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
+                             np.array([msg.vx, msg.vy, msg.vz], float) * 0.01)
+        rejection = self.estimator.on_state(sample)
+        if rejection is not None:
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
+            return
+        if normalised:
+            self.faults.record(InputFault.SANITISED_PLANT_SAMPLE)
+        if isinstance(self.estimator, FullStateEstimator):
+            self.last_plant_us = t
+
+    def _on_hil_sensor(self, msg) -> bool:
+        t = self._plant_time_us(msg.time_usec)
+        sample = SensorSample(t, np.array([msg.xacc, msg.yacc, msg.zacc], float),
+                              np.array([msg.xgyro, msg.ygyro, msg.zgyro], float),
+                              np.array([msg.xmag, msg.ymag, msg.zmag], float), float(msg.pressure_alt))
+        rejection = self.estimator.on_sensor(sample)
+        if rejection is not None:
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
+            if self.config.lockstep:
+                self._send_actuators(t)  # lockstep: every HIL_SENSOR is answered, even a bad one
+            return False
+        self.sensor = sample
+        if isinstance(self.estimator, ComplementaryEstimator):
+            self.last_plant_us = t
+        self.sensor_steps += 1
+        return True
+
+    def on_attitude_target(self, msg) -> None:
+        res = parse_attitude_target(self.offboard, tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate,
+                                    msg.body_yaw_rate), float(msg.thrust), int(msg.type_mask), self._limits())
+        self._take_offboard(res, int(msg.type_mask))
+
+    def on_position_target(self, msg) -> None:
+        res = parse_position_target(self.offboard, self.now_us(), int(msg.coordinate_frame), int(msg.type_mask),
+                                    float(msg.z), float(msg.vz), float(msg.yaw), self._limits())
+        self._take_offboard(res, None)
+
+    def _take_offboard(self, res, attitude_mask: int | None) -> None:
+        if res.setpoint is None:
+            assert res.rejection is not None
+            self.faults.record(InputFault.BAD_SETPOINT, res.rejection.value)
+            return
+        for fix in res.sanitised:
+            self.faults.record(InputFault.SANITISED_SETPOINT, fix.value)
+        self.offboard = res.setpoint
+        if attitude_mask is not None:
+            self._attitude_mask = attitude_mask
+        self.commander.offboard_setpoint_received()
+
+    def _limits(self) -> OffboardLimits:
+        p = self.params
+        return OffboardLimits(math.radians(p["LPV_TILT_MAX"]), math.radians(p["LPV_YAWR_MAX"]),
+                              p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["LPV_ALT_MAX"])
+
+    # ---- the control step -------------------------------------------------------------------------
+    def state(self) -> VehicleState | None:
+        return self.estimator.state
+
+    def plant_alive(self, now_us: int) -> bool:
+        return self.last_plant_us is not None and now_us - self.last_plant_us <= int(self.params["LPV_PLANT_TO"] * 1e6)
+
+    def estimator_valid(self, now_us: int) -> bool:
+        if self.state() is None or not self.plant_alive(now_us):
+            return False
+        if isinstance(self.estimator, ComplementaryEstimator):
+            return self.estimator.converged
+        return True
+
+    def observe(self, now_us: int) -> None:
+        s = self.state()
+        alt = climb = psi = 0.0
+        if s is not None:
+            alt, climb = -float(s.pos_ned_m[2]), -float(s.vel_ned_m_s[2])
+            psi = euler_zyx_from_quat(s.q_ned_frd)[2]
+        self.commander.observe(Observation(alt, climb, psi, self.plant_alive(now_us), self.estimator_valid(now_us),
+                                           self.gains_verified(), self.controller is not None))
+
+    def _compose_setpoint(self, now_us: int) -> AttitudeAltitudeSetpoint:
+        g = self.commander.guidance()
+        if g.kind is GuidanceKind.OFFBOARD:
+            o = self.offboard
+            fresh_alt = (o.altitude_m is not None and o.altitude_time_us is not None
+                         and now_us - o.altitude_time_us <= int(self.params["COM_OF_LOSS_T"] * 1e6))
+            psi = g.psi_rad if o.psi_rad is None else o.psi_rad
+            return AttitudeAltitudeSetpoint(o.phi_rad, o.theta_rad, psi, o.altitude_m if fresh_alt else None,
+                                            0.0 if fresh_alt else o.climb_rate_m_s, o.body_rate_ff_rad_s)
+        if g.kind is GuidanceKind.LAND:
+            return AttitudeAltitudeSetpoint(0.0, 0.0, g.psi_rad, None, g.climb_rate_m_s)
+        return AttitudeAltitudeSetpoint(0.0, 0.0, g.psi_rad, g.altitude_m, 0.0)
+
+    def control_step(self) -> None:
+        """One control period: commander, setpoint, controller, HIL_ACTUATOR_CONTROLS."""
+        now = self.now_us()
+        self.observe(now)
+        state = self.state()
+        armed = self.commander.armed
+        t0 = time.perf_counter_ns()
+        if armed and state is not None and self.controller is not None:
+            sp = self._compose_setpoint(now)
+            if not self._was_armed:
+                self.controller.reset(state, sp)
+                self.rho_outside_steps = self.armed_steps = 0
+            self.setpoint = sp
+            out = self.controller.step(state, sp)
+            self.output = out
+            omega = np.nan_to_num(np.asarray(out.rotor_omega_cmd_rad_s, float), nan=0.0)
+            self.controls = np.clip(omega / self.config.vehicle_params.omega_max_rad_s, 0.0, 1.0)
+            self.armed_steps += 1
+            self.rho_outside_steps += bool(out.rho_outside_box)
+            self._log_step(now, state, sp, omega)
+        else:
+            self.controls = np.zeros(4)
+        self._was_armed = armed and self.controller is not None
+        self.meter.record(now, (time.perf_counter_ns() - t0) / 1000.0)
+        self._send_actuators(state.time_us if state is not None and self.config.lockstep else now)
+
+    def _send_actuators(self, time_us: int) -> None:
+        if self.plant_link is None:
+            return
+        mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.commander.armed else 0)
+        controls = [float(c) for c in self.controls] + [0.0] * 12
+        flags = HIL_LOCKSTEP_FLAG if self.config.lockstep else 0
+        self.plant_link.send(mavlink.MAVLink_hil_actuator_controls_message(int(time_us), controls, mode, flags))
+
+    def _log_step(self, now: int, s: VehicleState, sp: AttitudeAltitudeSetpoint, omega: np.ndarray) -> None:
+        if self._log_file is None:
+            return
+        row = {"t_us": now, "mode": self.commander.mode.name,
+               "sp": [sp.phi_rad, sp.theta_rad, sp.psi_rad, sp.altitude_m, sp.climb_rate_m_s,
+                      list(sp.body_rate_ff_rad_s) if sp.body_rate_ff_rad_s is not None else None],
+               "q": [float(v) for v in s.q_ned_frd], "pos": [float(v) for v in s.pos_ned_m],
+               "vel": [float(v) for v in s.vel_ned_m_s], "omega_cmd": [float(v) for v in omega]}
+        self._log_file.write(json.dumps(row) + "\n")
+
+    # ---- housekeeping ------------------------------------------------------------------------------
+    def frame(self) -> telemetry.TelemetryFrame:
+        now = self.now_us()
+        s = self.state()
+        out = self.output if self.commander.armed else None
+        o = self.offboard
+        if self.commander.mode.name == "OFFBOARD":
+            q_t = o.q_ned_frd
+            rates = o.body_rate_ff_rad_s or (0.0, 0.0, 0.0)
+            thrust = o.thrust
+        else:
+            sp = self.setpoint
+            q_t = tuple(float(v) for v in quat_from_euler_zyx(sp.phi_rad, sp.theta_rad, sp.psi_rad))
+            rates, thrust = (0.0, 0.0, 0.0), 0.5
+        plant_ok = self.plant_alive(now)
+        return telemetry.TelemetryFrame(
+            time_us=now, unix_time_us=time.time_ns() // 1000, armed=self.commander.armed,
+            mode=self.commander.mode, system_status=self.commander.system_status,
+            landed_state=self.commander.landed_state, state=s, origin=self.origin() if s is not None else None,
+            sensor=self.sensor, attitude_target_q=q_t, attitude_target_rates=tuple(rates),
+            attitude_target_thrust=thrust, attitude_target_mask=getattr(self, "_attitude_mask", 0),
+            rotor_cmd_norm=tuple(float(c) for c in self.controls),
+            rotor_cmd_rad_s=tuple(float(c) * self.config.vehicle_params.omega_max_rad_s for c in self.controls),
+            rho=tuple(float(r) for r in out.rho) if out is not None else (0.0,) * 8,
+            rho_outside_box=bool(out.rho_outside_box) if out is not None else False,
+            rho_outside_fraction=self.rho_outside_steps / self.armed_steps if self.armed_steps else 0.0,
+            x_ref=tuple(float(v) for v in out.x_ref) if out is not None else (0.0,) * 12,
+            loop=self.meter.stats(self.overruns), bad_frames=self.faults.counts[InputFault.BAD_FRAME],
+            rejected_inputs=self.faults.total - self.faults.counts[InputFault.BAD_FRAME],
+            sensors_healthy=plant_ok, control_healthy=self.controller is not None and self.gains_verified())
+
+    def service(self) -> None:
+        """Streams, queued parameters, design jobs, notices; bounded work per call."""
+        now = self.now_us()
+        if not self.config.lockstep or not self.plant_alive(now):
+            self.observe(now)  # commander timeouts also run without control steps
+        done = self.designs.poll()
+        if done is not None:
+            key, swapped, text = done
+            if swapped and key == DesignKey.from_params(self.params):
+                self._rebuild_controller()
+            self.statustext(Severity.INFO if swapped else Severity.ERROR, text[:50])
+            if not self.gains_verified():
+                self.designs.request(DesignKey.from_params(self.params))
+        frame = None
+        for link in self._gcs_links:
+            due = self.streams[id(link)].due(now)
+            if not due:
+                continue
+            if frame is None:
+                frame = self.frame()
+            for name in due:
+                for msg in telemetry.BUILDERS[name](frame):
+                    link.send(msg)
+        if self.plant_link is not None and self.plant_streams.due(now):
+            self.plant_link.send(telemetry.heartbeat(frame or self.frame())[0])
+        params_protocol.flush_param_lists(self, PARAM_BUDGET_PER_TICK)
+        self._flush_notices()
+
+    def close(self) -> None:
+        if self._log_file is not None:
+            self._log_file.close()
+        self.designs.close()
+        for link in self._gcs_links:
+            link.close()
+        if self.plant_link is not None:
+            self.plant_link.close()

@@ -15,14 +15,18 @@ exactly e' = (A_aug(rho) + B_AUG K(rho)) e (4.14: the affine term c and everythi
 on the reference cancel), whatever V does: the error model is exact, not a linearisation.
 
 V is the trajectory planner's output (thesis Fig. 4.3). The thesis drives the reference model
-open loop; then any difference between the measured and the reference model's own rho makes the
+open loop; then any difference between the measured rho and the reference model's own makes the
 (marginally stable) reference model drift from r(t), which is the periodic error the thesis
-reports. Here the planner closes a computed-torque loop on the reference model's own state:
+reports. Here the planner closes a computed-torque loop on the reference model, inverting the
+reference model exactly as it is scheduled (on the measured rho):
 
     a_des = x_ref'' + k_d (x_ref' - x̂') + k_p (x_ref - x̂)     (per channel)
-    û = f⁻¹(x̂, a_des),   V = (û - a x̂u) / (1 - a)             (one-period prefilter inverse)
+    x̂u_des = B4(rho)⁻¹ (a_des - A4(rho) x̂ - c4)               (acceleration rows of A, B, c)
+    V = (x̂u_des - a x̂u) / (1 - a)                             (one-period prefilter inverse)
 
-The reference model is integrated with RK4 over the period, rho held (zero-order hold).
+so x̂ follows x_ref with the (critically damped) PD dynamics whatever the plant does, while the
+plant follows x̂ through the exact error model. The reference model is integrated over the period with
+rho held (zero-order hold): the prefilter exactly, x by RK4 (`integrate_period`).
 """
 from __future__ import annotations
 
@@ -30,7 +34,10 @@ import numpy as np
 
 from autopilot.control.loop import LpvLoop
 from autopilot.control.reference import wrap_pi
-from autopilot.lpv.model import B_AUG, N_AUG, N_X
+from autopilot.lpv.model import IPHI_DOT, IPSI_DOT, ITHETA_DOT, IZ_DOT, N_AUG, N_X
+
+_ACC = np.array([IZ_DOT, IPHI_DOT, ITHETA_DOT, IPSI_DOT])
+MIN_OMEGA_SCHED_RAD_S = 1.0  # keeps B4(rho) invertible when a rotor command is 0
 
 
 class ModelReference(LpvLoop):
@@ -47,10 +54,7 @@ class ModelReference(LpvLoop):
         self._kd = 2.0 * w
         self.reference_model_state = np.zeros(N_AUG)
         self._a_des = np.zeros(4)
-        self._u_hat = np.zeros(4)
         self._v = np.zeros(4)
-        self._or_hat = 0.0
-        self._bv = np.zeros(N_AUG)
 
     def _reset_scheme(self, x: np.ndarray) -> None:
         self.reference_model_state[:N_X] = x
@@ -66,24 +70,48 @@ class ModelReference(LpvLoop):
             if c == 3:
                 dp = wrap_pi(dp)
             a_des[c] = ar[c] + self._kd[c] * (xr[2 * c] - xh[2 * c]) + self._kp[c] * dp
-        u_hat = self.inverse(xh, a_des, self._u_hat, self._or_hat)
-        self._or_hat = u_hat[1] + u_hat[3] - u_hat[0] - u_hat[2]
-        v = self.prefilter.input_for(u_hat, xuh, self._v)
+        rho_f = np.where(np.isfinite(rho), rho, 0.0)
+        np.maximum(rho_f[:4], MIN_OMEGA_SCHED_RAD_S, out=rho_f[:4])
+        rho_f[4] = max(rho_f[4], 0.05)
+        a = self.model.a_aug(rho_f)
+        drift = a[_ACC, :N_X] @ xh + self.model.c_aug[_ACC]
+        try:
+            u_des = np.linalg.solve(a[_ACC, N_X:], a_des - drift)
+        except np.linalg.LinAlgError:
+            u_des = self.u_ref.copy()
+        np.clip(u_des, 0.0, self.vehicle.omega_max_rad_s, out=u_des)
+        v = self.prefilter.input_for(u_des, xuh, self._v)
         e = self.aug_error(x, self.prefilter.xu, xh, xuh)
         w = v + self.schedule.feedback(rho_c, e)
         x_ref_aug = z.copy()
-        self._advance_reference_model(rho, v)
+        self._advance_reference_model(a, v)
         return w, x_ref_aug
 
-    def _advance_reference_model(self, rho: np.ndarray, v: np.ndarray) -> None:
-        """RK4 of x̂_aug' = A_aug(rho) x̂_aug + B_AUG V + c_aug over one period, rho held."""
-        rho_f = np.where(np.isfinite(rho), rho, 0.0)
-        a = self.model.a_aug(rho_f)
-        bv = B_AUG @ v + self.model.c_aug
+    def _advance_reference_model(self, a: np.ndarray, v: np.ndarray) -> None:
         z = self.reference_model_state
-        h = self.dt_s
-        k1 = a @ z + bv
-        k2 = a @ (z + 0.5 * h * k1) + bv
-        k3 = a @ (z + 0.5 * h * k2) + bv
-        k4 = a @ (z + h * k3) + bv
-        z += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x_next, xu_next = integrate_period(a[:N_X, :N_X], a[:N_X, N_X:], self.model.c, z[:N_X], z[N_X:], v,
+                                           self.prefilter.a, self.dt_s)
+        z[:N_X] = x_next
+        z[N_X:] = xu_next
+
+
+def integrate_period(a8: np.ndarray, b8: np.ndarray, c8: np.ndarray, x: np.ndarray, xu: np.ndarray,
+                     w: np.ndarray, decay: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One period of x' = A x + B xu(t) + c with the prefilter solved exactly for w held.
+
+    xu(t) = w + (xu - w) e^{-100 t} (3.42–3.46, zero-order hold); x by RK4 with that xu(t).
+    `decay` = e^{-100 dt}. Linear in (x, xu, w, c), so two systems integrated with the same A, B
+    have a difference that obeys the same linear recursion exactly (the scheme-2 error model).
+    """
+    half = np.sqrt(decay)
+    d0 = xu - w
+    u0 = xu
+    uh = w + half * d0
+    u1 = w + decay * d0
+    bu0, buh, bu1 = b8 @ u0 + c8, b8 @ uh + c8, b8 @ u1 + c8
+    h = dt_s
+    k1 = a8 @ x + bu0
+    k2 = a8 @ (x + 0.5 * h * k1) + buh
+    k3 = a8 @ (x + 0.5 * h * k2) + buh
+    k4 = a8 @ (x + h * k3) + bu1
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u1

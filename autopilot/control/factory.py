@@ -1,0 +1,57 @@
+"""Build one of the three LPV attitude/altitude controllers from a verified gain design."""
+from __future__ import annotations
+
+from autopilot.control.feedback_feedforward import FeedbackFeedforward
+from autopilot.control.interface import AttitudeAltitudeController
+from autopilot.control.limits import ReferenceLimits
+from autopilot.control.loop import LpvLoop
+from autopilot.control.model_matching import ModelMatching
+from autopilot.control.model_reference import ModelReference
+from autopilot.control.reference import Trajectory
+from autopilot.lpv.model import LpvModel
+from autopilot.lpv.polytope import Polytope
+from quadrotor.vehicle import VehicleParams
+
+SCHEMES: dict[int, type[LpvLoop]] = {1: FeedbackFeedforward, 2: ModelReference, 3: ModelMatching}
+
+
+class UnknownScheme(ValueError):
+    """The scheme number is not 1, 2 or 3."""
+
+
+def make_controller(
+    scheme: int,
+    design,
+    vehicle: VehicleParams,
+    limits: ReferenceLimits,
+    loop_hz: float,
+    *,
+    trajectory: Trajectory | None = None,
+) -> AttitudeAltitudeController:
+    """The controller of thesis scheme 1 (4.12), 2 (4.13–4.14) or 3 (4.15–4.16).
+
+    Parameters
+    ----------
+    scheme : 1 feedback + feed-forward, 2 model reference, 3 model reference with model matching
+    design : a verified gain design (`autopilot.lpv.design.VerifiedDesign`: `.schedule` with
+        `feedback(rho, e_aug)`, `.box` or `.schedule.polytope`)
+    vehicle : the controller's vehicle parameters (the design model's)
+    limits : reference generator limits
+    loop_hz : control rate [Hz]
+    trajectory : optional analytic reference r(t) (then setpoints are ignored)
+    """
+    try:
+        cls = SCHEMES[int(scheme)]
+    except (KeyError, TypeError, ValueError):
+        raise UnknownScheme(f"scheme must be 1, 2 or 3, got {scheme!r}") from None
+    schedule = design.schedule
+    polytope = polytope_of(design)
+    return cls(schedule, polytope, LpvModel(vehicle), vehicle, limits, loop_hz, trajectory=trajectory)
+
+
+def polytope_of(design) -> Polytope:
+    """The scheduling polytope of a design (its schedule's, else one built on its box)."""
+    poly = getattr(design.schedule, "polytope", None)
+    if poly is None:
+        poly = Polytope(design.box)
+    return poly

@@ -168,7 +168,7 @@ def parse_hostport(text: str, default_host: str = "127.0.0.1") -> tuple[str, int
     return host or default_host, port_i
 
 
-@dataclass
+@dataclass(eq=False)
 class Link:
     """One MAVLink endpoint: transport, codec (MAVLink 2, our sysid/compid) and counters."""
 

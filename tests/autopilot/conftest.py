@@ -1,0 +1,162 @@
+"""Helpers for the autopilot tests: start `lpv-autopilot` (and `lpv-sitl`) as real processes on
+loopback with free ports, and a pymavlink ground station with bounded receive loops."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+ROOT = Path(__file__).resolve().parents[2]
+START_TIMEOUT_S = 120.0  # a first gain synthesis may take a while
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Process:
+    """A child process started by a test, stopped by its PID only."""
+
+    def __init__(self, argv: list[str], ready_prefix: str | None, timeout_s: float = START_TIMEOUT_S):
+        self.argv = argv
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.info: dict = {}
+        if ready_prefix is not None:
+            deadline = time.monotonic() + timeout_s
+            while time.monotonic() < deadline:
+                line = self.proc.stdout.readline()
+                if not line:
+                    break
+                if line.startswith(ready_prefix):
+                    rest = line[len(ready_prefix):].strip()
+                    self.info = json.loads(rest) if rest.startswith("{") else {"line": rest}
+                    return
+            self.stop()
+            raise RuntimeError(f"{argv[:3]} did not get ready: {self.proc.stderr.read()[-2000:]}")
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> int | None:
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=10)
+        for f in (self.proc.stdout, self.proc.stderr):
+            try:
+                f.close()
+            except Exception:
+                pass
+        return self.proc.returncode
+
+
+class Autopilot(Process):
+    def __init__(self, tmp_path: Path, gcs_port: int, offboard_port: int | None = None, plant_port: int | None = None,
+                 extra: list[str] | None = None, params_file: Path | None = None):
+        self.params_file = params_file or tmp_path / "params.json"
+        argv = [sys.executable, "-m", "autopilot.main", "--gcs", f"0:127.0.0.1:{gcs_port}",
+                "--params-file", str(self.params_file), "--max-wall-s", "600"]
+        argv += ["--offboard", f"0:127.0.0.1:{offboard_port}"] if offboard_port else ["--no-offboard"]
+        argv += ["--plant", f"127.0.0.1:{plant_port}"] if plant_port else ["--plant", f"127.0.0.1:{free_udp_port()}"]
+        super().__init__(argv + (extra or []), "READY ")
+
+    @property
+    def ports(self) -> dict:
+        return self.info["ports"]
+
+
+class Gcs:
+    """A pymavlink ground station listening on `port` (the autopilot streams to it)."""
+
+    def __init__(self, port: int, sysid: int = 255, compid: int = 190):
+        self.port = port
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=sysid,
+                                               source_component=compid, dialect="common")
+        self.mav = self.conn.mav
+
+    def recv(self, types=None, timeout_s: float = 3.0, condition=None):
+        """First message of `types` (str or list) matching `condition` within `timeout_s`, else None."""
+        if isinstance(types, str):
+            types = [types]
+        deadline = time.monotonic() + timeout_s
+        for _ in range(200000):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            msg = self.conn.recv_match(type=types, blocking=True, timeout=min(left, 0.2))
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            if condition is None or condition(msg):
+                return msg
+        return None
+
+    def collect(self, duration_s: float, types=None) -> list:
+        if isinstance(types, str):
+            types = [types]
+        out = []
+        deadline = time.monotonic() + duration_s
+        for _ in range(500000):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            msg = self.conn.recv_match(type=types, blocking=True, timeout=min(left, 0.1))
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                out.append(msg)
+        return out
+
+    def drain(self) -> None:
+        for _ in range(100000):
+            if self.conn.recv_match(blocking=False) is None:
+                break
+
+    def command(self, command: int, *params: float, target=(1, 1), confirmation: int = 0, timeout_s: float = 3.0):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.mav.command_long_send(target[0], target[1], command, confirmation, *p)
+        return self.recv("COMMAND_ACK", timeout_s, lambda m: m.command == command)
+
+    def statustexts(self, duration_s: float) -> list[str]:
+        return [m.text for m in self.collect(duration_s, "STATUSTEXT")]
+
+    def heartbeat(self):
+        return self.recv("HEARTBEAT", 3.0, lambda m: m.get_srcSystem() == 1)
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+@pytest.fixture
+def gcs_port() -> int:
+    return free_udp_port()
+
+
+@pytest.fixture
+def autopilot(tmp_path, gcs_port):
+    ap = Autopilot(tmp_path, gcs_port)
+    yield ap
+    ap.stop()
+
+
+@pytest.fixture
+def gcs(autopilot, gcs_port):
+    g = Gcs(gcs_port)
+    assert g.heartbeat() is not None, "no HEARTBEAT from the autopilot"
+    yield g
+    g.close()

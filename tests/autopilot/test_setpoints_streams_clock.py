@@ -1,0 +1,104 @@
+"""Offboard setpoint parsing, stream scheduling and the clocks (pure parts)."""
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.clock import DeadlineSchedule, LockstepClock
+from autopilot.mavlink.link import LinkMode
+from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, Rejection, Sanitised,
+                                         parse_attitude_target, parse_position_target)
+from autopilot.mavlink.streams import STREAMABLE, StreamScheduler
+from quadrotor.frames import quat_from_euler_zyx
+
+LIM = OffboardLimits(math.radians(35), math.radians(60), 3.0, 1.5, 50.0)
+NO_RATES = 1 | 2 | 4
+
+
+def test_attitude_target_gives_angles_and_thrust_as_climb_command():
+    q = quat_from_euler_zyx(0.1, -0.2, 0.3)
+    r = parse_attitude_target(OffboardSetpoint(), tuple(q), (0, 0, 0), 0.5, NO_RATES, LIM)
+    sp = r.setpoint
+    assert (sp.phi_rad, sp.theta_rad, sp.psi_rad) == pytest.approx((0.1, -0.2, 0.3))
+    assert sp.climb_rate_m_s == 0.0 and sp.body_rate_ff_rad_s is None and r.sanitised == ()
+    assert parse_attitude_target(sp, tuple(q), (0, 0, 0), 1.0, NO_RATES, LIM).setpoint.climb_rate_m_s == 3.0
+    assert parse_attitude_target(sp, tuple(q), (0, 0, 0), 0.0, NO_RATES, LIM).setpoint.climb_rate_m_s == -1.5
+
+
+def test_attitude_target_masks_keep_previous_values():
+    prev = OffboardSetpoint(phi_rad=0.2, climb_rate_m_s=1.0)
+    r = parse_attitude_target(prev, (math.nan,) * 4, (0.1, 0.2, 0.3), math.nan, 128 | 64, LIM)
+    assert r.rejection is None
+    assert r.setpoint.phi_rad == 0.2 and r.setpoint.climb_rate_m_s == 1.0
+    assert r.setpoint.body_rate_ff_rad_s == pytest.approx((0.1, 0.2, 0.3))
+    r = parse_attitude_target(prev, (1, 0, 0, 0), (0.1, math.nan, 0.3), 0.5, 2, LIM)  # pitch rate masked
+    assert r.setpoint.body_rate_ff_rad_s == pytest.approx((0.1, 0.0, 0.3))
+
+
+@pytest.mark.parametrize("q,thrust,why", [((math.nan, 0, 0, 0), 0.5, Rejection.NON_FINITE),
+                                          ((math.inf, 0, 0, 0), 0.5, Rejection.NON_FINITE),
+                                          ((0.1, 0, 0, 0), 0.5, Rejection.BAD_QUATERNION),
+                                          ((1, 0, 0, 0), math.nan, Rejection.NON_FINITE)])
+def test_bad_attitude_targets_are_rejected(q, thrust, why):
+    assert parse_attitude_target(OffboardSetpoint(), q, (0, 0, 0), thrust, NO_RATES, LIM).rejection is why
+
+
+def test_attitude_targets_are_sanitised():
+    r = parse_attitude_target(OffboardSetpoint(), (1.1, 0, 0, 0), (0, 0, 0), 1.7, NO_RATES, LIM)
+    assert set(r.sanitised) == {Sanitised.QUATERNION_NORMALISED, Sanitised.THRUST_CLIPPED}
+    assert r.setpoint.thrust == 1.0 and np.linalg.norm(r.setpoint.q_ned_frd) == pytest.approx(1.0)
+    q = quat_from_euler_zyx(1.2, 0, 0)
+    r = parse_attitude_target(OffboardSetpoint(), tuple(q), (0, 0, 0), 0.5, NO_RATES, LIM)
+    assert r.setpoint.phi_rad == pytest.approx(math.radians(35)) and Sanitised.TILT_CLIPPED in r.sanitised
+
+
+def test_position_target_z_only_masks():
+    r = parse_position_target(OffboardSetpoint(), 5, 1, 1531, -3.0, 0.0, 0.7, LIM)
+    assert r.setpoint.altitude_m == 3.0 and r.setpoint.altitude_time_us == 5 and r.setpoint.psi_rad is None
+    r = parse_position_target(OffboardSetpoint(), 5, 1, 507, -3.0, 0.0, 0.7, LIM)
+    assert r.setpoint.psi_rad == 0.7
+    assert parse_position_target(OffboardSetpoint(), 5, 1, 0, -3, 0, 0, LIM).rejection is Rejection.UNSUPPORTED_MASK
+    assert parse_position_target(OffboardSetpoint(), 5, 8, 1531, -3, 0, 0, LIM).rejection is Rejection.UNSUPPORTED_FRAME
+    assert parse_position_target(OffboardSetpoint(), 5, 1, 1531, math.nan, 0, 0, LIM).rejection is Rejection.NON_FINITE
+
+
+def test_stream_defaults_follow_px4_link_modes_and_intervals_change():
+    normal, onboard = StreamScheduler(LinkMode.NORMAL), StreamScheduler(LinkMode.ONBOARD)
+    att = STREAMABLE["ATTITUDE"]
+    assert normal.interval_us(att) == round(1e6 / 15) and onboard.interval_us(att) == 10000
+    counts = {}
+    for t in range(0, 2_000_000, 4000):  # 2 s at 250 Hz
+        for name in normal.due(t):
+            counts[name] = counts.get(name, 0) + 1
+    assert counts["HEARTBEAT"] == 2 and 29 <= counts["ATTITUDE"] <= 31
+    assert normal.set_interval(att, 20000)
+    n = sum("ATTITUDE" in normal.due(t) for t in range(2_000_000, 4_000_000, 4000))
+    assert 99 <= n <= 101
+    assert normal.set_interval(att, -1) and normal.interval_us(att) == 0
+    assert normal.set_interval(att, 0) and normal.interval_us(att) == round(1e6 / 15)
+    assert not normal.set_interval(9999, 1000)
+
+
+def test_stream_gap_does_not_burst():
+    s = StreamScheduler(LinkMode.NORMAL)
+    s.due(0)
+    assert s.due(5_000_000).count("HEARTBEAT") == 1
+    assert "HEARTBEAT" not in s.due(5_004_000)
+
+
+def test_deadline_schedule_has_no_drift_and_no_catch_up():
+    d = DeadlineSchedule(4000, 4000)
+    assert not d.due(3999)
+    d.take(4100)  # late by 100 us: next deadline stays on the grid
+    assert d.next_deadline_us == 8000
+    d.take(8000 + 3 * 4000 + 50)  # 3 periods missed
+    assert d.overruns == 3 and d.next_deadline_us == 24000
+
+
+def test_lockstep_clock_follows_sensor_time_and_free_runs_without_plant():
+    c = LockstepClock(wall_us=0, plant_timeout_us=500_000)
+    assert c.on_sensor(1000, 10) == 1000 and c.now(20) == 1000
+    assert c.now(10 + 400_000) == 1000  # plant slow but within timeout: time stands
+    assert c.now(10 + 1_000_000) > 1000  # plant lost: wall time
+    t = c.now(10 + 1_000_000)
+    assert c.on_sensor(0, 10 + 1_000_001) >= t  # plant restarted at 0: never backwards

@@ -21,11 +21,13 @@ reports. Here the planner closes a computed-torque loop on the reference model, 
 reference model exactly as it is scheduled (on the measured rho):
 
     a_des = x_ref'' + k_d (x_ref' - x̂') + k_p (x_ref - x̂)     (per channel)
-    x̂u_des = B4(rho)⁻¹ (a_des - A4(rho) x̂ - c4)               (acceleration rows of A, B, c)
-    V = (x̂u_des - a x̂u) / (1 - a)                             (one-period prefilter inverse)
+    V = B4(rho)⁻¹ (a_des - A4(rho) x̂ - c4)               (acceleration rows of A, B, c)
 
-so x̂ follows x_ref with the (critically damped) PD dynamics whatever the plant does, while the
-plant follows x̂ through the exact error model. The reference model is integrated over the period with
+so that x̂'' -> a_des behind the reference model's own prefilter (10 ms), and x̂ follows x_ref with
+the critically damped PD dynamics, while the plant follows x̂ through the exact error model.
+B4(rho) = mixer x diag(O) contains the rotor speeds of rho; inverting the prefilter exactly
+(deadbeat V) would close a loop x̂u[k+1] ~ s / xu[k] with gain -1 through the plant's rotor speeds
+(a period-2 oscillation, seen in simulation); through the prefilter the gain is 2a - 1 = 0.34. The reference model is integrated over the period with
 rho held (zero-order hold): the prefilter exactly, x by RK4 (`integrate_period`).
 """
 from __future__ import annotations
@@ -54,7 +56,6 @@ class ModelReference(LpvLoop):
         self._kd = 2.0 * w
         self.reference_model_state = np.zeros(N_AUG)
         self._a_des = np.zeros(4)
-        self._v = np.zeros(4)
 
     def _reset_scheme(self, x: np.ndarray) -> None:
         self.reference_model_state[:N_X] = x
@@ -76,11 +77,10 @@ class ModelReference(LpvLoop):
         a = self.model.a_aug(rho_f)
         drift = a[_ACC, :N_X] @ xh + self.model.c_aug[_ACC]
         try:
-            u_des = np.linalg.solve(a[_ACC, N_X:], a_des - drift)
+            v = np.linalg.solve(a[_ACC, N_X:], a_des - drift)
         except np.linalg.LinAlgError:
-            u_des = self.u_ref.copy()
-        np.clip(u_des, 0.0, self.vehicle.omega_max_rad_s, out=u_des)
-        v = self.prefilter.input_for(u_des, xuh, self._v)
+            v = self.u_ref.copy()
+        np.clip(v, 0.0, self.vehicle.omega_max_rad_s, out=v)
         e = self.aug_error(x, self.prefilter.xu, xh, xuh)
         w = v + self.schedule.feedback(rho_c, e)
         x_ref_aug = z.copy()

@@ -83,7 +83,7 @@ def build_links(args, sysid: int, compid: int) -> tuple[list[Link], Link | None]
     if args.plant and args.plant != "none":
         remote = parse_hostport(args.plant)
         plant = Link("plant", LinkMode.PLANT, UdpTransport(("127.0.0.1", args.plant_local_port), remote,
-                                                           follow_sender=False), sysid, compid)
+                                                           follow_sender=False, only_from_remote=True), sysid, compid)
     return links, plant
 
 

@@ -41,6 +41,7 @@ log = logging.getLogger(__name__)
 DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 HIL_LOCKSTEP_FLAG = getattr(mavlink, "HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP", 1)
 PARAM_BUDGET_PER_TICK = 10
+LOCKSTEP_RESEND_US = 200_000  # lockstep: no sensor for this long -> resend the last actuator message
 STATS_WINDOW_US = 1_000_000
 
 
@@ -142,6 +143,11 @@ class Vehicle:
         self.rho_outside_steps = 0
         self.armed_steps = 0
         self.sensor_steps = 0
+        self._last_actuator_msg = None
+        self._sensor_time_raw_us = 0
+        self._last_sensor_wall_us: int | None = None
+        self._last_resend_wall_us = 0
+        self.lockstep_resends = 0
         self._log_file = open(config.flight_log, "w") if config.flight_log else None
         params.add_veto(self._veto)
         params.add_listener(self._on_param_change)
@@ -315,6 +321,7 @@ class Vehicle:
             self.last_plant_us = t
 
     def _on_hil_sensor(self, msg) -> bool:
+        self._sensor_time_raw_us = int(msg.time_usec)  # echoed in the lockstep answer
         t = self._plant_time_us(msg.time_usec)
         sample = SensorSample(t, np.array([msg.xacc, msg.yacc, msg.zacc], float),
                               np.array([msg.xgyro, msg.ygyro, msg.zgyro], float),
@@ -323,9 +330,11 @@ class Vehicle:
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
             if self.config.lockstep:
-                self._send_actuators(t)  # lockstep: every HIL_SENSOR is answered, even a bad one
+                self._last_sensor_wall_us = self._wall_us()
+                self._send_actuators(self._sensor_time_raw_us)  # lockstep: every HIL_SENSOR is answered, even a bad one
             return False
         self.sensor = sample
+        self._last_sensor_wall_us = self._wall_us()
         if isinstance(self.estimator, ComplementaryEstimator):
             self.last_plant_us = t
         self.sensor_steps += 1
@@ -418,7 +427,7 @@ class Vehicle:
             self.controls = np.zeros(4)
         self._was_armed = armed and self.controller is not None
         self.meter.record(now, (time.perf_counter_ns() - t0) / 1000.0)
-        self._send_actuators(state.time_us if state is not None and self.config.lockstep else now)
+        self._send_actuators(self._sensor_time_raw_us if self.config.lockstep else now)
 
     def _send_actuators(self, time_us: int) -> None:
         if self.plant_link is None:
@@ -426,7 +435,21 @@ class Vehicle:
         mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.commander.armed else 0)
         controls = [float(c) for c in self.controls] + [0.0] * 12
         flags = HIL_LOCKSTEP_FLAG if self.config.lockstep else 0
-        self.plant_link.send(mavlink.MAVLink_hil_actuator_controls_message(int(time_us), controls, mode, flags))
+        msg = mavlink.MAVLink_hil_actuator_controls_message(int(time_us), controls, mode, flags)
+        self._last_actuator_msg = msg
+        self.plant_link.send(msg)
+
+    def _lockstep_keepalive(self) -> None:
+        """A lost datagram would stall lockstep for ever: after LOCKSTEP_RESEND_US without a sensor
+        message, send the last HIL_ACTUATOR_CONTROLS again (the plant answers with the next step)."""
+        if not self.config.lockstep or self._last_actuator_msg is None or self._last_sensor_wall_us is None:
+            return
+        wall = self._wall_us()
+        if (wall - self._last_sensor_wall_us > LOCKSTEP_RESEND_US
+                and wall - self._last_resend_wall_us > LOCKSTEP_RESEND_US):
+            self._last_resend_wall_us = wall
+            self.lockstep_resends += 1
+            self.plant_link.send(self._last_actuator_msg)
 
     def _log_step(self, now: int, s: VehicleState, sp: AttitudeAltitudeSetpoint, omega: np.ndarray) -> None:
         if self._log_file is None:
@@ -495,6 +518,7 @@ class Vehicle:
         if self.plant_link is not None and self.plant_streams.due(now):
             self.plant_link.send(telemetry.heartbeat(frame or self.frame())[0])
         params_protocol.flush_param_lists(self, PARAM_BUDGET_PER_TICK)
+        self._lockstep_keepalive()
         self._flush_notices()
 
     def close(self) -> None:

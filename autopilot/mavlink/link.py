@@ -39,6 +39,9 @@ class Transport:
 
     stream = False
 
+    def adopt_sender(self) -> None:
+        """A valid frame arrived from the last sender (UDP: may become the partner)."""
+
     def fileno(self) -> int:  # pragma: no cover - interface
         raise NotImplementedError
 
@@ -58,11 +61,13 @@ class Transport:
 class UdpTransport(Transport):
     """A UDP socket bound to `local` that sends to `remote`.
 
-    Like PX4's UDP links, replies go to the most recent sender once someone has talked to us
-    (`follow_sender`), so a ground station on any port is answered.
+    Like PX4's UDP links, the link adopts the first sender of a valid MAVLink frame as its partner
+    (`follow_sender`), so a ground station on any port is answered; later senders do not take
+    the link over.
     """
 
-    def __init__(self, local: tuple[str, int], remote: tuple[str, int] | None, follow_sender: bool = True) -> None:
+    def __init__(self, local: tuple[str, int], remote: tuple[str, int] | None, follow_sender: bool = True,
+                 only_from_remote: bool = False) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -70,7 +75,9 @@ class UdpTransport(Transport):
         self.sock.setblocking(False)
         self.remote = remote
         self.follow_sender = follow_sender
+        self.only_from_remote = only_from_remote  # the plant link: datagrams from others are dropped
         self.last_sender: tuple[str, int] | None = None
+        self.foreign_datagrams = 0
 
     @property
     def local_port(self) -> int:
@@ -86,10 +93,17 @@ class UdpTransport(Transport):
             return None
         except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
             return b""
+        if self.only_from_remote and addr != self.remote:
+            self.foreign_datagrams += 1
+            return b""
         self.last_sender = addr
-        if self.follow_sender:
-            self.remote = addr
         return data
+
+    def adopt_sender(self) -> None:
+        """Called by the link after a valid frame: the first such sender becomes the partner."""
+        if self.follow_sender and self.last_sender is not None:
+            self.remote = self.last_sender
+            self.follow_sender = False
 
     def write(self, data: bytes) -> None:
         if self.remote is None:
@@ -228,6 +242,8 @@ class Link:
                 else:
                     self.counters.frames_in += 1
                     out.append(m)
+                    if not m.get_type().startswith("UNKNOWN_"):
+                        self.transport.adopt_sender()
             if not self.transport.stream and self.parser.buf_len() > 0:
                 self.counters.bad_frames += 1  # truncated frame at the end of the datagram
         return out

@@ -160,3 +160,12 @@ def gcs(autopilot, gcs_port):
     assert g.heartbeat() is not None, "no HEARTBEAT from the autopilot"
     yield g
     g.close()
+
+
+class Sitl(Process):
+    """The plant process `lpv-sitl` on a free port (lockstep unless told otherwise)."""
+
+    def __init__(self, extra: list[str] | None = None):
+        super().__init__([sys.executable, "-m", "sitl.cli", "--port", "0", "--max-wall-s", "600"] + (extra or []),
+                         "lpv-sitl: listening on ")
+        self.port = int(self.info["line"].split()[0].rsplit(":", 1)[1])

@@ -34,7 +34,7 @@ class DesignModelInverse:
     iterations : fixed-point passes on the gyroscopic term
     """
 
-    def __init__(self, vehicle: VehicleParams, iterations: int = 3):
+    def __init__(self, vehicle: VehicleParams, iterations: int = 2):
         v = vehicle
         self.vehicle = v
         self.iterations = int(iterations)
@@ -55,8 +55,8 @@ class DesignModelInverse:
         out : (4,) output buffer [rad/s]
         or_guess : starting guess of Or (e.g. the last solution's) [rad/s]
         """
-        phd, ph, thd, th, psd = float(x[2]), float(x[3]), float(x[4]), float(x[5]), float(x[6])
-        zdd, phdd, thdd, psdd = (float(a) for a in accel)
+        _, _, phd, ph, thd, th, psd, _ = x.tolist()
+        zdd, phdd, thdd, psdd = accel.tolist() if isinstance(accel, np.ndarray) else accel
         cc = math.cos(ph) * math.cos(th)
         if cc < MIN_CPHI_CTHETA:
             cc = MIN_CPHI_CTHETA

@@ -79,6 +79,8 @@ class LpvLoop:
         self.inverse = DesignModelInverse(vehicle)
         self.prefilter = DiscretePrefilter(PREFILTER_POLE_RAD_S, self.dt_s, vehicle.omega_max_rad_s)
         self._w_abs_max = W_ABS_MAX_FACTOR * vehicle.omega_max_rad_s
+        self._rho_lo = [float(v) for v in polytope.lower]
+        self._rho_hi = [float(v) for v in polytope.upper]
         # buffers
         self.x = np.zeros(N_X)
         self.x_ref = np.zeros(N_X)
@@ -136,9 +138,9 @@ class LpvLoop:
         # scheduling
         xu = self.prefilter.xu
         rho = scheduling_vector(x, xu)
-        rho_c, outside = self.polytope.clip(rho)
+        rho_c, outside = self._clip(rho)
         w, x_ref_aug = self._law(x, rho, rho_c)
-        if not np.all(np.isfinite(w)):
+        if not math.isfinite(float(w.sum())):
             w = self.w_ref.copy()
         np.clip(w, -self._w_abs_max, self._w_abs_max, out=w)
         cmd = self.prefilter.advance(w).copy()
@@ -157,10 +159,24 @@ class LpvLoop:
         return out
 
     # -- helpers --------------------------------------------------------------------------------
+    def _clip(self, rho: np.ndarray) -> tuple[np.ndarray, bool]:
+        """rho clipped into the box (same result as `Polytope.clip`, without its bookkeeping)."""
+        vals = rho.tolist()
+        if not math.isfinite(sum(vals)):
+            return self.polytope.clip(rho)
+        out, outside = [], False
+        for v, lo, hi in zip(vals, self._rho_lo, self._rho_hi):
+            if v < lo:
+                v, outside = lo, True
+            elif v > hi:
+                v, outside = hi, True
+            out.append(v)
+        return np.array(out), outside
+
     def _measure(self, state: VehicleState) -> np.ndarray:
         try:
             x = design_state_from_vehicle_state(state)
-            ok = bool(np.all(np.isfinite(x)))
+            ok = math.isfinite(float(x.sum()))
         except (TypeError, ValueError, IndexError):
             ok = False
         self.last_input_valid = ok

@@ -92,8 +92,9 @@ class ReferenceGenerator:
         dt = self.dt_s
         dt2, dt3, dt4 = dt * dt / 2.0, dt * dt * dt / 6.0, dt ** 4 / 24.0
         p, v, a, j = self.p, self.v, self.a, self.j
+        rows = target.tolist()
         for c in range(N_CH):
-            r0, r1, r2, r3, r4 = (float(x) for x in target[c])
+            r0, r1, r2, r3, r4 = rows[c]
             err = r0 - p[c]
             if c == CH_PSI:
                 err = wrap_pi(err)

@@ -32,10 +32,10 @@ def test_int32_is_encoded_bytewise_and_decoded_back():
 
 def test_set_validates_range_type_and_name(tmp_path):
     store = ParamStore(tmp_path / "p.json")
-    assert store.set("LPV_ALPHA", 2.0).result is SetResult.ACCEPTED
-    assert store.set("LPV_ALPHA", 2.0).result is SetResult.UNCHANGED
+    assert store.set("LPV_ALPHA", 3.0).result is SetResult.ACCEPTED
+    assert store.set("LPV_ALPHA", 3.0).result is SetResult.UNCHANGED
     out = store.set("LPV_ALPHA", 1e6)
-    assert out.result is SetResult.OUT_OF_RANGE and store["LPV_ALPHA"] == 2.0 and out.value == 2.0
+    assert out.result is SetResult.OUT_OF_RANGE and store["LPV_ALPHA"] == 3.0 and out.value == 3.0
     assert store.set("LPV_ALPHA", math.nan).result is SetResult.OUT_OF_RANGE
     assert store.set("LPV_SCHEME", 2.5).result is SetResult.OUT_OF_RANGE
     assert store.set("NO_SUCH_PARAM", 1.0).result is SetResult.UNKNOWN_NAME

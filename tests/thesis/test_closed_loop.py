@@ -1,0 +1,47 @@
+"""Every scheme tracks thesis scenario 1 on the nonlinear (rigid-body) plant; the CLI runs."""
+import json
+import math
+
+import pytest
+
+from quadrotor.vehicle import BRESCIANI
+from thesis.cli import main
+from thesis.lqr_gains import LqrDesign
+from thesis.run import run_scenario
+from thesis.scenario import scenario_from_dict, thesis_scenario
+
+
+@pytest.fixture(scope="module")
+def design():
+    return LqrDesign(BRESCIANI, "thesis")
+
+
+@pytest.mark.parametrize("scheme", [1, 2, 3])
+def test_every_scheme_tracks_scenario_1_on_the_rigid_plant(design, scheme):
+    res = run_scenario(thesis_scenario(1), scheme, design, model="rigid")
+    m = res.metrics
+    for name in ("phi", "theta", "z"):
+        assert m.channels[name].settling_s < 1.5, name
+    assert m.channels["psi"].rms_err < math.radians(1.0)
+    assert m.worst("rms_err", ("phi", "theta", "psi")) < math.radians(1.0)
+    assert m.channels["z"].rms_err < 0.02
+    assert m.saturation_frac == 0.0
+
+
+def test_cli_json_on_a_short_user_scenario(tmp_path, capsys):
+    f = tmp_path / "short.toml"
+    f.write_text('duration_s = 3.0\n[initial]\naltitude_m = 10.0\n[[phi]]\nkind = "step"\namplitude_deg = 10.0\n')
+    assert main(["--scenario-file", str(f), "--scheme", "1", "--gains", "lqr", "--json", "--param", "m=1.1"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["scenario"] == "short" and obj["scheme"] == 1
+    assert set(obj["settling_s"]) == {"phi", "theta", "psi", "z", "worst"}
+    assert obj["settling_s"]["phi"] is not None and obj["settling_s"]["phi"] < 2.0
+    assert 0.0 <= obj["saturation_frac"] <= 1.0
+
+
+def test_cli_rejects_bad_input(tmp_path, capsys):
+    assert main(["--scenario", "1", "--param", "mass=oops", "--gains", "lqr"]) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration_s = 1\n[[yaw]]\n")
+    assert main(["--scenario-file", str(bad), "--gains", "lqr"]) == 2
+    assert "unknown key" in capsys.readouterr().err

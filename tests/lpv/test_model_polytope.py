@@ -84,3 +84,26 @@ def test_clip_counts_leaving_the_box():
     assert out and r[5] == poly.upper[5] and poly.clip_count == 1
     r, out = poly.clip(np.full(8, np.nan))
     assert out and np.all(np.isfinite(r)) and poly.clip_count == 2
+
+
+def test_gain_schedule_interpolates_vertex_gains():
+    from autopilot.lpv.schedule import GainSchedule
+
+    poly = Polytope(SchedulingBox.thesis())
+    rng = np.random.default_rng(13)
+    gains = rng.normal(size=(256, 4, 12))
+    sched = GainSchedule(poly, gains)
+    for i in (0, 37, 255):
+        assert np.allclose(sched.gain(poly.vertices[i]), gains[i])
+        assert not sched.last_outside
+    for _ in range(100):
+        rho = rng.uniform(poly.lower, poly.upper)
+        expect = np.tensordot(poly.weights(rho), gains, axes=1)
+        assert np.allclose(sched.gain(rho), expect)
+        e = rng.normal(size=12)
+        assert np.allclose(sched.feedback(rho, e), expect @ e)
+    far = poly.upper + 1.0
+    assert np.allclose(sched.gain(far), gains[255]) and sched.last_outside
+    assert np.all(np.isfinite(sched.gain(np.full(8, np.nan)))) and sched.last_outside
+    with pytest.raises(ValueError):
+        GainSchedule(poly, np.full((256, 4, 12), np.nan))

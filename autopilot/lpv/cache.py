@@ -63,6 +63,7 @@ def save(cache_dir: Path, key: str, arrays: dict[str, np.ndarray], meta: dict) -
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(buf.getvalue())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, target)
     except BaseException:
         if os.path.exists(tmp):

@@ -52,12 +52,17 @@ class VerifiedDesign:
         return GainSchedule(Polytope(self.box), self.vertex_gains)
 
 
-def design_spec(vehicle: VehicleParams, box: SchedulingBox, region: Region, loop_hz: float, margin: float) -> dict:
+PACKAGED_CACHE_DIR = Path(__file__).with_name("data")
+
+
+def design_spec(vehicle: VehicleParams, box: SchedulingBox, region: Region, margin: float) -> dict:
+    """What the solution depends on. The loop rate is not in it: it only enters the verification
+    (ZOH check), which runs on every load, so a design solved for 250 Hz is re-verified, not
+    re-solved, at 1 kHz."""
     return {
         "vehicle": vehicle.as_dict(),
         "box": {"name": box.name, "lower": box.rho_lower.tolist(), "upper": box.rho_upper.tolist()},
         "region": region.as_dict(),
-        "loop_hz": float(loop_hz),
         "margin": float(margin),
     }
 
@@ -86,7 +91,7 @@ def load_or_synthesize(
     region = region or Region()
     model = LpvModel(vehicle)
     poly = Polytope(box)
-    key = cache.design_key(design_spec(vehicle, box, region, loop_hz, margin))
+    key = cache.design_key(design_spec(vehicle, box, region, margin))
     cdir = Path(cache_dir) if cache_dir is not None else cache.default_cache_dir()
     shapes = {
         "x_lyap": (N_AUG, N_AUG),
@@ -111,17 +116,23 @@ def load_or_synthesize(
     note = "cache disabled"
     status = "off"
     if use_cache:
-        try:
-            arrays, meta = cache.load(cdir, key, shapes)
-            if progress:
-                progress(f"loaded gains from {cache.path_for(cdir, key)}; re-verifying")
+        # the user's cache first, then the designs shipped with the package (read-only)
+        for where in (cdir, PACKAGED_CACHE_DIR):
             try:
-                return build(arrays, 0.0, "hit", str(cache.path_for(cdir, key)), meta.get("solver", ""))
+                arrays, meta = cache.load(where, key, shapes)
+            except cache.CacheMiss as exc:
+                if where == cdir:
+                    note = str(exc)
+                    status = "miss" if note.startswith("no cache entry") else "rebuilt"
+                continue
+            if progress:
+                progress(f"loaded gains from {cache.path_for(where, key)}; re-verifying")
+            try:
+                design = build(arrays, 0.0, "hit", str(cache.path_for(where, key)), meta.get("solver", ""))
             except (DesignNotVerified, ValueError) as exc:
                 note, status = f"cached entry failed verification ({exc}); rebuilt", "rebuilt"
-        except cache.CacheMiss as exc:
-            note = str(exc)
-            status = "rebuilt" if ("corrupt" in note or "stale" in note or "digest" in note or "shape" in note) else "miss"
+                continue
+            return design
     t0 = time.perf_counter()
     res = synthesize(model, poly, region, margin=margin, progress=progress)
     arrays = {"x_lyap": res.x_lyap, "vertex_gains": res.vertex_gains, "state_scaling": res.state_scaling}

@@ -1,6 +1,9 @@
-"""Gain designs for the active parameters: loaded or synthesised at start-up (blocking, before
-the vehicle reports ready) and re-synthesised in a worker process after a region change, so
-the control step never waits for a solver. Gains are swapped only when the design is verified.
+"""Gain designs for the active parameters (`autopilot.lpv.design.load_or_synthesize`).
+
+Loaded (or synthesised) at start-up, blocking, before the vehicle reports ready; after a design
+parameter changes (disarmed only), re-designed in a worker process so the control step never
+waits for a solver. A design is made active only when it is verified (`load_or_synthesize`
+never returns an unverified one; `report.verified` is checked again here).
 """
 from __future__ import annotations
 
@@ -8,17 +11,23 @@ import concurrent.futures as cf
 import logging
 import multiprocessing
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from autopilot.params.table import BOX_PRESETS
 from quadrotor.vehicle import VehicleParams
+
+if TYPE_CHECKING:
+    from autopilot.lpv.design import VerifiedDesign
+    from autopilot.lpv.regions import Region
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
 class DesignKey:
-    """The parameters a gain design depends on."""
+    """The parameters a gain design depends on (LPV_BOX, LPV_ALPHA, LPV_DISK_R, LPV_DISK_Q,
+    LPV_CONE_DEG, LPV_RATE_HZ). The loop rate is part of the key because the design is verified
+    (discrete closed loop, ZOH) at that rate, although the cached solution does not depend on it."""
 
     box: str
     alpha: float
@@ -32,23 +41,41 @@ class DesignKey:
         return DesignKey(BOX_PRESETS[int(p["LPV_BOX"])], float(p["LPV_ALPHA"]), float(p["LPV_DISK_R"]),
                          float(p["LPV_DISK_Q"]), float(p["LPV_CONE_DEG"]), float(p["LPV_RATE_HZ"]))
 
+    def region(self) -> "Region":
+        """The LMI region; raises ValueError for one that cannot be designed for (e.g. it does
+        not contain the prefilter pole)."""
+        from autopilot.lpv.regions import Region
+
+        return Region(alpha=self.alpha, disk_r=self.disk_r, disk_q=self.disk_q, cone_deg=self.cone_deg)
+
     def describe(self) -> str:
         return (f"box={self.box} alpha={self.alpha:g} disk=({self.disk_q:g},{self.disk_r:g}) "
                 f"cone={self.cone_deg:g} rate={self.loop_hz:g}")
 
 
-def synthesize(vehicle: VehicleParams, key: DesignKey) -> Any:
-    """Load from the cache or synthesise (autopilot.lpv.design). Runs in the worker process."""
+def region_problem(p: Mapping[str, float]) -> str | None:
+    """Why the region the parameters `p` describe cannot be designed for, or None."""
+    try:
+        DesignKey.from_params(p).region()
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def synthesize(vehicle: VehicleParams, key: DesignKey) -> "VerifiedDesign":
+    """Load from the cache (re-verified at key.loop_hz) or synthesise. Runs in the worker process
+    after start-up. Raises SynthesisInfeasible, DesignNotVerified or ValueError."""
     from autopilot.lpv.design import load_or_synthesize
-    from autopilot.lpv.regions import Region
 
-    region = Region(alpha=key.alpha, disk_r=key.disk_r, disk_q=key.disk_q, cone_deg=key.cone_deg)
-    return load_or_synthesize(vehicle, box=key.box, region=region, loop_hz=key.loop_hz)
+    return load_or_synthesize(vehicle, box=key.box, region=key.region(), loop_hz=key.loop_hz)
 
 
-def is_verified(design: Any) -> bool:
-    report = getattr(design, "report", None)
-    return bool(getattr(report, "verified", False))
+def _verified(design: "VerifiedDesign") -> bool:
+    return bool(design.report.verified)
+
+
+def _failure_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
 
 
 class DesignManager:
@@ -57,7 +84,7 @@ class DesignManager:
     def __init__(self, vehicle: VehicleParams) -> None:
         self.vehicle = vehicle
         self.active_key: DesignKey | None = None
-        self.active_design: Any = None
+        self.active_design: VerifiedDesign | None = None
         self.pending_key: DesignKey | None = None
         self._future: cf.Future | None = None
         self._executor: cf.Executor | None = None
@@ -67,10 +94,10 @@ class DesignManager:
         """Start-up: make `key` active if its design verifies. Returns an error text or None."""
         try:
             design = synthesize(self.vehicle, key)
-        except Exception as exc:  # missing module, infeasible LMI, solver failure
-            self.failed[key] = f"{type(exc).__name__}: {exc}"
+        except Exception as exc:  # infeasible LMIs, failed verification, bad region, solver error
+            self.failed[key] = _failure_text(exc)
             return self.failed[key]
-        if not is_verified(design):
+        if not _verified(design):
             self.failed[key] = "design not verified"
             return self.failed[key]
         self.active_key, self.active_design = key, design
@@ -84,11 +111,12 @@ class DesignManager:
         return self.active_key == key and self.active_design is not None
 
     def request(self, key: DesignKey) -> bool:
-        """Start a background design for `key` unless it is active or already running."""
-        if self.verified_for(key) or self.pending_key == key:
+        """Start a background design for `key` unless it is active, already running or has
+        failed before (a failed key is not retried until the parameters change)."""
+        if self.verified_for(key) or self.pending_key == key or key in self.failed:
             return False
         if self._future is not None:
-            self._future.cancel()
+            self._future.cancel()  # a running job finishes; its result is dropped in poll()
         if self._executor is None:
             try:
                 ctx = multiprocessing.get_context("spawn")
@@ -98,6 +126,10 @@ class DesignManager:
         self.pending_key = key
         self._future = self._executor.submit(synthesize, self.vehicle, key)
         return True
+
+    def forget_failures(self) -> None:
+        """The parameters changed: a key that failed may be asked for again."""
+        self.failed.clear()
 
     def poll(self) -> tuple[DesignKey, bool, str] | None:
         """When the background job has finished: (key, swapped, message)."""
@@ -109,10 +141,10 @@ class DesignManager:
         assert key is not None
         try:
             design = fut.result()
-        except Exception as exc:
-            self.failed[key] = f"{type(exc).__name__}: {exc}"
-            return key, False, f"Gains for {key.describe()} failed: {exc}"[:200]
-        if not is_verified(design):
+        except Exception as exc:  # includes a broken worker process
+            self.failed[key] = _failure_text(exc)
+            return key, False, f"Gains failed, kept old: {exc}"
+        if not _verified(design):
             self.failed[key] = "design not verified"
             return key, False, "New gains not verified: kept the old ones"
         self.active_key, self.active_design = key, design

@@ -23,7 +23,7 @@ from autopilot.commander.commander import Commander, GuidanceKind, Observation, 
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
 from autopilot.estimator import (ComplementaryEstimator, EstimatorKind, FullStateEstimator, GeodeticOrigin,
                                  SampleRejection, SensorSample, StateSample, check_quaternion)
-from autopilot.gains import DesignKey, DesignManager
+from autopilot.gains import DesignKey, DesignManager, region_problem
 from autopilot.mavlink import params_protocol, router, telemetry
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link, LinkMode
@@ -189,6 +189,11 @@ class Vehicle:
     def _veto(self, spec: ParamSpec, value: float) -> str | None:
         if spec.group is not ParamGroup.RUNTIME and self.commander.armed:
             return "refused while armed"
+        if spec.group is ParamGroup.DESIGN:
+            problem = region_problem({**self.params.as_dict(), spec.name: value})
+            if problem is not None:  # STATUSTEXT is short: name the cause, log the details
+                log.info("refused %s=%g: %s", spec.name, value, problem)
+                return "region lacks pole -100" if "prefilter pole" in problem else "invalid LMI region"
         return None
 
     def _on_param_change(self, spec: ParamSpec, value: float) -> None:
@@ -197,6 +202,7 @@ class Vehicle:
         if spec.group is ParamGroup.DESIGN:
             key = DesignKey.from_params(self.params)
             self.meter.period_us = 1e6 / self.params["LPV_RATE_HZ"]
+            self.designs.forget_failures()
             if self.designs.verified_for(key):
                 self._rebuild_controller()
             elif self.designs.request(key):
@@ -503,7 +509,7 @@ class Vehicle:
             if swapped and key == DesignKey.from_params(self.params):
                 self._rebuild_controller()
             self.statustext(Severity.INFO if swapped else Severity.ERROR, text[:50])
-            if not self.gains_verified():
+            if not self.gains_verified():  # the parameters moved on while the job ran
                 self.designs.request(DesignKey.from_params(self.params))
         frame = None
         for link in self._gcs_links:

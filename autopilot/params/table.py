@@ -11,6 +11,8 @@ import enum
 import math
 from dataclasses import dataclass
 
+from autopilot.lpv.regions import Region
+
 
 class ParamType(enum.IntEnum):
     """MAVLink MAV_PARAM_TYPE values used by PX4."""
@@ -61,6 +63,9 @@ class ParamSpec:
 
 
 BOX_PRESETS: tuple[str, ...] = ("thesis", "wide")  # LPV_BOX index -> autopilot.lpv.box preset
+# The region parameters default to the design's default region (the gains shipped in
+# autopilot/lpv/data), so a fresh vehicle flies without a solve.
+_REGION = Region()
 
 _I, _F = ParamType.INT32, ParamType.REAL32
 _D, _C, _R = ParamGroup.DESIGN, ParamGroup.CONTROLLER, ParamGroup.RUNTIME
@@ -71,11 +76,11 @@ PARAMS: tuple[ParamSpec, ...] = (
               ((1, "feedback + feedforward"), (2, "model reference"), (3, "model reference with model matching"))),
     ParamSpec("LPV_RATE_HZ", _I, 250, 50, 1000, "Hz",
               "Control loop rate; the gains are verified for this rate (discrete closed loop)", _D),
-    ParamSpec("LPV_ALPHA", _F, 2.0, 0.05, 20.0, "1/s", "LMI region: half-plane Re z < -alpha (decay rate)", _D),
-    ParamSpec("LPV_DISK_R", _F, 150.0, 101.0, 10000.0, "1/s",
+    ParamSpec("LPV_ALPHA", _F, _REGION.alpha, 0.05, 20.0, "1/s", "LMI region: half-plane Re z < -alpha (decay rate)", _D),
+    ParamSpec("LPV_DISK_R", _F, _REGION.disk_r, 101.0, 10000.0, "1/s",
               "LMI region: disk radius r (|z + q| < r; must contain the prefilter pole -100)", _D),
-    ParamSpec("LPV_DISK_Q", _F, 0.0, 0.0, 10000.0, "1/s", "LMI region: disk centre -q", _D),
-    ParamSpec("LPV_CONE_DEG", _F, 45.0, 1.0, 89.0, "deg",
+    ParamSpec("LPV_DISK_Q", _F, _REGION.disk_q, 0.0, 10000.0, "1/s", "LMI region: disk centre -q", _D),
+    ParamSpec("LPV_CONE_DEG", _F, _REGION.cone_deg, 1.0, 89.0, "deg",
               "LMI region: cone half-angle t (|Im z| < -Re z tan t)", _D),
     ParamSpec("LPV_BOX", _I, 0, 0, len(BOX_PRESETS) - 1, "", "Scheduling box preset", _D,
               tuple(enumerate(BOX_PRESETS))),

@@ -80,12 +80,14 @@ def load(cache_dir: Path, key: str, expected_shapes: dict[str, tuple[int, ...]])
     try:
         with np.load(target, allow_pickle=False) as data:
             header = json.loads(bytes(data["header"]).decode())
-            arrays = {name: np.array(data[name]) for name in expected_shapes}
+            arrays = {name: np.array(data[name]) for name in data.files if name != "header"}
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError, EOFError) as exc:
         raise CacheMiss(f"corrupt cache entry {target.name}: {exc}") from None
     if header.get("key") != key or header.get("format") != FORMAT_VERSION:
         raise CacheMiss(f"stale cache entry {target.name}")
     for name, shape in expected_shapes.items():
+        if name not in arrays:
+            raise CacheMiss(f"cache entry {target.name}: no array {name!r}")
         if arrays[name].shape != tuple(shape):
             raise CacheMiss(f"cache entry {target.name}: {name} has shape {arrays[name].shape}, expected {shape}")
     if header.get("digest") != _digest(arrays):

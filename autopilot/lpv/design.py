@@ -6,6 +6,7 @@ and a fresh synthesis that fails verification raises `DesignNotVerified`.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,6 +77,7 @@ def load_or_synthesize(
     margin: float = DEFAULT_MARGIN,
     use_cache: bool = True,
     cache_dir: Path | str | None = None,
+    use_packaged: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> VerifiedDesign:
     """Verified vertex gains for (vehicle, box, region, loop rate), from the cache or solved now.
@@ -117,7 +119,7 @@ def load_or_synthesize(
     status = "off"
     if use_cache:
         # the user's cache first, then the designs shipped with the package (read-only)
-        for where in (cdir, PACKAGED_CACHE_DIR):
+        for where in (cdir, PACKAGED_CACHE_DIR) if use_packaged else (cdir,):
             try:
                 arrays, meta = cache.load(where, key, shapes)
             except cache.CacheMiss as exc:
@@ -132,6 +134,13 @@ def load_or_synthesize(
             except (DesignNotVerified, ValueError) as exc:
                 note, status = f"cached entry failed verification ({exc}); rebuilt", "rebuilt"
                 continue
+            if where != cdir:  # refill the user's cache from the verified packaged design
+                try:
+                    cache.save(cdir, key, arrays, meta)
+                except OSError:
+                    pass
+                if status == "rebuilt":
+                    design = dataclasses.replace(design, cache="rebuilt", cache_note=f"{note}; replaced by the packaged design")
             return design
     t0 = time.perf_counter()
     res = synthesize(model, poly, region, margin=margin, progress=progress)

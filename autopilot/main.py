@@ -22,6 +22,7 @@ from autopilot.clock import DeadlineSchedule
 from autopilot.gains import DesignManager
 from autopilot.mavlink.link import Link, LinkMode, SerialTransport, UdpTransport, parse_hostport, parse_serial_url
 from autopilot.params.store import ParamStore
+from autopilot.timing import vehicle_loop
 from autopilot.vehicle import Vehicle, VehicleConfig
 from quadrotor.vehicle import BRESCIANI, parse_param_overrides
 
@@ -65,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flight-log", type=Path, default=None, help="write one JSON line per armed control step")
     p.add_argument("--max-wall-s", type=float, default=float("inf"), help="exit after this much wall time")
     p.add_argument("-v", "--verbose", action="store_true")
+    vehicle_loop.add_arguments(p)
     return p
 
 
@@ -145,7 +147,10 @@ def main(argv: list[str] | None = None) -> int:
             "error": error or ""}
     print("READY " + json.dumps(info), flush=True)
     try:
-        run(vehicle, not args.realtime, args.max_wall_s, stop)
+        if args.realtime:
+            vehicle_loop.run_realtime(vehicle, args, args.max_wall_s, stop)
+        else:
+            run(vehicle, True, args.max_wall_s, stop)
     finally:
         vehicle.close()
     return 0

@@ -31,6 +31,10 @@ class LoopStats:
     compute_mean_us: float = 0.0
     compute_max_us: float = 0.0
     load_permille: int = 0
+    # window percentiles from autopilot.timing (real-time loop; 0 in lockstep), docs/timing.md
+    period_p50_us: float = 0.0
+    jitter_p99_us: float = 0.0
+    compute_p99_us: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -215,12 +219,18 @@ NAMED_VALUES: dict[str, str] = {
     "LPV_RHO_OUT": "1 when rho is outside the design box this step",
     "LPV_LOOP_HZ": "measured control loop rate [Hz, vehicle time]",
     "LPV_OVERRUN": "deadline overruns (real-time mode)",
+    "LPV_PER50": "loop period p50 [us] (real-time mode, docs/timing.md)",
+    "LPV_JIT99": "loop |period jitter| p99 [us] (real-time mode)",
+    "LPV_JITMAX": "loop |period jitter| max [us] over the stats window (real-time mode)",
+    "LPV_CMP99": "control step compute time p99 [us] (real-time mode)",
 }
 
 
 def named_value_float(f: TelemetryFrame) -> list:
     ms = _boot_ms(f)
-    values = (float(f.rho_outside_box), f.loop.rate_hz, float(f.loop.overruns))
+    L = f.loop
+    values = (float(f.rho_outside_box), L.rate_hz, float(L.overruns), L.period_p50_us, L.jitter_p99_us,
+              L.period_jitter_max_us, L.compute_p99_us)
     return [mavlink.MAVLink_named_value_float_message(ms, name.encode(), v) for name, v in zip(NAMED_VALUES, values)]
 
 

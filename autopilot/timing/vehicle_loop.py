@@ -1,0 +1,159 @@
+"""The vehicle's real-time loop (`lpv-autopilot --realtime`): a `RateLoop` at LPV_RATE_HZ around
+`Vehicle.control_step`, with input, telemetry and GC in the slack between steps.
+
+Per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GCS input, streams
+and parameters (`Vehicle.service`), a young-generation GC, the stats refresh -> until the guard
+(deadline - spin): plant input as it arrives (select) -> spin -> next step. Each piece of slack
+work runs only when the time left before the guard exceeds the largest cost it has shown
+(decaying), so background work does not push the release late.
+
+Inside stats are streamed (NAMED_VALUE_FLOAT LPV_PER50, LPV_JIT99, LPV_JITMAX, LPV_CMP99; see
+docs/timing.md) and printed on exit as one stdout line `TIMING {json}`.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import selectors
+import sys
+
+from autopilot.timing.monotonic import SystemClock
+from autopilot.timing.rate_loop import DEFAULT_SPIN_NS, RateLoop
+from autopilot.timing.realtime import GcOffHotPath, RealtimeGrant, request_realtime
+from autopilot.timing.stats import TimingSummary
+
+STATS_REFRESH_NS = 1_000_000_000
+COST_DECAY = 0.999  # per slot: a cost estimate forgets a one-off spike within a few seconds
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("real-time loop (with --realtime; see docs/timing.md)")
+    g.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority 1..99 if granted (0: normal)")
+    g.add_argument("--cpu", type=int, default=-1, help="pin the process to this CPU if granted (-1: no)")
+    g.add_argument("--spin-us", type=float, default=DEFAULT_SPIN_NS / 1000, help="busy-wait before each deadline [us]")
+    g.add_argument("--timing-window", type=int, default=8192, help="steps in the stats window")
+
+
+class _Cost:
+    """Decaying maximum of a slack task's wall cost [ns]."""
+
+    __slots__ = ("ns",)
+
+    def __init__(self, initial_ns: int) -> None:
+        self.ns = float(initial_ns)
+
+    def fits(self, now_ns: int, guard_ns: int) -> bool:
+        return guard_ns - now_ns > self.ns
+
+    def update(self, spent_ns: int) -> None:
+        self.ns = max(self.ns * COST_DECAY, float(spent_ns))
+
+
+class TimingMeter:
+    """Stands in for `Vehicle.meter`: records through the vehicle's own meter and adds the
+    loop's window percentiles to the telemetry `LoopStats`."""
+
+    def __init__(self, base, loop: RateLoop) -> None:
+        self._base = base
+        self.loop = loop
+        self.latest: TimingSummary | None = None
+
+    @property
+    def period_us(self) -> float:
+        return self._base.period_us
+
+    @period_us.setter
+    def period_us(self, value: float) -> None:
+        self._base.period_us = value
+
+    def record(self, t_us: int, compute_us: float) -> None:
+        self._base.record(t_us, compute_us)
+
+    def stats(self, overruns: int):
+        s = self._base.stats(self.loop.plan.overruns)
+        t = self.latest
+        if t is None:
+            return s
+        return dataclasses.replace(s, period_jitter_max_us=t.jitter_max_us, period_p50_us=t.period_p50_us,
+                                   jitter_p99_us=t.jitter_p99_us, compute_p99_us=t.compute_p99_us)
+
+    def __getattr__(self, name):  # anything else the vehicle reads from its meter
+        return getattr(self._base, name)
+
+
+def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: list[bool]) -> TimingSummary:
+    sel = selectors.DefaultSelector()
+    for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else []):
+        sel.register(link.fileno(), selectors.EVENT_READ)
+    select = sel.select
+
+    def wait(timeout_ns: int) -> None:
+        select(timeout_ns * 1e-9)
+
+    clock = SystemClock(wait=wait)
+    now = clock.now_ns
+    period_ns = int(round(1e9 / vehicle.params["LPV_RATE_HZ"]))
+    loop = RateLoop(period_ns, clock, int(getattr(args, "spin_us", DEFAULT_SPIN_NS / 1000) * 1000),
+                    getattr(args, "timing_window", 8192))
+    meter = TimingMeter(vehicle.meter, loop)
+    vehicle.meter = meter
+    grant: RealtimeGrant = request_realtime(getattr(args, "cpu", -1), getattr(args, "rt_priority", 0),
+                                            lock_memory=getattr(args, "rt_priority", 0) > 0)
+    gc_policy = GcOffHotPath()
+    service_cost, gc_cost, stats_cost, plant_cost = _Cost(300_000), _Cost(200_000), _Cost(1_000_000), _Cost(50_000)
+    pending = [True]  # post-step work of this slot not done yet
+    next_stats = [now() + STATS_REFRESH_NS]
+    params = vehicle.params
+    poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
+
+    def slack(guard_ns: int) -> None:
+        t = now()
+        if plant_cost.fits(t, guard_ns):
+            poll_plant()
+            t1 = now()
+            plant_cost.update(t1 - t)
+            t = t1
+        if not pending[0]:
+            return
+        if not service_cost.fits(t, guard_ns):
+            return  # try again in the next slot's slack
+        pending[0] = False
+        poll_gcs()
+        service()
+        t1 = now()
+        service_cost.update(t1 - t)
+        t = t1
+        vehicle.overruns = loop.plan.overruns
+        rate = params["LPV_RATE_HZ"]
+        loop.set_period(int(round(1e9 / rate)))
+        if gc_cost.fits(t, guard_ns) and gc_policy.collect_if_due():
+            t1 = now()
+            gc_cost.update(t1 - t)
+            t = t1
+        if t >= next_stats[0] and stats_cost.fits(t, guard_ns):
+            meter.latest = loop.summary()
+            t1 = now()
+            stats_cost.update(t1 - t)
+            next_stats[0] = t1 + STATS_REFRESH_NS
+
+    control_step = vehicle.control_step
+
+    def step() -> None:
+        pending[0] = True
+        control_step()
+
+    end_ns = now() + int(max_wall_s * 1e9) if max_wall_s != float("inf") else None
+    try:
+        with gc_policy:
+            summary = loop.run(step, slack, lambda: stop[0], end_ns=end_ns)
+    finally:
+        sel.close()
+    report = {**summary.as_dict(), "realtime": grant.as_dict(), "gc_collections": gc_policy.collections}
+    print("TIMING " + json.dumps(report), flush=True)
+    print(f"lpv-autopilot: loop {summary.rate_hz:.1f} Hz, |jitter| p50/p99/max "
+          f"{summary.jitter_p50_us:.0f}/{summary.jitter_p99_us:.0f}/{summary.jitter_max_us:.0f} us (window), "
+          f"run p99/max {summary.run_jitter_p99_us:.0f}/{summary.run_jitter_max_us:.0f} us, compute p99 "
+          f"{summary.compute_p99_us:.0f} us, overruns {summary.overruns} ({summary.missed_slots} slots), "
+          f"{grant.policy}", file=sys.stderr, flush=True)
+    return summary

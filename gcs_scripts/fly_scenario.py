@@ -1,0 +1,185 @@
+"""Fly a thesis scenario over MAVLink against a running stack (`lpv-fly`) and score it.
+
+    python gcs_scripts/fly_scenario.py [--url udpin:127.0.0.1:14540] --scenario 1 [--scheme 1]
+                                       [--scenario-file my.toml] [--duration S] [--settle 5]
+                                       [--json] [--out DIR] [--model rigid]
+
+Arms, takes off to the scenario's initial altitude, switches to OFFBOARD, holds the scenario's
+initial attitude for `--settle` seconds, streams the scenario's attitude/altitude setpoints (with
+Euler-rate feed-forward) for its duration, lands and waits for the disarm. Setpoints are scheduled
+on vehicle time from the telemetry timestamps, so the flight is the same at any lockstep speed.
+Metrics (thesis.metrics), the table and `--json` (same keys as `lpv-thesis --json`) and, with
+`--out`, a PNG (thesis.figures) and the telemetry CSV. Parameters the flight changes
+(LPV_SCHEME, LPV_TILT_MAX) are restored afterwards.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a file: python gcs_scripts/fly_scenario.py
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from gcs_scripts.common import (DEFAULT_OFFBOARD_URL, FlightMode, VehicleError, add_connection_args,  # noqa: E402
+                                connect, flying)
+from gcs_scripts.offboard import AttitudeAltitude, SetpointStreamer  # noqa: E402
+from gcs_scripts.recording import TelemetryRecorder, merge, write_csv  # noqa: E402
+
+STREAMS_HZ = {"ATTITUDE": 50.0, "LOCAL_POSITION_NED": 50.0, "DEBUG_FLOAT_ARRAY": 50.0}
+TILT_MAX_PARAM_DEG = 60.0  # LPV_TILT_MAX's upper bound
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="fly_scenario.py", description=__doc__.split("\n\n")[0])
+    add_connection_args(p, DEFAULT_OFFBOARD_URL)
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--scenario", type=int, choices=(1, 2, 3), default=1, help="thesis scenario (default 1)")
+    which.add_argument("--scenario-file", type=Path, help="a scenario TOML file (thesis/scenario.py)")
+    p.add_argument("--scheme", type=int, choices=(1, 2, 3), default=1, help="control scheme, sets LPV_SCHEME")
+    p.add_argument("--duration", type=float, default=None, help="fly only the first S seconds of the scenario")
+    p.add_argument("--settle", type=float, default=5.0, help="seconds at the initial attitude before t = 0")
+    p.add_argument("--rate-hz", type=float, default=50.0, help="setpoint rate [Hz of vehicle time]")
+    p.add_argument("--no-feedforward", action="store_true", help="send attitude only (no body-rate feed-forward)")
+    p.add_argument("--model", default="rigid", help="plant model the stack runs (label in the report)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (keys of lpv-thesis --json)")
+    p.add_argument("--out", type=Path, help="write the figure (PNG) and the telemetry CSV here")
+    p.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall seconds")
+    return p
+
+
+def _log(msg: str) -> None:
+    print(f"fly_scenario: {msg}", file=sys.stderr, flush=True)
+
+
+def scenario_setpoints(scenario, t0_s: list[float]):
+    """setpoint(t_vehicle): the scenario's initial attitude before t0_s[0], its reference after."""
+    ini = scenario.initial
+
+    def setpoint(t_s: float) -> AttitudeAltitude:
+        t0 = t0_s[0]
+        if t_s < t0:
+            return AttitudeAltitude(ini.phi_rad, ini.theta_rad, ini.psi_rad, ini.altitude_m)
+        d = scenario.derivatives(t_s - t0)  # rows z (absolute altitude), phi, theta, psi
+        return AttitudeAltitude(d[1, 0], d[2, 0], d[3, 0], d[0, 0], (d[1, 1], d[2, 1], d[3, 1]))
+
+    return setpoint
+
+
+def pump(vehicle, until, wall_timeout_s: float, what: str, require: FlightMode | None = None) -> None:
+    """Receive (driving the hooks) until `until()`; `VehicleError` after `wall_timeout_s` or when
+    the heartbeat shows a mode other than `require`."""
+    deadline = time.monotonic() + wall_timeout_s
+    while not until():
+        if time.monotonic() > deadline:
+            raise VehicleError(f"timed out ({wall_timeout_s:g} s wall) {what}")
+        vehicle.poll(0.05)
+        if require is not None and vehicle.mode is not require:
+            raise VehicleError(f"vehicle left {require.name} for {vehicle.mode.name} {what}: "
+                               + "; ".join(vehicle.statustexts[-3:]))
+
+
+def fly(args, scenario) -> tuple:
+    duration = scenario.duration_s if args.duration is None else min(args.duration, scenario.duration_s)
+    rec = TelemetryRecorder(active=False)
+    with connect(args.url, args.timeout) as vehicle:
+        _log(f"connected to system {vehicle.target_system} ({args.url}), mode {vehicle.mode.name}")
+        need_tilt = math.degrees(max(abs(r) for r in scenario.reference(
+            [i * 0.01 for i in range(int(scenario.duration_s * 100))])[:, :2].ravel()))
+        need_tilt = max(need_tilt, abs(math.degrees(scenario.initial.phi_rad)),
+                        abs(math.degrees(scenario.initial.theta_rad)))
+        restore = {"LPV_SCHEME": vehicle.get_param("LPV_SCHEME"), "LPV_TILT_MAX": vehicle.get_param("LPV_TILT_MAX")}
+        vehicle.set_param("LPV_SCHEME", args.scheme)
+        tilt = min(TILT_MAX_PARAM_DEG, max(restore["LPV_TILT_MAX"], math.ceil(need_tilt + 5.0)))
+        vehicle.set_param("LPV_TILT_MAX", tilt)
+        for name, hz in STREAMS_HZ.items():
+            vehicle.set_message_interval(name, hz)
+        try:
+            with flying(vehicle, altitude_m=scenario.initial.altitude_m):
+                _log(f"took off to {scenario.initial.altitude_m:g} m at vehicle time {vehicle.vehicle_time_s:.2f} s")
+                t0 = [math.inf]
+                streamer = SetpointStreamer(vehicle, scenario_setpoints(scenario, t0),
+                                            rate_hz=args.rate_hz, feedforward=not args.no_feedforward)
+
+                def hooks(msg):
+                    streamer.on_message(msg)
+                    rec.on_message(msg)
+
+                vehicle.on_message = hooks
+                start = vehicle.vehicle_time_s
+                pump(vehicle, lambda: vehicle.vehicle_time_s >= start + 0.3, 30, "pre-streaming setpoints")
+                vehicle.set_mode(FlightMode.OFFBOARD)
+                t0[0] = vehicle.vehicle_time_s + args.settle
+                rec.active = True
+                _log(f"OFFBOARD; scenario {scenario.name} from vehicle time {t0[0]:.2f} s for {duration:g} s")
+                pump(vehicle, lambda: vehicle.vehicle_time_s >= t0[0] + duration + 0.1, args.wall_timeout,
+                     "flying the scenario", require=FlightMode.OFFBOARD)
+                rec.active = False
+                vehicle.on_message = None
+                _log(f"scenario done ({streamer.sent} setpoints sent); landing")
+        finally:
+            vehicle.on_message = None
+            for name, value in restore.items():
+                try:
+                    vehicle.set_param(name, value)
+                except VehicleError as exc:
+                    _log(f"could not restore {name}: {exc}")
+        _log(f"landed and disarmed at vehicle time {vehicle.vehicle_time_s:.2f} s")
+    return rec, t0[0], duration
+
+
+def evaluate(args, scenario, rec, t0, duration):
+    """Metrics, report dict and figure inputs from the recording, via thesis/."""
+    from quadrotor.vehicle import BRESCIANI
+    from thesis.metrics import run_metrics
+    from thesis.run import RunResult
+    import numpy as np
+
+    log = merge(rec, t0, t0 + duration)
+    t = log.time_s - t0
+    reference = scenario.reference(t)
+    response = np.column_stack([log.euler_rad, log.altitude_m - scenario.initial.altitude_m])
+    metrics = run_metrics(t, reference, response, log.rotor_omega_cmd_rad_s, BRESCIANI.omega_max_rad_s,
+                          BRESCIANI.hover_omega_rad_s, log.rho_outside_box)
+    result = RunResult(scenario, args.scheme, args.model, log, reference, response, metrics)
+    return result, log, reference, response
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from thesis.cli import _print_human, _report
+    from thesis.scenario import ScenarioError, load_scenario, thesis_scenario
+
+    try:
+        scenario = load_scenario(args.scenario_file) if args.scenario_file else thesis_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"fly_scenario: error: {exc}", file=sys.stderr)
+        return 2
+    label = scenario.name if args.scenario_file else args.scenario
+    try:
+        rec, t0, duration = fly(args, scenario)
+        result, log, reference, response = evaluate(args, scenario, rec, t0, duration)
+    except (VehicleError, ValueError) as exc:
+        print(f"fly_scenario: error: {exc}", file=sys.stderr)
+        return 1
+    report = _report(result, label)
+    if args.out is not None:
+        from thesis.figures import plot_run
+
+        stem = f"scenario{label}_scheme{args.scheme}_{args.model}_sitl"
+        png = plot_run(result, args.out / f"{stem}.png")
+        csv_path = write_csv(args.out / f"{stem}_telemetry.csv", log, reference, response, t0)
+        (args.out / f"{stem}.json").write_text(json.dumps(report, indent=1, allow_nan=False), encoding="utf-8")
+        _log(f"wrote {png}, {csv_path} ({len(log)} samples)")
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        _print_human(report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

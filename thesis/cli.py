@@ -2,7 +2,7 @@
 
     lpv-thesis --scenario 1 --scheme 1 [--model rigid|thesis] [--param m=1.2] [--json]
     lpv-thesis --scenario-file my.toml --scheme 2
-    lpv-thesis --all --out results/ [--model thesis]
+    lpv-thesis --all --out results/ [--model thesis] [--alpha 3 --disk-r 300 --cone-deg 45]
 
 JSON (one object): scenario, scheme, model, and settling_s, overshoot_pct, max_abs_err, rel_err_pct,
 rms_err per channel (phi, theta, psi in degrees, z in metres, plus worst; null = never settled),
@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from autopilot.control.limits import ReferenceLimits
+from autopilot.control.feedforward import FEEDFORWARD_MODELS
 from quadrotor.vehicle import BRESCIANI, parse_param_overrides
 from thesis.metrics import CHANNEL_NAMES
 from thesis.scenario import ScenarioError, load_scenario, thesis_scenario
@@ -34,8 +34,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="plant parameter override (model mismatch), e.g. m=1.2; repeatable")
     p.add_argument("--box", default="thesis", help="scheduling box of the gain design (thesis|wide)")
-    p.add_argument("--gains", choices=("lmi", "lqr"), default="lmi",
-                   help="lmi: the certified LMI design (autopilot.lpv.design); lqr: uncertified vertex-LQR stand-in")
+    p.add_argument("--alpha", type=float, default=None,
+                   help="LMI region decay rate Re z < -alpha [1/s] (default: the design's default region)")
+    p.add_argument("--disk-r", type=float, default=None, help="LMI region disk radius |z| < r [1/s]")
+    p.add_argument("--cone-deg", type=float, default=None, help="LMI region cone half-angle [deg]")
+    p.add_argument("--feedforward", choices=FEEDFORWARD_MODELS, default="rigid",
+                   help="model inverted for the feed-forward: rigid (exact Newton-Euler, default) or design "
+                        "(the thesis' design model)")
     p.add_argument("--loop-hz", type=float, default=250.0, help="control rate [Hz] (default 250)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", type=Path, help="output directory for --all (tables, CSV, JSON, PNG)")
@@ -47,16 +52,25 @@ def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def load_design(box: str, loop_hz: float, gains: str = "lmi"):
-    """The gain design of the controller's vehicle: the verified LMI design (cached on disk by
-    autopilot.lpv) or the uncertified vertex-LQR stand-in (`thesis.lqr_gains`)."""
-    if gains == "lqr":
-        from thesis.lqr_gains import LqrDesign
+def study_region(alpha: float | None = None, disk_r: float | None = None, cone_deg: float | None = None):
+    """The LMI region of the study: the design's default `Region()` with the given overrides."""
+    from autopilot.lpv.regions import Region
 
-        return LqrDesign(BRESCIANI, box)
+    base = Region()
+    return Region(
+        alpha=base.alpha if alpha is None else alpha,
+        disk_r=base.disk_r if disk_r is None else disk_r,
+        disk_q=base.disk_q,
+        cone_deg=base.cone_deg if cone_deg is None else cone_deg,
+    )
+
+
+def load_design(box: str, loop_hz: float, region=None, progress=None):
+    """The verified LMI gain design of the controller's vehicle (autopilot.lpv.design; cached on
+    disk, a new region or box costs one LMI solve of ~30 s)."""
     from autopilot.lpv.design import load_or_synthesize
 
-    return load_or_synthesize(BRESCIANI, box=box, loop_hz=loop_hz)
+    return load_or_synthesize(BRESCIANI, box=box, region=region, loop_hz=loop_hz, progress=progress)
 
 
 def _report(result, scenario_label) -> dict:
@@ -90,7 +104,7 @@ def run_all(args, design, plant_vehicle) -> int:
         t = time.perf_counter()
         _progress(f"[{i}/{len(jobs)}] scenario {sc}, scheme {s}, {args.model} plant ...")
         res = run_scenario(thesis_scenario(sc), s, design, model=args.model, plant_vehicle=plant_vehicle,
-                           loop_hz=args.loop_hz)
+                           loop_hz=args.loop_hz, feedforward=args.feedforward)
         reports[(sc, s)] = _report(res, sc)
         results[(sc, s)] = res
         if not args.no_figures:
@@ -100,9 +114,12 @@ def run_all(args, design, plant_vehicle) -> int:
         w = reports[(sc, s)]
         _progress(f"      done in {time.perf_counter() - t:.1f} s: worst settling "
                   f"{w['settling_s']['worst']} s, worst RMS {w['rms_err']['worst']} deg")
+    cmd = " ".join(["lpv-thesis", "--all", "--out", str(out), "--model", args.model, "--box", args.box,
+                    "--feedforward", args.feedforward] + _region_args(args))
     md = [f"# Thesis chapter 5 on the {args.model} plant\n",
           f"Worst case over phi, theta, psi (z apart); thesis values in brackets where legible. "
-          f"Gains: {args.gains}, box {args.box}. Generated by `lpv-thesis --all --out {out} --model {args.model} --gains {args.gains} --box {args.box}`.\n"]
+          f"Certified LMI gains, {design.region.describe()}, box {args.box}, {args.feedforward} feed-forward. "
+          f"Generated by `{cmd}`.\n"]
     for sc in (1, 2, 3):
         per = {s: reports[(sc, s)] for s in (1, 2, 3)}
         md.append(f"\n## Table 5.{sc}: scenario {sc}\n\n" + tables.scenario_table_md(sc, per))
@@ -114,6 +131,14 @@ def run_all(args, design, plant_vehicle) -> int:
         json.dumps([reports[k] for k in jobs], indent=1, allow_nan=False), encoding="utf-8")
     _progress(f"all done in {time.perf_counter() - t0:.1f} s -> {out}")
     return 0
+
+
+def _region_args(args) -> list[str]:
+    out = []
+    for flag, value in (("--alpha", args.alpha), ("--disk-r", args.disk_r), ("--cone-deg", args.cone_deg)):
+        if value is not None:
+            out += [flag, f"{value:g}"]
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,9 +162,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     _progress(f"loading the gain design (box {args.box!r}, {args.loop_hz:g} Hz; synthesised once, then cached) ...")
     try:
-        design = load_design(args.box, args.loop_hz, args.gains)
-    except ImportError as exc:
-        print(f"lpv-thesis: error: the LMI design is not available ({exc}); try --gains lqr", file=sys.stderr)
+        region = study_region(args.alpha, args.disk_r, args.cone_deg)
+        design = load_design(args.box, args.loop_hz, region, progress=_progress)
+    except ValueError as exc:  # bad region or box; SynthesisInfeasible / DesignNotVerified are RuntimeErrors
+        print(f"lpv-thesis: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f"lpv-thesis: error: no verified LMI design: {exc}", file=sys.stderr)
         return 2
     if args.all:
         return run_all(args, design, plant_vehicle)
@@ -147,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t = time.perf_counter()
     res = run_scenario(scenario, args.scheme, design, model=args.model, plant_vehicle=plant_vehicle,
-                       loop_hz=args.loop_hz)
+                       loop_hz=args.loop_hz, feedforward=args.feedforward)
     _progress(f"flown {scenario.duration_s:g} s in {time.perf_counter() - t:.1f} s")
     obj = _report(res, label)
     if args.json:

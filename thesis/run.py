@@ -47,10 +47,16 @@ def run_scenario(
     limits: ReferenceLimits = ReferenceLimits(),
     loop_hz: float = 250.0,
     physics_hz: float = 1000.0,
+    feedforward: str = "rigid",
 ) -> RunResult:
-    """Fly `scenario` with scheme 1, 2 or 3 on the `model` plant ("rigid" or "thesis")."""
+    """Fly `scenario` with scheme 1, 2 or 3 on the `model` plant ("rigid" or "thesis").
+
+    `design` is the verified LMI design (`autopilot.lpv.design.load_or_synthesize`); `feedforward`
+    the model the controller inverts ("rigid" or "design", `autopilot.control.feedforward`).
+    """
     plant = Plant(model=model, vehicle=plant_vehicle, initial=initial_condition(scenario), physics_hz=physics_hz)
-    controller = make_controller(scheme, design, controller_vehicle, limits, loop_hz, trajectory=scenario.trajectory())
+    controller = make_controller(scheme, design, controller_vehicle, limits, loop_hz, trajectory=scenario.trajectory(),
+                                 feedforward=feedforward)
     hold = AttitudeAltitudeSetpoint(psi_rad=scenario.initial.psi_rad, altitude_m=scenario.initial.altitude_m)
     log = simulate(plant, controller, hold, scenario.duration_s, control_hz=loop_hz)
     t = log.time_s - log.time_s[0]

@@ -9,7 +9,6 @@ from autopilot.control.model_matching import ModelMatching
 from autopilot.control.model_reference import ModelReference
 from autopilot.control.reference import Trajectory
 from autopilot.lpv.model import LpvModel
-from autopilot.lpv.polytope import Polytope
 from quadrotor.vehicle import VehicleParams
 
 SCHEMES: dict[int, type[LpvLoop]] = {1: FeedbackFeedforward, 2: ModelReference, 3: ModelMatching}
@@ -27,31 +26,26 @@ def make_controller(
     loop_hz: float,
     *,
     trajectory: Trajectory | None = None,
+    feedforward: str = "rigid",
 ) -> AttitudeAltitudeController:
     """The controller of thesis scheme 1 (4.12), 2 (4.13–4.14) or 3 (4.15–4.16).
 
     Parameters
     ----------
     scheme : 1 feedback + feed-forward, 2 model reference, 3 model reference with model matching
-    design : a verified gain design (`autopilot.lpv.design.VerifiedDesign`: `.schedule` with
-        `feedback(rho, e_aug)`, `.box` or `.schedule.polytope`)
+    design : the verified LMI gain design (`autopilot.lpv.design.VerifiedDesign`); the controller
+        gets its own schedule, `design.new_schedule()`, so two controllers never share buffers
     vehicle : the controller's vehicle parameters (the design model's)
     limits : reference generator limits
     loop_hz : control rate [Hz]
     trajectory : optional analytic reference r(t) (then setpoints are ignored)
+    feedforward : "rigid" (exact rigid-body inversion, default) or "design" (the thesis' design
+        model) for the feed-forward rotor speeds (`autopilot.control.feedforward`)
     """
     try:
         cls = SCHEMES[int(scheme)]
     except (KeyError, TypeError, ValueError):
         raise UnknownScheme(f"scheme must be 1, 2 or 3, got {scheme!r}") from None
-    schedule = design.schedule
-    polytope = polytope_of(design)
-    return cls(schedule, polytope, LpvModel(vehicle), vehicle, limits, loop_hz, trajectory=trajectory)
-
-
-def polytope_of(design) -> Polytope:
-    """The scheduling polytope of a design (its schedule's, else one built on its box)."""
-    poly = getattr(design.schedule, "polytope", None)
-    if poly is None:
-        poly = Polytope(design.box)
-    return poly
+    schedule = design.new_schedule()
+    return cls(schedule, schedule.polytope, LpvModel(vehicle), vehicle, limits, loop_hz,
+               trajectory=trajectory, feedforward=feedforward)

@@ -21,9 +21,10 @@ import math
 
 import numpy as np
 
-from autopilot.control.feedforward import DesignModelInverse
+from autopilot.control.feedforward import model_inverse
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
 from autopilot.control.limits import ReferenceLimits
+from autopilot.control.motor_lag import MotorLagCompensator
 from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory, wrap_pi
 from autopilot.control.state import design_state_from_vehicle_state
@@ -47,6 +48,8 @@ class LpvLoop:
     loop_hz : control rate [Hz]
     trajectory : optional analytic reference r(t); when set, setpoints are ignored and t is
         measured from the `time_us` of `reset` (or `t0_us`)
+    feedforward : model inverted for the feed-forward rotor speeds, "rigid" (exact Newton–Euler,
+        default) or "design" (the thesis' design model, p, q, r taken as Euler rates)
     """
 
     scheme = 0
@@ -62,6 +65,7 @@ class LpvLoop:
         loop_hz: float,
         trajectory: Trajectory | None = None,
         t0_us: int | None = None,
+        feedforward: str = "rigid",
     ):
         if not (math.isfinite(loop_hz) and loop_hz > 0):
             raise ValueError(f"loop_hz must be positive, got {loop_hz!r}")
@@ -76,8 +80,9 @@ class LpvLoop:
         self.t0_us = t0_us
         self.generator = ReferenceGenerator(limits, self.dt_s)
         self.setpoint_target = SetpointTarget(limits, self.dt_s)
-        self.inverse = DesignModelInverse(vehicle)
+        self.inverse = model_inverse(vehicle, feedforward)
         self.prefilter = DiscretePrefilter(PREFILTER_POLE_RAD_S, self.dt_s, vehicle.omega_max_rad_s)
+        self.motor_lag = MotorLagCompensator(vehicle.motor_tau_s, self.dt_s, vehicle.omega_max_rad_s)
         self._w_abs_max = W_ABS_MAX_FACTOR * vehicle.omega_max_rad_s
         self._rho_lo = [float(v) for v in polytope.lower]
         self._rho_hi = [float(v) for v in polytope.upper]
@@ -91,6 +96,7 @@ class LpvLoop:
         self.acc_ref = np.zeros(4)
         self.w_ref = np.zeros(4)
         self._e_aug = np.zeros(N_AUG)
+        self._w_buf = np.zeros(4)
         self._target = np.zeros((N_CH, N_ORDERS))
         self._or_ref = 0.0
         self._setpoint = AttitudeAltitudeSetpoint()
@@ -143,10 +149,10 @@ class LpvLoop:
         if not math.isfinite(float(w.sum())):
             w = self.w_ref.copy()
         np.clip(w, -self._w_abs_max, self._w_abs_max, out=w)
-        cmd = self.prefilter.advance(w).copy()
+        cmd = self.motor_lag.command(self.prefilter.advance(w), u_next, self.u_ref, np.empty(4))
         out = ControlOutput(
             rotor_omega_cmd_rad_s=cmd,
-            prefilter_input_rad_s=w,
+            prefilter_input_rad_s=w.copy(),
             rho=rho,
             rho_outside_box=outside,
             x_ref=x_ref_aug,

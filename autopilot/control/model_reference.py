@@ -32,13 +32,16 @@ rho held (zero-order hold): the prefilter exactly, x by RK4 (`integrate_period`)
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from autopilot.control.design_model_step import DesignModelStep
+from autopilot.control.feedforward import DesignModelInverse
 from autopilot.control.loop import LpvLoop
 from autopilot.control.reference import wrap_pi
-from autopilot.lpv.model import IPHI_DOT, IPSI_DOT, ITHETA_DOT, IZ_DOT, N_AUG, N_X
+from autopilot.lpv.model import N_AUG, N_X
 
-_ACC = np.array([IZ_DOT, IPHI_DOT, ITHETA_DOT, IPSI_DOT])
 MIN_OMEGA_SCHED_RAD_S = 1.0  # keeps B4(rho) invertible when a rotor command is 0
 
 
@@ -51,48 +54,74 @@ class ModelReference(LpvLoop):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         lim = self.limits
-        w = np.array([lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3)
-        self._kp = w * w
-        self._kd = 2.0 * w
+        w = [lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3
+        self._kp = [wi * wi for wi in w]
+        self._kd = [2.0 * wi for wi in w]
         self.reference_model_state = np.zeros(N_AUG)
         self._a_des = np.zeros(4)
+        self._drift = np.zeros(4)
+        self._v = np.zeros(4)
+        self._rho_s = [0.0] * 8
+        self._xu_wanted = np.zeros(4)
+        self._x_ref_aug = np.zeros(N_AUG)
+        self.reference_step = DesignModelStep(self.vehicle, self.dt_s, self.prefilter.a)
+        # rigid-body correction: the rotor speeds the truth model needs minus the design model's
+        self._design_inverse = DesignModelInverse(self.vehicle) if self.inverse.model != "design" else None
+        self.correction = np.zeros(4)
+        self._u_rigid = np.zeros(4)
+        self._u_design = np.zeros(4)
 
     def _reset_scheme(self, x: np.ndarray) -> None:
         self.reference_model_state[:N_X] = x
         self.reference_model_state[N_X:] = self.prefilter.xu
+        self.correction[:] = 0.0
 
     def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = self.reference_model_state
-        xh, xuh = z[:N_X], z[N_X:]
-        xr, ar = self.x_ref, self.acc_ref
+        zl = z.tolist()
+        xr, ar = self.x_ref.tolist(), self.acc_ref.tolist()
         a_des = self._a_des
+        kp, kd = self._kp, self._kd
         for c in range(4):
-            dp = xr[2 * c + 1] - xh[2 * c + 1]
+            dp = xr[2 * c + 1] - zl[2 * c + 1]
             if c == 3:
                 dp = wrap_pi(dp)
-            a_des[c] = ar[c] + self._kd[c] * (xr[2 * c] - xh[2 * c]) + self._kp[c] * dp
-        rho_f = np.where(np.isfinite(rho), rho, 0.0)
-        np.maximum(rho_f[:4], MIN_OMEGA_SCHED_RAD_S, out=rho_f[:4])
-        rho_f[4] = max(rho_f[4], 0.05)
-        a = self.model.a_aug(rho_f)
-        drift = a[_ACC, :N_X] @ xh + self.model.c_aug[_ACC]
-        try:
-            v = np.linalg.solve(a[_ACC, N_X:], a_des - drift)
-        except np.linalg.LinAlgError:
-            v = self.u_ref.copy()
+            a_des[c] = ar[c] + kd[c] * (xr[2 * c] - zl[2 * c]) + kp[c] * dp
+        # the reference model scheduled on the measured rho (finite, rotors > 0, cc > 0)
+        rs = self._rho_s
+        for i, r in enumerate(rho.tolist()):
+            rs[i] = r if math.isfinite(r) else 0.0
+        for i in range(4):
+            if rs[i] < MIN_OMEGA_SCHED_RAD_S:
+                rs[i] = MIN_OMEGA_SCHED_RAD_S
+        if rs[4] < 0.05:
+            rs[4] = 0.05
+        ref = self.reference_step
+        ref.schedule(rs)
+        drift = ref.drift(zl, self._drift)
+        np.subtract(a_des, drift, out=drift)
+        v = ref.input_for(drift, self._v)
+        if not math.isfinite(float(v.sum())):
+            v[:] = self.u_ref
         np.clip(v, 0.0, self.vehicle.omega_max_rad_s, out=v)
-        e = self.aug_error(x, self.prefilter.xu, xh, xuh)
-        w = v + self.schedule.feedback(rho_c, e)
-        x_ref_aug = z.copy()
-        self._advance_reference_model(a, v)
-        return w, x_ref_aug
-
-    def _advance_reference_model(self, a: np.ndarray, v: np.ndarray) -> None:
-        z = self.reference_model_state
-        x_next, xu_next = integrate_period(a[:N_X, :N_X], a[:N_X, N_X:], self.model.c, z[:N_X], z[N_X:], v,
-                                           self.prefilter.a, self.dt_s)
-        z[:N_X] = x_next
-        z[N_X:] = xu_next
+        xh, xuh = z[:N_X], z[N_X:]
+        wanted = self._xu_wanted
+        wanted[:] = xuh
+        if self._design_inverse is not None:
+            # what the rigid body needs to fly x̂'' = a_des, beyond what the design model needs
+            self.inverse(xh, a_des, self._u_rigid, 0.0)
+            self._design_inverse(xh, a_des, self._u_design, 0.0)
+            np.subtract(self._u_rigid, self._u_design, out=self.correction)
+            wanted += self.correction
+        e = self.aug_error(x, self.prefilter.xu, xh, wanted)
+        w = self._w_buf
+        np.add(v, self.schedule.feedback(rho_c, e), out=w)
+        w += self.correction
+        x_ref_aug = self._x_ref_aug
+        x_ref_aug[:N_X] = xh
+        x_ref_aug[N_X:] = wanted
+        ref.advance(z, v)
+        return w, x_ref_aug.copy()
 
 
 def integrate_period(a8: np.ndarray, b8: np.ndarray, c8: np.ndarray, x: np.ndarray, xu: np.ndarray,

@@ -1,43 +1,23 @@
-"""Shared test fixtures for the control cores: a stand-in gain, state builders, a small RK4."""
+"""Shared test fixtures for the control cores: the certified design, state builders, a small RK4."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
-import scipy.linalg
 
 from autopilot.control.interface import VehicleState
 from autopilot.lpv.box import SchedulingBox
-from autopilot.lpv.model import B_AUG, LpvModel, design_vector_field
+from autopilot.lpv.model import design_vector_field
 from autopilot.lpv.polytope import Polytope
 from quadrotor import frames
 from quadrotor.vehicle import BRESCIANI, VehicleParams
 
 
-class FrozenLqrSchedule:
-    """K from an LQR design on A_aug at hover (frozen rho): a stand-in with the GainSchedule API.
+def default_design():
+    """The certified default LMI design (autopilot.lpv.design; shipped and cached, loads in ~0.2 s)."""
+    from autopilot.lpv.design import load_or_synthesize
 
-    The schemes do not care where K comes from; tests that need the LMI certificate use the real
-    design (marked `solver`).
-    """
-
-    def __init__(self, vehicle: VehicleParams = BRESCIANI, rho: np.ndarray | None = None):
-        model = LpvModel(vehicle)
-        if rho is None:
-            h = vehicle.hover_omega_rad_s
-            rho = np.array([h, h, h, h, 1.0, 0.0, 0.0, 0.0])
-        self.rho = rho
-        a = model.a_aug(rho)
-        q = np.diag([4.0, 40.0, 1.0, 400.0, 1.0, 400.0, 1.0, 100.0, 1e-4, 1e-4, 1e-4, 1e-4])
-        r = np.eye(4) * 1e-4
-        p = scipy.linalg.solve_continuous_are(a, B_AUG, q, r)
-        self.k = -np.linalg.solve(r, B_AUG.T @ p)
-
-    def gain(self, rho: np.ndarray) -> np.ndarray:
-        return self.k
-
-    def feedback(self, rho: np.ndarray, e_aug: np.ndarray) -> np.ndarray:
-        return self.k @ e_aug
+    return load_or_synthesize(BRESCIANI)
 
 
 def wide_polytope() -> Polytope:

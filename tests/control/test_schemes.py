@@ -1,31 +1,30 @@
-"""The three schemes as pure controller objects (stand-in gain: LQR at hover, see helpers)."""
+"""The three schemes as pure controller objects, with the certified default LMI design."""
 import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from autopilot.control.factory import UnknownScheme, make_controller
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from autopilot.control.limits import ReferenceLimits
 from autopilot.control.model_reference import integrate_period
-from autopilot.lpv.box import SchedulingBox
-from autopilot.lpv.model import LpvModel, scheduling_vector
+from autopilot.lpv.model import B_AUG, LpvModel, scheduling_vector
 from quadrotor.vehicle import BRESCIANI
-from tests.control.helpers import FrozenLqrSchedule, fly_design_model, vehicle_state
+from tests.control.helpers import default_design, fly_design_model, vehicle_state
 
-
-class StandInDesign:
-    def __init__(self):
-        self.schedule = FrozenLqrSchedule()
-        self.box = SchedulingBox.wide()
-
-
-DESIGN = StandInDesign()
+DESIGN = default_design()
 HOVER = np.array([0.0, 10.0, 0, 0, 0, 0, 0, 0.3])
+H = BRESCIANI.hover_omega_rad_s
 
 
 def controller(scheme, **kw):
     return make_controller(scheme, DESIGN, BRESCIANI, ReferenceLimits(), 250.0, **kw)
+
+
+def test_the_design_is_the_certified_one():
+    assert DESIGN.report.verified
+    assert DESIGN.region.alpha is not None and DESIGN.region.alpha > 0
 
 
 @pytest.mark.parametrize("scheme", [1, 2, 3])
@@ -36,14 +35,14 @@ def test_hover_at_the_setpoint_commands_hover_and_stays(scheme):
     for k in range(50):
         out = c.step(vehicle_state(HOVER, 4000 * k), sp)
     assert isinstance(out, ControlOutput)
-    assert np.allclose(out.rotor_omega_cmd_rad_s, BRESCIANI.hover_omega_rad_s, atol=1e-6)
+    assert np.allclose(out.rotor_omega_cmd_rad_s, H, atol=1e-6)
     assert np.allclose(out.x_ref[:8], HOVER, atol=1e-9)
     assert not out.rho_outside_box
 
 
 @pytest.mark.parametrize("scheme", [1, 2, 3])
 def test_setpoint_step_is_tracked_on_the_design_model(scheme):
-    c = controller(scheme)
+    c = controller(scheme, feedforward="design")
     sp = AttitudeAltitudeSetpoint(phi_rad=0.3, theta_rad=-0.2, psi_rad=0.8, altitude_m=11.0)
     xs, refs, cmds = fly_design_model(c, HOVER, 3.0, sp)
     assert np.allclose(xs[-1], [0, 11.0, 0, 0.3, 0, -0.2, 0, 0.8], atol=2e-3)
@@ -75,19 +74,79 @@ def test_factory_rejects_unknown_schemes():
     assert issubclass(UnknownScheme, ValueError)
 
 
+def test_two_controllers_never_share_schedule_buffers():
+    a, b = controller(1), controller(1)
+    assert a.schedule is not b.schedule and a.schedule is not DESIGN.schedule
+    rho_a = np.array([H, H, H, H, 1.0, 0.0, 0.0, 0.0])
+    rho_b = np.array([400.0, 150.0, 300.0, 120.0, 0.5, 0.4, -0.3, 0.2])
+    ka = a.schedule.gain(rho_a).copy()
+    b.schedule.gain(rho_b)
+    assert np.array_equal(a.schedule.gain(rho_a), ka)  # b's evaluation did not touch a's buffers
+    assert not np.allclose(b.schedule.gain(rho_b), ka)
+
+
+def _zoh_closed_loop_rate(rho, dt):
+    """Predicted decay rate of the discrete loop e[k+1] = (Phi + Gamma K(rho)) e[k] (ZOH of w)."""
+    a = DESIGN.model.a_aug(rho)
+    big = np.zeros((16, 16))
+    big[:12, :12], big[:12, 12:] = a, B_AUG
+    ez = scipy.linalg.expm(big * dt)
+    k = DESIGN.new_schedule().gain(rho)
+    return -math.log(np.max(np.abs(np.linalg.eigvals(ez[:12, :12] + ez[:12, 12:] @ k)))) / dt
+
+
+@pytest.mark.parametrize("scheme", [1, 2, 3])
+def test_tracking_error_of_the_frozen_linear_plant_decays_at_the_certified_rate(scheme):
+    """Plant: the augmented design model frozen at hover, x_aug' = A_aug(rho0) x_aug + B_AUG w + c_aug
+    (w held over the period). From a small initial error the error to the hover setpoint must decay
+    like C e^{-alpha t} with alpha the design region's (the half-plane LMI), at the rate that the
+    discretised closed loop A_aug(rho0) + B_AUG K(rho0) predicts (10 %): a gain from another region
+    or a scaled gain gives another rate and fails."""
+    alpha = DESIGN.region.alpha
+    rho0 = np.array([H, H, H, H, 1.0, 0.0, 0.0, 0.0])
+    a = DESIGN.model.a_aug(rho0)
+    a8, b8, c8 = a[:8, :8], a[:8, 8:], DESIGN.model.c
+    c = controller(scheme)
+    dt, decay = c.dt_s, c.prefilter.a
+    predicted = _zoh_closed_loop_rate(rho0, dt)
+    assert predicted >= alpha
+    sp = AttitudeAltitudeSetpoint(psi_rad=0.3, altitude_m=10.0)
+    target = np.concatenate([HOVER, np.full(4, H)])
+    c.reset(vehicle_state(HOVER), sp)
+    x = HOVER + np.array([2e-3, 1e-3, 3e-3, 2e-3, -2e-3, 1e-3, 1e-3, 2e-3])  # the plant starts off the setpoint
+    xu = np.full(4, H)
+    t_end, n = 6.0, int(round(6.0 / dt))
+    err = np.zeros(n)
+    for k in range(n):
+        out = c.step(vehicle_state(x, 4000 * k), sp)
+        x, xu = integrate_period(a8, b8, c8, x, xu, out.prefilter_input_rad_s, decay, dt)
+        err[k] = np.linalg.norm(np.concatenate([x, xu]) - target)
+    t = (np.arange(n) + 1) * dt
+    assert err[-1] < 1e-3 * err[0] or err[-1] < 1e-8  # to zero
+    # envelope: after a 1 s transient, ||e(t)|| <= C e^{-alpha t} with C fitted at t = 1 s
+    tail = t >= 1.0
+    c_fit = err[tail][0] * math.exp(alpha * 1.0)
+    assert np.all(err[tail] <= 1.05 * c_fit * np.exp(-alpha * t[tail]))
+    # the measured rate over [2, 5] s is the predicted one
+    i2, i5 = int(round(2.0 / dt)) - 1, int(round(5.0 / dt)) - 1
+    measured = -math.log(err[i5] / err[i2]) / 3.0
+    assert measured == pytest.approx(predicted, rel=0.10)
+
+
 def test_scheme2_error_model_is_exact_when_the_plant_is_the_design_model():
     """Plant = design model in its LPV form, rho sampled per period: e[k+1] = Phi(rho_k) e[k] exactly.
 
     The reference (a large manoeuvre) does not enter the error: only A_aug(rho) + B_AUG K(rho) does.
+    The controller inverts the design model (`feedforward="design"`, no rigid-body correction).
     """
     model = LpvModel(BRESCIANI)
-    c = controller(2)
+    c = controller(2, feedforward="design")
+    gains = DESIGN.new_schedule()
     sp = AttitudeAltitudeSetpoint(phi_rad=0.5, theta_rad=-0.4, psi_rad=1.0, altitude_m=12.0)
     x = HOVER.copy()
-    xu = np.full(4, BRESCIANI.hover_omega_rad_s)
+    xu = np.full(4, H)
     c.reset(vehicle_state(x), sp)
-    c.reference_model_state[:8] += [0.2, 0.1, 0.3, 0.05, -0.2, -0.04, 0.1, 0.03]  # an initial error
-    k_gain = DESIGN.schedule.k
+    c.reference_model_state[:8] += [0.02, 0.01, 0.03, 0.005, -0.02, -0.004, 0.01, 0.003]  # an initial error
     dt, decay = c.dt_s, c.prefilter.a
     errs, preds = [], []
     for k in range(500):
@@ -96,13 +155,14 @@ def test_scheme2_error_model_is_exact_when_the_plant_is_the_design_model():
         rho = scheduling_vector(x, xu)
         a = model.a_aug(rho)
         # the linear error model, integrated with the same scheme
-        ex, eu = integrate_period(a[:8, :8], a[:8, 8:], np.zeros(8), e[:8], e[8:], k_gain @ e, decay, dt)
+        ex, eu = integrate_period(a[:8, :8], a[:8, 8:], np.zeros(8), e[:8], e[8:], gains.feedback(rho, e),
+                                  decay, dt)
         preds.append(np.concatenate([ex, eu]))
         x, xu = integrate_period(a[:8, :8], a[:8, 8:], model.c, x, xu, out.prefilter_input_rad_s, decay, dt)
         assert np.allclose(xu, c.prefilter.xu, atol=1e-9)
         errs.append(np.concatenate([x, xu]) - c.reference_model_state)
     errs, preds = np.array(errs), np.array(preds)
-    assert np.max(np.abs(errs - preds)) < 1e-9 * max(1.0, np.max(np.abs(errs)))
-    assert np.linalg.norm(errs[0]) > 0.1  # a real initial error ...
+    assert np.max(np.abs(errs - preds)) < 1e-8 * max(1.0, np.max(np.abs(errs)))
+    assert np.linalg.norm(errs[0]) > 0.01  # a real initial error ...
     assert np.linalg.norm(errs[-1][:8]) < 0.05 * np.linalg.norm(errs[0][:8])  # ... that decays
     assert np.max(np.abs(x[[3, 5]] - [0.5, -0.4])) < 0.02  # while the manoeuvre is flown

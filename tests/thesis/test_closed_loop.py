@@ -6,24 +6,24 @@ import pytest
 
 from quadrotor.vehicle import BRESCIANI
 from thesis.cli import main
-from thesis.lqr_gains import LqrDesign
 from thesis.run import run_scenario
 from thesis.scenario import scenario_from_dict, thesis_scenario
 
 
 @pytest.fixture(scope="module")
 def design():
-    return LqrDesign(BRESCIANI, "thesis")
+    from autopilot.lpv.design import load_or_synthesize
+
+    return load_or_synthesize(BRESCIANI)  # the certified default design (shipped, cached)
 
 
 @pytest.mark.parametrize("scheme", [1, 2, 3])
 def test_every_scheme_tracks_scenario_1_on_the_rigid_plant(design, scheme):
     res = run_scenario(thesis_scenario(1), scheme, design, model="rigid")
     m = res.metrics
-    for name in ("phi", "theta", "z"):
+    for name in ("phi", "theta", "psi", "z"):
         assert m.channels[name].settling_s < 1.5, name
-    assert m.channels["psi"].rms_err < math.radians(1.0)
-    assert m.worst("rms_err", ("phi", "theta", "psi")) < math.radians(1.0)
+    assert m.worst("rms_err", ("phi", "theta", "psi")) < math.radians(0.5)
     assert m.channels["z"].rms_err < 0.02
     assert m.saturation_frac == 0.0
 
@@ -31,7 +31,7 @@ def test_every_scheme_tracks_scenario_1_on_the_rigid_plant(design, scheme):
 def test_cli_json_on_a_short_user_scenario(tmp_path, capsys):
     f = tmp_path / "short.toml"
     f.write_text('duration_s = 3.0\n[initial]\naltitude_m = 10.0\n[[phi]]\nkind = "step"\namplitude_deg = 10.0\n')
-    assert main(["--scenario-file", str(f), "--scheme", "1", "--gains", "lqr", "--json", "--param", "m=1.1"]) == 0
+    assert main(["--scenario-file", str(f), "--scheme", "1", "--json", "--param", "m=1.1"]) == 0
     obj = json.loads(capsys.readouterr().out)
     assert obj["scenario"] == "short" and obj["scheme"] == 1
     assert set(obj["settling_s"]) == {"phi", "theta", "psi", "z", "worst"}
@@ -40,8 +40,10 @@ def test_cli_json_on_a_short_user_scenario(tmp_path, capsys):
 
 
 def test_cli_rejects_bad_input(tmp_path, capsys):
-    assert main(["--scenario", "1", "--param", "mass=oops", "--gains", "lqr"]) == 2
+    assert main(["--scenario", "1", "--param", "mass=oops"]) == 2
     bad = tmp_path / "bad.toml"
     bad.write_text("duration_s = 1\n[[yaw]]\n")
-    assert main(["--scenario-file", str(bad), "--gains", "lqr"]) == 2
+    assert main(["--scenario-file", str(bad)]) == 2
     assert "unknown key" in capsys.readouterr().err
+    assert main(["--scenario", "1", "--disk-r", "50"]) == 2  # a region without the prefilter pole
+    assert "prefilter pole" in capsys.readouterr().err

@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.realtime:
             vehicle_loop.run_realtime(vehicle, args, args.max_wall_s, stop)
         else:
-            run(vehicle, True, args.max_wall_s, stop)
+            vehicle_loop.run_lockstep(vehicle, lambda: run(vehicle, True, args.max_wall_s, stop))
     finally:
         vehicle.close()
     return 0

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import selectors
+import select
 import sys
 
 from autopilot.timing.monotonic import SystemClock
@@ -82,14 +82,47 @@ class TimingMeter:
         return getattr(self._base, name)
 
 
+class LockstepMeter(TimingMeter):
+    """Lockstep: the vehicle's meter also feeds a `TimingWindow` (period in vehicle time, which
+    is exact by construction; compute = the controller's own time as the vehicle measures it)."""
+
+    def __init__(self, base) -> None:
+        from autopilot.timing.stats import TimingWindow
+
+        self._base = base
+        self.loop = None
+        self.latest = None
+        self.window = TimingWindow(int(round(base.period_us * 1000)), 65536)
+
+    def record(self, t_us: int, compute_us: float) -> None:
+        self._base.record(t_us, compute_us)
+        t_ns = t_us * 1000
+        self.window.record(t_ns, t_ns, t_ns + int(compute_us * 1000), False)
+
+    def stats(self, overruns: int):
+        return self._base.stats(overruns)
+
+
+def run_lockstep(vehicle, run) -> TimingSummary:
+    """Run the vehicle's lockstep loop `run()` with the lockstep meter; print `TIMING` on exit."""
+    meter = LockstepMeter(vehicle.meter)
+    vehicle.meter = meter
+    try:
+        run()
+    finally:
+        summary = meter.window.summary()
+        print("TIMING " + json.dumps({**summary.as_dict(), "mode": "lockstep"}), flush=True)
+    return summary
+
+
 def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: list[bool]) -> TimingSummary:
-    sel = selectors.DefaultSelector()
-    for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else []):
-        sel.register(link.fileno(), selectors.EVENT_READ)
-    select = sel.select
+    # select.select, not selectors: epoll's timeout is rounded up to whole milliseconds, which
+    # would put up to 1 ms of lateness on every release; select's timeval has µs resolution.
+    fds = [link.fileno() for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else [])]
+    no_fds: list = []
 
     def wait(timeout_ns: int) -> None:
-        select(timeout_ns * 1e-9)
+        select.select(fds, no_fds, no_fds, timeout_ns * 1e-9)
 
     clock = SystemClock(wait=wait)
     now = clock.now_ns
@@ -144,12 +177,9 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
         control_step()
 
     end_ns = now() + int(max_wall_s * 1e9) if max_wall_s != float("inf") else None
-    try:
-        with gc_policy:
-            summary = loop.run(step, slack, lambda: stop[0], end_ns=end_ns)
-    finally:
-        sel.close()
-    report = {**summary.as_dict(), "realtime": grant.as_dict(), "gc_collections": gc_policy.collections}
+    with gc_policy:
+        summary = loop.run(step, slack, lambda: stop[0], end_ns=end_ns)
+    report = {**summary.as_dict(), "mode": "realtime", "realtime": grant.as_dict(), "gc_collections": gc_policy.collections}
     print("TIMING " + json.dumps(report), flush=True)
     print(f"lpv-autopilot: loop {summary.rate_hz:.1f} Hz, |jitter| p50/p99/max "
           f"{summary.jitter_p50_us:.0f}/{summary.jitter_p99_us:.0f}/{summary.jitter_max_us:.0f} us (window), "

@@ -25,6 +25,7 @@ import math
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -105,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the autopilot's vehicle model override (its --param), e.g. m=1.1")
     ap.add_argument("--params-file", type=Path, default=DEFAULT_PARAMS_FILE,
                     help=f"persisted autopilot parameters (default {DEFAULT_PARAMS_FILE})")
-    ports = p.add_argument_group("ports (127.0.0.1; 0 = any free port)")
+    ports = p.add_argument_group("ports (127.0.0.1; 0 = a free port, reported in the READY line)")
     ports.add_argument("--gcs-port", type=_port, default=14550, help="GCS port the autopilot sends to (QGC, MAVProxy)")
     ports.add_argument("--offboard-port", type=_port, default=14540, help="offboard API port (MAVSDK, fly_scenario)")
     ports.add_argument("--gcs-local-port", type=_port, default=18570, help="autopilot's local GCS port")
@@ -115,6 +116,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("command", nargs=argparse.REMAINDER,
                    help="after `--`: a command to run against the ready stack; the stack stops when it ends")
     return p
+
+
+def free_udp_port() -> int:
+    """A UDP port free on 127.0.0.1 right now (for a client-side port given as 0)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def plant_argv(args) -> list[str]:
@@ -213,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     command = args.command[1:] if args.command[:1] == ["--"] else args.command
     if args.speed != "1" and args.realtime:
         print("lpv-fly: --speed applies to lockstep only; ignored with --realtime", file=sys.stderr)
+    # the client-side ports must be known to the client: 0 picks a free one now
+    args.gcs_port = args.gcs_port or free_udp_port()
+    args.offboard_port = args.offboard_port or free_udp_port()
     settings = ([("LPV_SCHEME", float(args.scheme))] if args.scheme else []) + args.region + args.set
     errors = apply_params(args.params_file, settings)
     if errors:

@@ -32,20 +32,23 @@ class DeadlinePlan:
         self.overruns = 0  # overrun events (each counted once)
         self.missed_slots = 0  # slots skipped because of overruns
 
-    def complete(self, start_ns: int, end_ns: int) -> bool:
-        """Record the step served for the current slot (started `start_ns`, ended `end_ns`);
-        advance to the next slot. Returns True when the step overran."""
-        deadline = self.next_deadline_ns
+    def complete(self, deadline_ns: int, start_ns: int, end_ns: int) -> bool:
+        """Record the step served for the slot released at `deadline_ns` (started `start_ns`,
+        ended `end_ns`); advance to the next slot. Returns True when the step overran. If the
+        period was changed during the step (`set_period`), the re-armed deadline stands."""
         period = self.period_ns
-        nxt = deadline + period
+        if self.next_deadline_ns == deadline_ns:
+            base, nxt = deadline_ns, deadline_ns + period
+        else:  # re-armed during the step
+            base, nxt = self.next_deadline_ns - period, self.next_deadline_ns
         self.slots += 1
         if end_ns < nxt:
             self.next_deadline_ns = nxt
             return False
         self.overruns += 1
-        k = (end_ns - deadline) // period + 1  # first boundary strictly after end_ns
+        k = (end_ns - base) // period + 1  # first boundary strictly after end_ns
         self.missed_slots += k - 1
-        self.next_deadline_ns = deadline + k * period
+        self.next_deadline_ns = base + k * period
         return True
 
     def set_period(self, period_ns: int, now_ns: int) -> None:

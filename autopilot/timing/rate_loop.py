@@ -79,7 +79,7 @@ class RateLoop:
             step()
             finish = now()
             missed_before = plan.missed_slots
-            overrun = complete(start, finish)
+            overrun = complete(deadline, start, finish)
             record(deadline, start, finish, overrun, plan.missed_slots - missed_before)
             served += 1
         return self.summary()

@@ -75,7 +75,7 @@ class TimingWindow:
         self.steps = 0
         self.overruns = 0
         self.missed_slots = 0
-        self._last_start = 0
+        self._last_start: int | None = None
         self._max_jitter_ns = 0
         self._max_compute_ns = 0
         self._period_sum_ns = 0
@@ -83,7 +83,7 @@ class TimingWindow:
     def set_nominal(self, nominal_period_ns: int) -> None:
         """A rate change: keep counters, restart the period chain."""
         self.nominal_ns = int(nominal_period_ns)
-        self._last_start = 0
+        self._last_start = None
 
     def record(self, deadline_ns: int, start_ns: int, end_ns: int, overrun: bool, skipped: int = 0) -> None:
         """Hot path: one served step."""
@@ -96,7 +96,7 @@ class TimingWindow:
         self._hist_compute[c_us if c_us < HIST_MAX_US else HIST_MAX_US] += 1
         if compute > self._max_compute_ns:
             self._max_compute_ns = compute
-        if self._last_start:
+        if self._last_start is not None:
             i = self._i
             period = start_ns - self._last_start
             self._period[i] = period

@@ -169,3 +169,51 @@ class Sitl(Process):
         super().__init__([sys.executable, "-m", "sitl.cli", "--port", "0", "--max-wall-s", "600"] + (extra or []),
                          "lpv-sitl: listening on ")
         self.port = int(self.info["line"].split()[0].rsplit(":", 1)[1])
+
+
+class VehicleTimeStreamer:
+    """An offboard client that paces itself on *vehicle* time, read from the ATTITUDE stream's
+    `time_boot_ms` on its link (100 Hz on an onboard link), not on the wall clock: it sends one
+    batch of setpoints per `period_ms` of vehicle time, so the plant may run faster than real
+    time (lockstep `--speed N` or `max`) without tripping the offboard timeout, which runs on
+    vehicle time too. Every loop is bounded in messages and wall time."""
+
+    def __init__(self, gcs: Gcs, period_ms: int = 50, wall_timeout_s: float = 60.0):
+        self.gcs = gcs
+        self.period_ms = period_ms
+        self.wall_timeout_s = wall_timeout_s
+        self.now_ms: int | None = None  # latest vehicle time seen
+        self.last: dict[str, object] = {}  # latest message of each type seen
+
+    def _next(self, deadline: float):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("no telemetry from the vehicle")
+        msg = self.gcs.conn.recv_match(blocking=True, timeout=min(left, 0.2))
+        if msg is None or msg.get_type() == "BAD_DATA":
+            return None
+        self.last[msg.get_type()] = msg
+        if msg.get_type() == "ATTITUDE" and msg.get_srcSystem() == 1:
+            self.now_ms = int(msg.time_boot_ms)
+        return msg
+
+    def run(self, duration_s: float, send=None, until=None) -> object:
+        """For `duration_s` of vehicle time call `send(now_ms)` every `period_ms` (if given);
+        stop early when `until(msg)` is true for a received message (returned). Returns None
+        when the duration elapsed without `until` matching."""
+        deadline = time.monotonic() + self.wall_timeout_s
+        start = last_sent = None
+        for _ in range(2_000_000):
+            msg = self._next(deadline)
+            if msg is not None and until is not None and until(msg):
+                return msg
+            if self.now_ms is None:
+                continue
+            if start is None:
+                start = self.now_ms
+            if send is not None and (last_sent is None or self.now_ms - last_sent >= self.period_ms):
+                send(self.now_ms)
+                last_sent = self.now_ms
+            if self.now_ms - start >= duration_s * 1000.0:
+                return None
+        raise TimeoutError("message budget exhausted")

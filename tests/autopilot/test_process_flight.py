@@ -1,118 +1,272 @@
-"""Flights over MAVLink in lockstep with the real plant and controller, compared with the
-in-process run (`sitl.simulate.simulate`) of the same setpoints and scheme.
+"""Flights over MAVLink in lockstep with the real plant process and controller.
 
-The autopilot logs the setpoint it gave the controller at every armed step (`--flight-log`);
-the in-process run replays exactly that setpoint sequence from the same rest state, so the two
-runs differ only by what the MAVLink path adds (quantisation of HIL_STATE_QUATERNION:
-velocity in cm/s, altitude in mm, lat/lon in 1e-7 deg).
+1. Takeoff, an offboard attitude/altitude manoeuvre and a landing, compared with the in-process
+   run (`sitl.simulate.simulate`) of the same setpoints and scheme. The autopilot logs the setpoint
+   it gave the controller at every armed step (`--flight-log`); the in-process run replays exactly
+   that sequence from the same rest state, so the two runs differ only by what the MAVLink path
+   adds (quantisation of HIL_STATE_QUATERNION: velocity in cm/s, altitude in mm, lat/lon in 1e-7
+   deg, rates and quaternion as float32).
+2. Each mode in flight: takeoff reaches MIS_TAKEOFF_ALT, LOITER and ALTCTL hold, offboard loss
+   holds (COM_OBL_ACT 1) or lands (0), LAND touches down and auto-disarms.
+
+The lockstep plant runs faster than real time; the offboard client paces its setpoints on
+vehicle time read from telemetry (`VehicleTimeStreamer`), as the vehicle's timeouts do.
 """
 import json
 import math
-import time
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-pytest.importorskip("autopilot.lpv.design", reason="gain design (autopilot.lpv.design) not landed yet")
-
-from autopilot.control.interface import AttitudeAltitudeSetpoint  # noqa: E402
-from tests.autopilot.conftest import Autopilot, Gcs, Sitl, free_udp_port  # noqa: E402
+from autopilot.control.interface import AttitudeAltitudeSetpoint
+from quadrotor.frames import euler_zyx_from_quat
+from tests.autopilot.conftest import Autopilot, Gcs, Sitl, VehicleTimeStreamer, free_udp_port
 
 pytestmark = pytest.mark.process
 
+SPEED = "max"  # lockstep pacing: as fast as the CPU allows; offboard timeouts run on vehicle time
+LOOP_HZ = 250.0
 CUSTOM = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-LOITER = 4 << 16 | 3 << 24
-OFFBOARD = 6 << 16
+ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+ALTCTL, OFFBOARD = 2 << 16, 6 << 16
+TAKEOFF, LOITER, LAND = 4 << 16 | 2 << 24, 4 << 16 | 3 << 24, 4 << 16 | 6 << 24
+LEVEL = [1.0, 0.0, 0.0, 0.0]
+ROLL_015 = [math.cos(0.075), math.sin(0.075), 0.0, 0.0]  # roll 0.15 rad
 
 
-def wait_heartbeat(gcs, cond, timeout_s):
-    return gcs.recv("HEARTBEAT", timeout_s, lambda m: m.get_srcSystem() == 1 and cond(m))
+def is_heartbeat(cond):
+    return lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1 and cond(m)
 
 
-def arm(gcs, timeout_s=20.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        ack = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        if ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED:
-            return True
-        time.sleep(0.3)
-    return False
+def in_mode(mode):
+    return is_heartbeat(lambda m: m.custom_mode == mode)
 
 
-def replay(log_rows, scheme):
-    from autopilot.lpv.design import load_or_synthesize
-    from autopilot.lpv.regions import Region
+def disarmed(m):
+    return m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1 and not m.base_mode & ARMED
+
+
+class Flight:
+    """One lockstep flight: plant + autopilot processes, the offboard client (commands and
+    setpoints on the offboard link, paced on vehicle time)."""
+
+    def __init__(self, tmp_path, extra=()):
+        self.log_path = tmp_path / "flight.jsonl"
+        self.sitl = Sitl(["--speed", SPEED])
+        off_port = free_udp_port()
+        try:
+            self.ap = Autopilot(tmp_path, free_udp_port(), offboard_port=off_port, plant_port=self.sitl.port,
+                                extra=["--flight-log", str(self.log_path), *extra])
+        except Exception:
+            self.sitl.stop()
+            raise
+        self.off = Gcs(off_port, sysid=1, compid=191)  # MAVSDK's component id
+        self.vt = VehicleTimeStreamer(self.off)
+        self.statustexts: list[str] = []
+
+    def close(self):
+        self.off.close()
+        self.ap.stop()
+        self.sitl.stop()
+
+    def rows(self):
+        return [json.loads(line) for line in self.log_path.read_text().splitlines()]
+
+    def _until(self, cond):
+        def check(m):
+            if m.get_type() == "STATUSTEXT":
+                self.statustexts.append(m.text)
+            return cond(m)
+        return check
+
+    def wait(self, cond, vehicle_s, send=None):
+        """First message matching `cond` within `vehicle_s` of vehicle time (None if none)."""
+        return self.vt.run(vehicle_s, send, self._until(cond))
+
+    def fly(self, vehicle_s, send=None):
+        self.vt.run(vehicle_s, send, self._until(lambda m: False))
+
+    def command(self, command, *params, send=None):
+        """COMMAND_LONG on the offboard link; the ACK's result (streaming `send` meanwhile)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.off.mav.command_long_send(1, 1, command, 0, *p)
+        ack = self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command, 2.0, send)
+        assert ack is not None, f"no COMMAND_ACK for {command}"
+        return ack.result
+
+    def set_param(self, name, value, send=None):
+        self.off.mav.param_set_send(1, 1, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32)
+        return self.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, 2.0, send)
+
+    def altitude_m(self):
+        return -self.vt.last["LOCAL_POSITION_NED"].z
+
+    def setpoints(self, q, alt_m):
+        def send(_now_ms):
+            self.off.mav.set_attitude_target_send(0, 1, 1, 7, q, 0, 0, 0, 0.5)
+            self.off.mav.set_position_target_local_ned_send(0, 1, 1, 1, 1531, 0, 0, -alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
+        return send
+
+    def arm_and_take_off(self):
+        assert self.ap.info["flight_ready"], self.ap.info["error"]
+        assert self.wait(is_heartbeat(lambda m: True), 5.0) is not None
+        result = None
+        for _ in range(20):  # the estimator needs a first plant sample
+            result = self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                break
+            self.fly(0.2)
+        assert result == mavlink.MAV_RESULT_ACCEPTED, f"arming refused: {self.statustexts[-3:]}"
+        assert self.command(mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7)) == mavlink.MAV_RESULT_ACCEPTED
+        assert self.wait(in_mode(LOITER), 10.0) is not None, "takeoff did not complete"
+
+
+def replay(rows, scheme):
+    """The in-process run of the logged setpoints from rest, on the same plant and design."""
     from autopilot.control.factory import make_controller
+    from autopilot.lpv.design import load_or_synthesize
     from autopilot.params.store import ParamStore
+    from autopilot.gains import DesignKey
     from autopilot.vehicle import reference_limits_from_params
     from quadrotor.vehicle import BRESCIANI
     from sitl.cli import build_parser, build_server
     from sitl.simulate import simulate
 
     p = ParamStore(None)
-    design = load_or_synthesize(BRESCIANI, box="thesis", region=Region(alpha=p["LPV_ALPHA"], disk_r=p["LPV_DISK_R"],
-                                disk_q=p["LPV_DISK_Q"], cone_deg=p["LPV_CONE_DEG"]), loop_hz=250.0)
-    controller = make_controller(scheme, design, BRESCIANI, reference_limits_from_params(p), 250.0)
+    key = DesignKey.from_params(p)
+    design = load_or_synthesize(BRESCIANI, box=key.box, region=key.region(), loop_hz=key.loop_hz)
+    controller = make_controller(scheme, design, BRESCIANI, reference_limits_from_params(p), LOOP_HZ)
     server = build_server(build_parser().parse_args(["--port", "0"]))
     plant = server.plant
     server.close()
-    sps = []
-    for r in log_rows:
-        phi, theta, psi, alt, climb, ff = r["sp"]
-        sps.append(AttitudeAltitudeSetpoint(phi, theta, psi, alt, climb, tuple(ff) if ff else None))
-    return simulate(plant, controller, lambda t: sps[min(int(round(t * 250.0)), len(sps) - 1)],
-                    len(sps) / 250.0, 250.0)
+    sps = [AttitudeAltitudeSetpoint(phi, theta, psi, alt, climb, tuple(ff) if ff else None)
+           for phi, theta, psi, alt, climb, ff in (r["sp"] for r in rows)]
+    return simulate(plant, controller, lambda t: sps[min(int(round(t * LOOP_HZ)), len(sps) - 1)],
+                    len(sps) / LOOP_HZ, LOOP_HZ)
 
 
 def test_takeoff_offboard_manoeuvre_and_landing_match_in_process_run(tmp_path):
-    sitl = Sitl(["--speed", "1"])
-    gcs_port, off_port = free_udp_port(), free_udp_port()
-    log_path = tmp_path / "flight.jsonl"
-    ap = Autopilot(tmp_path, gcs_port, offboard_port=off_port, plant_port=sitl.port,
-                   extra=["--flight-log", str(log_path)])
-    gcs, off = Gcs(gcs_port), Gcs(off_port, sysid=1, compid=191)
+    f = Flight(tmp_path)
     try:
-        assert ap.info["flight_ready"], ap.info["error"]
-        assert wait_heartbeat(gcs, lambda m: True, 5) is not None
-        assert arm(gcs), "arming refused"
-        ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
-        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-        assert wait_heartbeat(gcs, lambda m: m.custom_mode == LOITER, 15) is not None, "takeoff did not complete"
-        # offboard: roll 0.15 rad, climb to 3.5 m (z-only position target), streamed at 20 Hz
-        q = [math.cos(0.075), math.sin(0.075), 0.0, 0.0]
-
-        def stream(seconds, q, alt):
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                off.mav.set_attitude_target_send(0, 1, 1, 7, q, 0, 0, 0, 0.5)
-                off.mav.set_position_target_local_ned_send(0, 1, 1, 1, 1531, 0, 0, -alt, 0, 0, 0, 0, 0, 0, 0, 0)
-                time.sleep(0.05)
-
-        stream(0.3, [1, 0, 0, 0], 2.5)
-        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0).result == mavlink.MAV_RESULT_ACCEPTED
-        stream(3.0, q, 3.5)
-        stream(2.0, [1, 0, 0, 0], 3.5)
-        assert gcs.command(mavlink.MAV_CMD_NAV_LAND, *([math.nan] * 7)).result == mavlink.MAV_RESULT_ACCEPTED
-        disarmed = wait_heartbeat(gcs, lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 25)
-        assert disarmed is not None, "no auto-disarm after landing"
+        f.arm_and_take_off()
+        # offboard: level at 2.5 m, then roll 0.15 rad and climb to 3.5 m (z-only target), level again
+        f.fly(0.3, f.setpoints(LEVEL, 2.5))
+        assert f.command(mavlink.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0, send=f.setpoints(LEVEL, 2.5)) == \
+            mavlink.MAV_RESULT_ACCEPTED
+        f.fly(3.0, f.setpoints(ROLL_015, 3.5))
+        f.fly(2.0, f.setpoints(LEVEL, 3.5))
+        assert f.vt.last["HEARTBEAT"].custom_mode == OFFBOARD, "left offboard while streaming"
+        assert f.command(mavlink.MAV_CMD_NAV_LAND, *([math.nan] * 7)) == mavlink.MAV_RESULT_ACCEPTED
+        assert f.wait(disarmed, 15.0) is not None, "no auto-disarm after landing"
     finally:
-        gcs.close()
-        off.close()
-        ap.stop()
-        sitl.stop()
-    rows = [json.loads(line) for line in log_path.read_text().splitlines()]
-    assert len(rows) > 250 * 8
+        f.close()
+    rows = f.rows()
     modes = [r["mode"] for r in rows]
     for m in ("AUTO_TAKEOFF", "AUTO_LOITER", "OFFBOARD", "AUTO_LAND"):
         assert m in modes
+    # every armed step logged exactly once, one control period apart (a dropped or doubled
+    # lockstep step would show here)
+    t_us = np.array([r["t_us"] for r in rows])
+    assert np.all(np.diff(t_us) == int(1e6 / LOOP_HZ)), "control steps not contiguous"
     ap_alt = np.array([-r["pos"][2] for r in rows])
-    assert ap_alt.max() > 3.2  # the climb to 3.5 m happened
+    assert ap_alt.max() > 3.3  # the climb to 3.5 m happened
+    ap_euler = np.array([euler_zyx_from_quat(r["q"]) for r in rows])
+    assert np.abs(ap_euler[:, 0]).max() > 0.13  # so did the roll
+    assert ap_alt[-1] < 0.1
     sim = replay(rows, 1)
-    n = min(len(sim), len(rows))
-    alt_err = np.abs(sim.altitude_m[:n] - ap_alt[:n])
-    from quadrotor.frames import euler_zyx_from_quat
-    ap_euler = np.array([euler_zyx_from_quat(r["q"]) for r in rows[:n]])
-    ang_err = np.abs(sim.euler_rad[:n, :2] - ap_euler[:, :2])
-    assert alt_err.max() < 0.05, f"altitude differs by {alt_err.max():.3f} m"
-    assert np.degrees(ang_err.max()) < 1.0, f"attitude differs by {np.degrees(ang_err.max()):.2f} deg"
+    assert len(sim) == len(rows)
+    alt_err = np.abs(sim.altitude_m - ap_alt)
+    ang_err = np.degrees(np.abs(sim.euler_rad[:, :2] - ap_euler[:, :2]))
+    # rotor commands while airborne: after touchdown the commands saturate at 0 against the ground
+    # and single steps flip on the quantisation of a resting state (measured: one step of 213 rad/s)
+    airborne = (ap_alt > 0.05) & (sim.altitude_m > 0.05)
+    cmd_err = np.abs(sim.rotor_omega_cmd_rad_s - np.array([r["omega_cmd"] for r in rows]))[airborne]
+    print(f"flight vs in-process: {len(rows)} steps, altitude max {alt_err.max() * 100:.2f} cm, "
+          f"roll/pitch max {ang_err.max():.3f} deg, rotor command max {cmd_err.max():.1f} rad/s")
+    # Measured: ~0.25 cm, ~0.06 deg, ~10 rad/s (HIL quantisation through ||K|| ~ 575). A controller
+    # built for 500 Hz differs by 158 cm / 2.6 deg; the setpoints one step late by 212 rad/s.
+    assert alt_err.max() < 0.01, f"altitude differs by {alt_err.max():.3f} m"
+    assert ang_err.max() < 0.3, f"attitude differs by {ang_err.max():.2f} deg"
+    assert cmd_err.max() < 40.0, f"rotor commands differ by {cmd_err.max():.1f} rad/s"
+
+
+def test_each_mode_in_flight_takeoff_hold_altctl_offboard_loss_hold_and_land(tmp_path):
+    f = Flight(tmp_path)
+    samples: list[float] = []
+
+    def sample(send=None):
+        def record(now_ms):
+            if "LOCAL_POSITION_NED" in f.vt.last:
+                samples.append(f.altitude_m())
+            if send is not None:
+                send(now_ms)
+        samples.clear()
+        return record
+
+    try:
+        f.arm_and_take_off()
+        # AUTO_TAKEOFF ended at MIS_TAKEOFF_ALT (2.5 m, within MIS_TKO_ACC_RAD); AUTO_LOITER holds it
+        f.fly(3.0, sample())
+        assert samples and abs(samples[0] - 2.5) < 0.2, samples[:3]
+        assert max(abs(a - 2.5) for a in samples[len(samples) // 2:]) < 0.05, "LOITER does not hold"
+        # design parameters are refused while armed
+        pv = f.set_param("LPV_ALPHA", 3.0)
+        assert pv is not None and pv.param_value == pytest.approx(2.0)
+        assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "LPV_ALPHA refused" in m.text, 1.0) is not None
+        # ALTCTL (no sticks) holds the altitude it was entered at
+        assert f.command(mavlink.MAV_CMD_DO_SET_MODE, CUSTOM, 2, 0) == mavlink.MAV_RESULT_ACCEPTED
+        f.fly(2.0, sample())
+        assert f.vt.last["HEARTBEAT"].custom_mode == ALTCTL
+        assert max(abs(a - 2.5) for a in samples) < 0.05, "ALTCTL does not hold"
+        # offboard to 3.0 m; setpoints stop -> COM_OBL_ACT 1: hold where it is
+        assert f.set_param("COM_OBL_ACT", 1) is not None  # INT32 (bytewise); its effect is checked below
+        up = f.setpoints(LEVEL, 3.0)
+        f.fly(0.3, up)
+        assert f.command(mavlink.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0, send=up) == mavlink.MAV_RESULT_ACCEPTED
+        f.fly(4.0, up)
+        assert abs(f.altitude_m() - 3.0) < 0.05
+        assert f.wait(in_mode(LOITER), 2.0) is not None, "offboard loss did not switch to hold"
+        assert any("offboard lost, holding" in t for t in f.statustexts), f.statustexts
+        f.fly(2.0, sample())
+        assert max(abs(a - 3.0) for a in samples) < 0.05, "failsafe hold does not hold"
+        # offboard again; setpoints stop -> COM_OBL_ACT 0: land, touch down, auto-disarm
+        f.set_param("COM_OBL_ACT", 0)
+        f.fly(0.3, up)
+        assert f.command(mavlink.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0, send=up) == mavlink.MAV_RESULT_ACCEPTED
+        f.fly(1.0, up)
+        assert f.wait(in_mode(LAND), 2.0) is not None, "offboard loss did not land"
+        assert any("offboard lost, landing" in t for t in f.statustexts), f.statustexts
+        assert f.wait(disarmed, 15.0) is not None, "no auto-disarm after the failsafe landing"
+        assert f.altitude_m() < 0.3  # LNDMC_ALT_MAX
+        assert "Landing detected" in f.statustexts and "Disarmed after landing" in f.statustexts
+    finally:
+        f.close()
+    modes = {r["mode"] for r in f.rows()}
+    assert modes == {"AUTO_TAKEOFF", "AUTO_LOITER", "ALTCTL", "OFFBOARD", "AUTO_LAND"}
+
+
+def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
+    f = Flight(tmp_path)
+    try:
+        assert f.ap.info["flight_ready"], f.ap.info["error"]
+        assert f.wait(is_heartbeat(lambda m: True), 5.0) is not None
+        # a region without the prefilter pole cannot be designed for: refused at once
+        pv = f.set_param("LPV_DISK_Q", 5000.0)
+        assert pv is not None and pv.param_value == 0.0
+        assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "region lacks pole -100" in m.text, 1.0), \
+            f.statustexts
+        # a new loop rate: the design is re-verified (ZOH at 500 Hz) in the worker process;
+        # until it is, the pre-arm check refuses, with the reason
+        assert f.set_param("LPV_RATE_HZ", 500) is not None
+        assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+        assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "no verified gains" in m.text, 1.0), \
+            f.statustexts
+        f.vt.wall_timeout_s = 90.0
+        done = f.wait(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith(("New gains", "Gains failed")),
+                      1e6)
+        assert done is not None and done.text == "New gains verified and active", f.statustexts
+        assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+        assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        f.close()

@@ -1,0 +1,84 @@
+"""A MAVSDK (v4, native binding, sync API) user session, run by test_mavsdk.py as a subprocess:
+connect, telemetry, params, arm, takeoff, offboard attitude, hold, land, disarm. Prints one
+`STEP name {json}` line per step; exits 0 only if every step succeeded."""
+import json
+import sys
+import time
+
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.offboard import Attitude, Offboard
+from mavsdk.plugins.param import Param
+from mavsdk.plugins.telemetry import FlightMode, Telemetry
+
+
+def step(name, **values):
+    print(f"STEP {name} " + json.dumps(values, default=str), flush=True)
+
+
+def wait_for(what, predicate, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise SystemExit(f"timed out waiting for {what}")
+
+
+def main(url: str) -> int:
+    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    mavsdk.add_any_connection(url)
+    system = mavsdk.first_autopilot(20.0)
+    if system is None:
+        raise SystemExit("no autopilot discovered")
+    telemetry, action, param, offboard = Telemetry(system), Action(system), Param(system), Offboard(system)
+    step("connected")
+
+    wait_for("flight mode", lambda: telemetry.flight_mode() != FlightMode.UNKNOWN, 10)
+    att = telemetry.attitude_euler()
+    step("telemetry", mode=telemetry.flight_mode().name, armed=telemetry.armed(), roll_deg=att.roll_deg,
+         altitude_m=telemetry.position().relative_altitude_m)
+
+    step("param_get", MPC_LAND_SPEED=param.get_param_float("MPC_LAND_SPEED"),
+         LPV_SCHEME=param.get_param_int("LPV_SCHEME"))
+    param.set_param_float("MIS_TAKEOFF_ALT", 3.0)
+    param.set_param_int("COM_OBL_ACT", 1)
+    step("param_set", MIS_TAKEOFF_ALT=param.get_param_float("MIS_TAKEOFF_ALT"),
+         COM_OBL_ACT=param.get_param_int("COM_OBL_ACT"))
+
+    action.arm()
+    wait_for("armed", telemetry.armed, 10)
+    step("armed", armed=telemetry.armed())
+    action.takeoff()
+    wait_for("takeoff altitude", lambda: telemetry.position().relative_altitude_m > 2.8, 30)
+    wait_for("hold after takeoff", lambda: telemetry.flight_mode() == FlightMode.HOLD, 30)
+    step("takeoff", altitude_m=telemetry.position().relative_altitude_m, mode=telemetry.flight_mode().name)
+
+    offboard.set_attitude(Attitude(8.0, 0.0, 0.0, 0.5))  # roll 8 deg, hold altitude (thrust 0.5)
+    offboard.start()
+    wait_for("offboard", lambda: telemetry.flight_mode() == FlightMode.OFFBOARD, 5)
+    rolls = []
+    deadline = time.monotonic() + 4.0
+    while time.monotonic() < deadline:
+        offboard.set_attitude(Attitude(8.0, 0.0, 0.0, 0.5))  # a user re-sends at 20 Hz too
+        rolls.append(telemetry.attitude_euler().roll_deg)
+        time.sleep(0.05)
+    step("offboard", mode=telemetry.flight_mode().name, roll_deg_last=rolls[-1], roll_deg_max=max(rolls),
+         altitude_m=telemetry.position().relative_altitude_m)
+
+    action.hold()
+    wait_for("hold", lambda: telemetry.flight_mode() == FlightMode.HOLD, 10)
+    time.sleep(1.0)
+    step("hold", mode=telemetry.flight_mode().name, roll_deg=telemetry.attitude_euler().roll_deg)
+
+    action.land()
+    wait_for("land mode", lambda: telemetry.flight_mode() == FlightMode.LAND, 10)
+    step("landing", mode=telemetry.flight_mode().name)
+    wait_for("disarm after touchdown", lambda: not telemetry.armed(), 60)
+    step("disarmed", armed=telemetry.armed(), altitude_m=telemetry.position().relative_altitude_m)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))

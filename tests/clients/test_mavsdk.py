@@ -1,0 +1,40 @@
+"""MAVSDK (`mavsdk` v4, the native binding) flies the stack as a user would: connect, telemetry,
+params, arm, takeoff, offboard attitude, hold, land, disarm. The stack runs at real time
+(`lpv-fly` default): MAVSDK's timeouts are on the wall clock."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mavsdk.plugins.offboard", reason="mavsdk v4 (native binding) not installed: pip install 'mavsdk>=4'")
+
+from tests.stack.helpers import LiveStack  # noqa: E402
+
+pytestmark = pytest.mark.process
+SCRIPT = Path(__file__).with_name("mavsdk_flight.py")
+
+
+def test_mavsdk_session_connect_params_arm_takeoff_offboard_hold_land(tmp_path):
+    stack = LiveStack(tmp_path, speed="1")
+    try:
+        url = f"udpin://127.0.0.1:{stack.info['offboard_port']}"
+        res = subprocess.run([sys.executable, str(SCRIPT), url], capture_output=True, text=True, timeout=240)
+    finally:
+        stack.stop()
+    steps = {}
+    for line in res.stdout.splitlines():
+        if line.startswith("STEP "):
+            name, _, data = line[5:].partition(" ")
+            steps[name] = json.loads(data)
+    assert res.returncode == 0, f"steps done: {list(steps)}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
+    assert steps["telemetry"]["mode"] == "ALTCTL" and steps["telemetry"]["armed"] is False
+    assert steps["param_get"] == {"MPC_LAND_SPEED": pytest.approx(0.7), "LPV_SCHEME": 1}
+    assert steps["param_set"] == {"MIS_TAKEOFF_ALT": pytest.approx(3.0), "COM_OBL_ACT": 1}
+    assert steps["takeoff"]["mode"] == "HOLD" and steps["takeoff"]["altitude_m"] == pytest.approx(3.0, abs=0.3)
+    off = steps["offboard"]
+    assert off["mode"] == "OFFBOARD" and off["roll_deg_last"] == pytest.approx(8.0, abs=1.5)
+    assert off["altitude_m"] == pytest.approx(3.0, abs=0.5)
+    assert steps["hold"]["mode"] == "HOLD" and abs(steps["hold"]["roll_deg"]) < 2.0
+    assert steps["disarmed"]["armed"] is False and abs(steps["disarmed"]["altitude_m"]) < 0.3

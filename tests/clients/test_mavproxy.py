@@ -1,0 +1,100 @@
+"""MAVProxy, headless, as a user types into it: connect, the mode shown, the parameter list
+(MAVProxy asks over MAVLink FTP first; the autopilot NAKs and it falls back to
+PARAM_REQUEST_LIST), param show/set, arm/disarm."""
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("MAVProxy", reason="MAVProxy not installed: pip install MAVProxy")
+
+from tests.stack.helpers import LiveStack  # noqa: E402
+
+pytestmark = pytest.mark.process
+
+
+class MavProxy:
+    """mavproxy.py on a pipe: `send` a command line, `expect` a regex in its output (bounded)."""
+
+    def __init__(self, master: str, cwd: Path):
+        exe = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or "mavproxy.py"
+        self.proc = subprocess.Popen([sys.executable, exe, f"--master={master}", "--no-state",
+                                      "--default-modules=param,mode,arm,cmdlong"],
+                                     cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.lines: list[str] = []
+        self._q: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip())
+            self._q.put(line.rstrip())
+
+    def send(self, command: str) -> None:
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern: str, timeout_s: float = 20.0) -> re.Match:
+        rx = re.compile(pattern)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                line = self._q.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            m = rx.search(line)
+            if m:
+                return m
+        raise AssertionError(f"MAVProxy never printed /{pattern}/; output:\n" + "\n".join(self.lines[-40:]))
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.send("exit")
+                self.proc.wait(timeout=10)
+            except (subprocess.TimeoutExpired, BrokenPipeError):
+                os.kill(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(timeout=10)
+
+
+def test_mavproxy_headless_mode_params_arm_disarm(tmp_path):
+    from autopilot.params.table import PARAMS
+
+    stack = LiveStack(tmp_path, speed="1")
+    mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path)
+    try:
+        mp.expect(r"Detected vehicle 1:1")
+        mp.expect(r"Mode ALTCTL")
+        count = int(mp.expect(r"Received (\d+) parameters", 60).group(1))
+        assert count == len(PARAMS)
+        mp.send("param show LPV_SCHEME")
+        mp.expect(r"LPV_SCHEME\s+1\b")
+        mp.send("param set MIS_TAKEOFF_ALT 4")
+        for _ in range(10):  # `show` prints MAVProxy's cache: it changes when the PARAM_VALUE answer arrives
+            mp.send("param show MIS_TAKEOFF_ALT")
+            try:
+                mp.expect(r"MIS_TAKEOFF_ALT\s+4\.0", 1.0)
+                break
+            except AssertionError:
+                continue
+        else:
+            raise AssertionError("MIS_TAKEOFF_ALT never became 4.0 in MAVProxy:\n" + "\n".join(mp.lines[-20:]))
+        mp.send("arm throttle")
+        mp.expect(r"^ARMED")
+        mp.send("disarm")
+        mp.expect(r"^DISARMED")
+    finally:
+        mp.close()
+        stack.stop()
+    assert json.loads(stack.params_file.read_text())["MIS_TAKEOFF_ALT"] == 4.0
+    assert not any("FTP" in line and "rror" in line for line in mp.lines)

@@ -56,3 +56,77 @@ def test_prefilter_inverse_reaches_the_wanted_state_in_one_period():
     w = pf.input_for(target, pf.xu, np.zeros(4))
     assert np.allclose(pf.advance(w), target)
     assert pf.a == pytest.approx(math.exp(-0.4))
+
+
+def test_rigid_inverse_reproduces_the_rigid_body_accelerations():
+    """The rotor speeds of RigidBodyInverse, fed to the truth model (sitl rigid body), give the
+    wanted Euler-angle accelerations (eta'' = d/dt T(eta) w, by a central difference)."""
+    from autopilot.control.feedforward import RigidBodyInverse
+    from quadrotor import frames
+    from sitl.coefficients import PlantCoefficients
+    from sitl.rigid_body import rigid_body_f
+
+    pc = PlantCoefficients(BRESCIANI)
+    rng = np.random.default_rng(5)
+    inv = RigidBodyInverse(BRESCIANI, iterations=8)
+    out = np.zeros(4)
+    checked = 0
+    for _ in range(100):
+        eta = rng.uniform(-0.9, 0.9, 3)
+        eta_d = rng.uniform(-1.5, 1.5, 3)
+        acc = np.array([rng.uniform(-3, 3), *rng.uniform(-10, 10, 3)])
+        x = np.array([0.0, 0.0, eta_d[0], eta[0], eta_d[1], eta[1], eta_d[2], eta[2]])
+        u = inv(x, acc, out).copy()
+        if inv.saturated:
+            continue
+        w = frames.body_rates_from_euler_rates(eta[0], eta[1], *eta_d)
+        q = frames.quat_from_euler_zyx(*eta)
+        f = rigid_body_f(0.0, [0, 0, -10, 0, 0, 0, *q, *w, *u], list(u), pc)
+        w_dot = np.array(f[10:13])
+        h = 1e-5
+        rates = [frames.euler_rates_from_body_rates(*(eta + s * h * eta_d)[:2], *(w + s * h * w_dot)) for s in (1, -1)]
+        eta_dd = (rates[0] - rates[1]) / (2 * h)
+        assert np.allclose(eta_dd, acc[1:], atol=1e-5)
+        cc = math.cos(eta[0]) * math.cos(eta[1])
+        assert -f[5] == pytest.approx(acc[0], abs=1e-9) or abs(cc) < 0.05  # z'' = -v_d'
+        checked += 1
+    assert checked > 50
+
+
+def test_motor_lag_compensation_puts_a_first_order_motor_on_the_feed_forward():
+    from autopilot.control.motor_lag import MotorLagCompensator
+
+    tau, dt = 0.02, 0.004
+    comp = MotorLagCompensator(tau, dt, 500.0)
+    beta = math.exp(-dt / tau)
+    t = np.arange(200) * dt
+    u_ref = 250.0 + 60.0 * np.sin(3.0 * t)[:, None] * np.array([1.0, -1.0, 0.5, -0.5])
+    rotor = u_ref[0].copy()
+    out = np.zeros(4)
+    for k in range(len(t) - 1):
+        cmd = comp.command(u_ref[k + 1], u_ref[k + 1], u_ref[k], out)  # xu on its feed-forward
+        rotor = beta * rotor + (1 - beta) * cmd
+        assert np.allclose(rotor, u_ref[k + 1], atol=1e-9)
+    assert np.allclose(MotorLagCompensator(0.0, dt, 500.0).command(u_ref[1], u_ref[1], u_ref[0], out), u_ref[1])
+
+
+def test_in_place_design_model_step_equals_the_lpv_model():
+    from autopilot.control.design_model_step import DesignModelStep
+    from autopilot.control.model_reference import integrate_period
+    from autopilot.lpv.model import LpvModel
+
+    model = LpvModel(BRESCIANI)
+    rng = np.random.default_rng(9)
+    step = DesignModelStep(BRESCIANI, 0.004, math.exp(-0.4))
+    for _ in range(20):
+        rho = np.concatenate([rng.uniform(100, 500, 4), [rng.uniform(0.25, 1.0)], rng.uniform(-0.5, 0.5, 3)])
+        a = model.a_aug(rho)
+        z = np.concatenate([rng.normal(size=8), rng.uniform(100, 500, 4)])
+        w = rng.uniform(100, 500, 4)
+        x_ref, xu_ref = integrate_period(a[:8, :8], a[:8, 8:], model.c, z[:8], z[8:], w, math.exp(-0.4), 0.004)
+        step.schedule(rho)
+        step.advance(z, w)
+        assert np.allclose(z, np.concatenate([x_ref, xu_ref]), rtol=1e-12, atol=1e-9)
+        y = rng.normal(size=4)
+        v = step.input_for(y, np.zeros(4))
+        assert np.allclose(a[[0, 2, 4, 6], 8:] @ v, y, atol=1e-9)

@@ -7,11 +7,10 @@ per HIL_SENSOR, answered by exactly one HIL_ACTUATOR_CONTROLS.
 """
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,8 +18,10 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import LockstepClock, RealtimeClock
-from autopilot.commander.commander import Commander, GuidanceKind, Observation, Severity, Decision, Verdict
-from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
+from autopilot.commander.commander import Commander, Observation, Severity, Decision, Verdict
+from autopilot.control.interface import AttitudeAltitudeSetpoint, VehicleState
+from autopilot.control_step import (ControllerFactory, ControlStep, LoopMeter, compose_setpoint,  # noqa: F401
+                                    default_controller_factory, reference_limits_from_params)
 from autopilot.estimator import (ComplementaryEstimator, EstimatorKind, FullStateEstimator, GeodeticOrigin,
                                  SampleRejection, SensorSample, StateSample, check_quaternion)
 from autopilot.gains import DesignKey, DesignManager, region_problem
@@ -42,44 +43,6 @@ DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 HIL_LOCKSTEP_FLAG = getattr(mavlink, "HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP", 1)
 PARAM_BUDGET_PER_TICK = 10
 LOCKSTEP_RESEND_US = 200_000  # lockstep: no sensor for this long -> resend the last actuator message
-STATS_WINDOW_US = 1_000_000
-
-
-@dataclass
-class LoopMeter:
-    """Loop timing in vehicle time (rate, jitter) and compute time (wall)."""
-
-    period_us: float
-    steps: int = 0
-    last_step_us: int | None = None
-    window_start_us: int = 0
-    window_steps: int = 0
-    rate_hz: float = 0.0
-    jitter_max_us: float = 0.0
-    compute_sum_us: float = 0.0
-    compute_max_us: float = 0.0
-    compute_n: int = 0
-
-    def record(self, t_us: int, compute_us: float) -> None:
-        if self.last_step_us is not None:
-            self.jitter_max_us = max(self.jitter_max_us, abs((t_us - self.last_step_us) - self.period_us))
-        else:
-            self.window_start_us = t_us
-        self.last_step_us = t_us
-        self.steps += 1
-        self.window_steps += 1
-        if t_us - self.window_start_us >= STATS_WINDOW_US:
-            self.rate_hz = (self.window_steps - 1) * 1e6 / (t_us - self.window_start_us) if self.window_steps > 1 else 0.0
-            self.window_start_us, self.window_steps = t_us, 1
-        self.compute_sum_us += compute_us
-        self.compute_n += 1
-        self.compute_max_us = max(self.compute_max_us, compute_us)
-
-    def stats(self, overruns: int) -> telemetry.LoopStats:
-        mean = self.compute_sum_us / self.compute_n if self.compute_n else 0.0
-        load = int(1000 * mean / self.period_us) if self.period_us > 0 else 0
-        return telemetry.LoopStats(self.steps, self.rate_hz, self.jitter_max_us, overruns, mean,
-                                   self.compute_max_us, load)
 
 
 @dataclass
@@ -89,22 +52,6 @@ class VehicleConfig:
     lockstep: bool = True
     vehicle_params: VehicleParams = field(default_factory=VehicleParams)
     flight_log: Path | None = None
-
-
-ControllerFactory = Callable[[int, Any, VehicleParams, Any, float], Any]
-
-
-def default_controller_factory(scheme: int, design: Any, vehicle: VehicleParams, limits: Any, loop_hz: float):
-    from autopilot.control.factory import make_controller
-
-    return make_controller(scheme, design, vehicle, limits, loop_hz)
-
-
-def reference_limits_from_params(p: ParamStore):
-    from autopilot.control.limits import ReferenceLimits
-
-    return ReferenceLimits().replace(max_tilt_rad=math.radians(p["LPV_TILT_MAX"]),
-                                     max_climb_rate_m_s=max(p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]))
 
 
 class Vehicle:
@@ -131,26 +78,40 @@ class Vehicle:
         self.estimator = self._make_estimator()
         self.sensor: SensorSample | None = None
         self.last_plant_us: int | None = None
-        self.controller = None
+        self.loop = ControlStep(config.vehicle_params.omega_max_rad_s, config.flight_log)
         self.controller_error = ""
-        self.output: ControlOutput | None = None
-        self.controls = np.zeros(4)
-        self._was_armed = False
         self.offboard = OffboardSetpoint()
-        self.setpoint = AttitudeAltitudeSetpoint()
         self.meter = LoopMeter(1e6 / params["LPV_RATE_HZ"])
         self.overruns = 0
-        self.rho_outside_steps = 0
-        self.armed_steps = 0
         self.sensor_steps = 0
         self._last_actuator_msg = None
         self._sensor_time_raw_us = 0
         self._last_sensor_wall_us: int | None = None
         self._last_resend_wall_us = 0
         self.lockstep_resends = 0
-        self._log_file = open(config.flight_log, "w") if config.flight_log else None
         params.add_veto(self._veto)
         params.add_listener(self._on_param_change)
+
+    # ---- the control-step core's results (autopilot.control_step) ------------------------------
+    @property
+    def controller(self):
+        return self.loop.controller
+
+    @controller.setter
+    def controller(self, value) -> None:
+        self.loop.controller = value
+
+    @property
+    def output(self):
+        return self.loop.output
+
+    @property
+    def controls(self) -> np.ndarray:
+        return self.loop.controls
+
+    @property
+    def setpoint(self) -> AttitudeAltitudeSetpoint:
+        return self.loop.setpoint
 
     # ---- construction ---------------------------------------------------------------------
     def _make_estimator(self):
@@ -396,42 +357,15 @@ class Vehicle:
         self.commander.observe(Observation(alt, climb, psi, self.plant_alive(now_us), self.estimator_valid(now_us),
                                            self.gains_verified(), self.controller is not None))
 
-    def _compose_setpoint(self, now_us: int) -> AttitudeAltitudeSetpoint:
-        g = self.commander.guidance()
-        if g.kind is GuidanceKind.OFFBOARD:
-            o = self.offboard
-            fresh_alt = (o.altitude_m is not None and o.altitude_time_us is not None
-                         and now_us - o.altitude_time_us <= int(self.params["COM_OF_LOSS_T"] * 1e6))
-            psi = g.psi_rad if o.psi_rad is None else o.psi_rad
-            return AttitudeAltitudeSetpoint(o.phi_rad, o.theta_rad, psi, o.altitude_m if fresh_alt else None,
-                                            0.0 if fresh_alt else o.climb_rate_m_s, o.body_rate_ff_rad_s)
-        if g.kind is GuidanceKind.LAND:
-            return AttitudeAltitudeSetpoint(0.0, 0.0, g.psi_rad, None, g.climb_rate_m_s)
-        return AttitudeAltitudeSetpoint(0.0, 0.0, g.psi_rad, g.altitude_m, 0.0)
-
     def control_step(self) -> None:
         """One control period: commander, setpoint, controller, HIL_ACTUATOR_CONTROLS."""
         now = self.now_us()
         self.observe(now)
-        state = self.state()
-        armed = self.commander.armed
         t0 = time.perf_counter_ns()
-        if armed and state is not None and self.controller is not None:
-            sp = self._compose_setpoint(now)
-            if not self._was_armed:
-                self.controller.reset(state, sp)
-                self.rho_outside_steps = self.armed_steps = 0
-            self.setpoint = sp
-            out = self.controller.step(state, sp)
-            self.output = out
-            omega = np.nan_to_num(np.asarray(out.rotor_omega_cmd_rad_s, float), nan=0.0)
-            self.controls = np.clip(omega / self.config.vehicle_params.omega_max_rad_s, 0.0, 1.0)
-            self.armed_steps += 1
-            self.rho_outside_steps += bool(out.rho_outside_box)
-            self._log_step(now, state, sp, omega)
-        else:
-            self.controls = np.zeros(4)
-        self._was_armed = armed and self.controller is not None
+        offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
+        self.loop.run(now, self.state(), self.commander.armed,
+                      lambda: compose_setpoint(self.commander.guidance(), self.offboard, now, offboard_timeout_us),
+                      self.commander.mode.name)
         self.meter.record(now, (time.perf_counter_ns() - t0) / 1000.0)
         self._send_actuators(self._sensor_time_raw_us if self.config.lockstep else now)
 
@@ -456,16 +390,6 @@ class Vehicle:
             self._last_resend_wall_us = wall
             self.lockstep_resends += 1
             self.plant_link.send(self._last_actuator_msg)
-
-    def _log_step(self, now: int, s: VehicleState, sp: AttitudeAltitudeSetpoint, omega: np.ndarray) -> None:
-        if self._log_file is None:
-            return
-        row = {"t_us": now, "mode": self.commander.mode.name,
-               "sp": [sp.phi_rad, sp.theta_rad, sp.psi_rad, sp.altitude_m, sp.climb_rate_m_s,
-                      list(sp.body_rate_ff_rad_s) if sp.body_rate_ff_rad_s is not None else None],
-               "q": [float(v) for v in s.q_ned_frd], "pos": [float(v) for v in s.pos_ned_m],
-               "vel": [float(v) for v in s.vel_ned_m_s], "omega_cmd": [float(v) for v in omega]}
-        self._log_file.write(json.dumps(row) + "\n")
 
     # ---- housekeeping ------------------------------------------------------------------------------
     def frame(self) -> telemetry.TelemetryFrame:
@@ -492,7 +416,7 @@ class Vehicle:
             rotor_cmd_rad_s=tuple(float(c) * self.config.vehicle_params.omega_max_rad_s for c in self.controls),
             rho=tuple(float(r) for r in out.rho) if out is not None else (0.0,) * 8,
             rho_outside_box=bool(out.rho_outside_box) if out is not None else False,
-            rho_outside_fraction=self.rho_outside_steps / self.armed_steps if self.armed_steps else 0.0,
+            rho_outside_fraction=self.loop.rho_outside_steps / self.loop.armed_steps if self.loop.armed_steps else 0.0,
             x_ref=tuple(float(v) for v in out.x_ref) if out is not None else (0.0,) * 12,
             loop=self.meter.stats(self.overruns), bad_frames=self.faults.counts[InputFault.BAD_FRAME],
             rejected_inputs=self.faults.total - self.faults.counts[InputFault.BAD_FRAME],
@@ -528,8 +452,7 @@ class Vehicle:
         self._flush_notices()
 
     def close(self) -> None:
-        if self._log_file is not None:
-            self._log_file.close()
+        self.loop.close()
         self.designs.close()
         for link in self._gcs_links:
             link.close()

@@ -259,9 +259,10 @@ class Vehicle:
         self._accepted(mavlink.MAV_CMD_NAV_LAND, *([math.nan] * 7), what="land")
 
     def set_message_interval(self, name: str, rate_hz: float) -> None:
+        """Stream `name` at `rate_hz` on this link (vehicle time); 0: the default rate, < 0: off."""
         msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
-        self._accepted(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz if rate_hz > 0 else -1,
-                       what=f"{name} at {rate_hz:g} Hz")
+        interval = 1e6 / rate_hz if rate_hz > 0 else (0 if rate_hz == 0 else -1)
+        self._accepted(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval, what=f"{name} at {rate_hz:g} Hz")
 
     # ---- parameters -----------------------------------------------------------------------
     def get_param(self, name: str, timeout_s: float = 3.0) -> float:

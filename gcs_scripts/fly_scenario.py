@@ -30,6 +30,11 @@ from gcs_scripts.offboard import AttitudeAltitude, SetpointStreamer  # noqa: E40
 from gcs_scripts.recording import TelemetryRecorder, merge, write_csv  # noqa: E402
 
 STREAMS_HZ = {"ATTITUDE": 50.0, "LOCAL_POSITION_NED": 50.0, "DEBUG_FLOAT_ARRAY": 50.0}
+# streams of the offboard link this script does not read: off during the flight (less to parse,
+# so the script keeps up at high speed factors), back to their defaults afterwards
+UNUSED_STREAMS = ("HIGHRES_IMU", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT", "TIMESYNC", "SERVO_OUTPUT_RAW",
+                  "ACTUATOR_OUTPUT_STATUS", "VFR_HUD", "NAMED_VALUE_FLOAT")
+STALL_WARN_S = 0.1  # vehicle time without a setpoint or a telemetry sample worth a warning
 TILT_MAX_PARAM_DEG = 60.0  # LPV_TILT_MAX's upper bound
 
 
@@ -97,6 +102,8 @@ def fly(args, scenario) -> tuple:
         vehicle.set_param("LPV_TILT_MAX", tilt)
         for name, hz in STREAMS_HZ.items():
             vehicle.set_message_interval(name, hz)
+        for name in UNUSED_STREAMS:
+            vehicle.set_message_interval(name, -1)
         try:
             with flying(vehicle, altitude_m=scenario.initial.altitude_m):
                 _log(f"took off to {scenario.initial.altitude_m:g} m at vehicle time {vehicle.vehicle_time_s:.2f} s")
@@ -119,9 +126,18 @@ def fly(args, scenario) -> tuple:
                      "flying the scenario", require=FlightMode.OFFBOARD)
                 rec.active = False
                 vehicle.on_message = None
-                _log(f"scenario done ({streamer.sent} setpoints sent); landing")
+                _log(f"scenario done ({streamer.sent} setpoints sent, largest gap {streamer.max_gap_s:.3f} s "
+                     f"of vehicle time); landing")
+                if streamer.max_gap_s > STALL_WARN_S:
+                    _log(f"warning: the setpoint stream stalled for {streamer.max_gap_s:.2f} s of vehicle time "
+                         f"(CPU busy?); the vehicle held the last setpoint meanwhile. Use a lower lpv-fly --speed.")
         finally:
             vehicle.on_message = None
+            for name in (*STREAMS_HZ, *UNUSED_STREAMS):
+                try:
+                    vehicle.set_message_interval(name, 0)  # 0: the link's default rate
+                except VehicleError as exc:
+                    _log(f"could not restore the {name} stream: {exc}")
             for name, value in restore.items():
                 try:
                     vehicle.set_param(name, value)
@@ -139,6 +155,10 @@ def evaluate(args, scenario, rec, t0, duration):
     import numpy as np
 
     log = merge(rec, t0, t0 + duration)
+    gap = float(max(log.time_s[1:] - log.time_s[:-1]))
+    if gap > STALL_WARN_S:
+        _log(f"warning: telemetry gap of {gap:.2f} s of vehicle time in the recording (datagrams lost "
+             f"while the script was descheduled?)")
     t = log.time_s - t0
     reference = scenario.reference(t)
     response = np.column_stack([log.euler_rad, log.altitude_m - scenario.initial.altitude_m])

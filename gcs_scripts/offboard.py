@@ -39,6 +39,8 @@ class SetpointStreamer:
         self.feedforward = feedforward
         self.next_s: float | None = None
         self.sent = 0
+        self.last_sent_s: float | None = None
+        self.max_gap_s = 0.0  # largest vehicle-time gap between two sends (a stalled client shows here)
 
     def on_message(self, msg) -> None:
         t = self.vehicle.vehicle_time_s
@@ -64,3 +66,6 @@ class SetpointStreamer:
                                                  mavlink.MAV_FRAME_LOCAL_NED, POSITION_Z_ONLY,
                                                  0, 0, -sp.altitude_m, 0, 0, 0, 0, 0, 0, 0, 0)
         self.sent += 1
+        if self.last_sent_s is not None:
+            self.max_gap_s = max(self.max_gap_s, t_s - self.last_sent_s)
+        self.last_sent_s = t_s

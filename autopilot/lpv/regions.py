@@ -21,7 +21,7 @@ class Region:
     disk and cone hold for frozen rho (Chilali, Gahinet & Apkarian 1999).
     """
 
-    alpha: float | None = 2.0
+    alpha: float | None = 1.0
     disk_r: float | None = 300.0
     disk_q: float = 0.0
     cone_deg: float | None = 45.0

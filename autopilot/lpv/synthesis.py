@@ -20,6 +20,7 @@ Exact symmetries of the model (autopilot.lpv.symmetry) reduce the vertex LMIs to
 from __future__ import annotations
 
 import math
+import os
 import sys
 import threading
 import time
@@ -33,6 +34,14 @@ from autopilot.lpv.model import B_AUG, IPHI_DOT, IPSI, IPSI_DOT, IZ, IZ_DOT, N_A
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.regions import Region
 from autopilot.lpv.symmetry import Symmetry, find_symmetries, invariant_basis, orbits
+
+
+# faer's supernodal LDL is ~3x faster than the default qdldl on these dense PSD blocks; SCS is the
+# fallback when Clarabel fails numerically (bounded: first-order methods can crawl on SDPs).
+SOLVER_OPTIONS = {
+    "CLARABEL": {"direct_solve_method": "faer"},
+    "SCS": {"eps": 1e-7, "max_iters": 100_000, "time_limit_secs": 300.0},
+}
 
 
 class SynthesisInfeasible(RuntimeError):
@@ -118,7 +127,7 @@ def synthesize(
     *,
     margin: float = 1e-3,
     use_symmetry: bool = True,
-    solvers: tuple[str, ...] = ("CLARABEL",),
+    solvers: tuple[str, ...] = ("CLARABEL", "SCS"),
     vertex_subset: np.ndarray | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> SynthesisResult:
@@ -187,9 +196,9 @@ def synthesize(
     t0 = time.perf_counter()
     status, used, errors = "not solved", "", []
     for solver in solvers:
-        opts = {"direct_solve_method": __import__("os").environ.get("LPV_KKT", "faer"), "verbose": bool(__import__("os").environ.get("LPV_SOLVER_VERBOSE"))} if solver == "CLARABEL" else {}
-        if solver == "SCS":
-            opts = {"eps": 1e-7, "max_iters": 200_000}
+        opts = dict(SOLVER_OPTIONS.get(solver, {}))
+        if os.environ.get("LPV_SOLVER_VERBOSE"):
+            opts["verbose"] = True
         if progress:
             progress(f"solving {len(posed)} vertex LMI sets ({region.describe()}) with {solver}")
         try:
@@ -202,6 +211,8 @@ def synthesize(
         if status == cp.OPTIMAL and x.value is not None:
             break
         errors.append(f"{solver}: {status}")
+        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            break  # a certificate of infeasibility: another solver will not find gains
     solve_s = time.perf_counter() - t0
     if status != cp.OPTIMAL or x.value is None:
         raise SynthesisInfeasible(

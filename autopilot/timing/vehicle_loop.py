@@ -5,7 +5,8 @@ Per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GC
 and parameters (`Vehicle.service`), a young-generation GC, the stats refresh -> until the guard
 (deadline - spin): plant input as it arrives (select) -> spin -> next step. Each piece of slack
 work runs only when the time left before the guard exceeds the largest cost it has shown
-(decaying), so background work does not push the release late.
+(decaying), so background work does not push the release late; GCS input and telemetry are
+never starved for more than MAX_SERVICE_GAP_NS (then they run even if they may delay a release).
 
 Inside stats are streamed (NAMED_VALUE_FLOAT LPV_PER50, LPV_JIT99, LPV_JITMAX, LPV_CMP99; see
 docs/timing.md) and printed on exit as one stdout line `TIMING {json}`.
@@ -16,6 +17,7 @@ import argparse
 import dataclasses
 import json
 import select
+import time
 import sys
 
 from autopilot.timing.monotonic import SystemClock
@@ -24,7 +26,9 @@ from autopilot.timing.realtime import GcOffHotPath, RealtimeGrant, request_realt
 from autopilot.timing.stats import TimingSummary
 
 STATS_REFRESH_NS = 1_000_000_000
-COST_DECAY = 0.999  # per slot: a cost estimate forgets a one-off spike within a few seconds
+COST_DECAY = 0.999  # per run: a cost estimate forgets a one-off spike within a few seconds
+SKIP_DECAY = 0.9  # per slot in which a task did not fit: it is tried again soon
+MAX_SERVICE_GAP_NS = 20_000_000  # GCS input and streams run at least every 20 ms, fitting or not
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -118,11 +122,18 @@ def run_lockstep(vehicle, run) -> TimingSummary:
 def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: list[bool]) -> TimingSummary:
     # select.select, not selectors: epoll's timeout is rounded up to whole milliseconds, which
     # would put up to 1 ms of lateness on every release; select's timeval has µs resolution.
-    fds = [link.fileno() for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else [])]
+    # Only the plant link wakes the wait: GCS input is read once per slot in the post-step work,
+    # and input that slack declined to read (it would not fit) must not wake the wait either,
+    # or a readable socket would turn the wait into a busy loop (at SCHED_FIFO: RT throttling).
+    fds = [vehicle.plant_link.fileno()] if vehicle.plant_link else []
     no_fds: list = []
+    declined = [False]
 
     def wait(timeout_ns: int) -> None:
-        select.select(fds, no_fds, no_fds, timeout_ns * 1e-9)
+        if declined[0] or not fds:
+            time.sleep(timeout_ns * 1e-9)
+        else:
+            select.select(fds, no_fds, no_fds, timeout_ns * 1e-9)
 
     clock = SystemClock(wait=wait)
     now = clock.now_ns
@@ -136,6 +147,7 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
     gc_policy = GcOffHotPath()
     service_cost, gc_cost, stats_cost, plant_cost = _Cost(300_000), _Cost(200_000), _Cost(1_000_000), _Cost(50_000)
     pending = [True]  # post-step work of this slot not done yet
+    last_service = [now()]
     next_stats = [now() + STATS_REFRESH_NS]
     params = vehicle.params
     poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
@@ -143,15 +155,21 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
     def slack(guard_ns: int) -> None:
         t = now()
         if plant_cost.fits(t, guard_ns):
+            declined[0] = False
             poll_plant()
             t1 = now()
             plant_cost.update(t1 - t)
             t = t1
+        else:
+            declined[0] = True
         if not pending[0]:
             return
-        if not service_cost.fits(t, guard_ns):
-            return  # try again in the next slot's slack
+        if not service_cost.fits(t, guard_ns) and t - last_service[0] < MAX_SERVICE_GAP_NS:
+            service_cost.ns *= SKIP_DECAY  # try again in the next slot's slack
+            pending[0] = False
+            return
         pending[0] = False
+        last_service[0] = t
         poll_gcs()
         service()
         t1 = now()

@@ -99,6 +99,7 @@ def test_gain_schedule_interpolates_vertex_gains():
     for _ in range(100):
         rho = rng.uniform(poly.lower, poly.upper)
         expect = np.tensordot(poly.weights(rho), gains, axes=1)
+        assert np.allclose(sched.weights(rho), poly.weights(rho))
         assert np.allclose(sched.gain(rho), expect)
         e = rng.normal(size=12)
         assert np.allclose(sched.feedback(rho, e), expect @ e)

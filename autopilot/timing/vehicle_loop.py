@@ -21,7 +21,7 @@ import time
 import sys
 
 from autopilot.timing.monotonic import SystemClock
-from autopilot.timing.rate_loop import DEFAULT_SPIN_NS, RateLoop
+from autopilot.timing.rate_loop import RateLoop
 from autopilot.timing.realtime import GcOffHotPath, RealtimeGrant, request_realtime
 from autopilot.timing.stats import TimingSummary
 
@@ -35,8 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("real-time loop (with --realtime; see docs/timing.md)")
     g.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority 1..99 if granted (0: normal)")
     g.add_argument("--cpu", type=int, default=-1, help="pin the process to this CPU if granted (-1: no)")
-    g.add_argument("--spin-us", type=float, default=DEFAULT_SPIN_NS / 1000, help="busy-wait before each deadline [us]")
+    g.add_argument("--spin-us", type=float, default=None,
+                   help="busy-wait before each deadline [us] (default: min(500, period/8))")
     g.add_argument("--timing-window", type=int, default=8192, help="steps in the stats window")
+
+
+def default_spin_ns(period_ns: int) -> int:
+    """The spin absorbs the OS wake-up latency after the blocking wait. On this machine (a 2-vCPU
+    microVM, PREEMPT_NONE kernel, shared) wake-ups are mostly < 300 µs late even at SCHED_FIFO;
+    the spin costs CPU (spin / period of a core), so it is capped at 1/8 of the period."""
+    return min(500_000, period_ns // 8)
 
 
 class _Cost:
@@ -138,8 +146,9 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
     clock = SystemClock(wait=wait)
     now = clock.now_ns
     period_ns = int(round(1e9 / vehicle.params["LPV_RATE_HZ"]))
-    loop = RateLoop(period_ns, clock, int(getattr(args, "spin_us", DEFAULT_SPIN_NS / 1000) * 1000),
-                    getattr(args, "timing_window", 8192))
+    spin_us = getattr(args, "spin_us", None)
+    spin_ns = int(spin_us * 1000) if spin_us is not None else default_spin_ns(period_ns)
+    loop = RateLoop(period_ns, clock, spin_ns, getattr(args, "timing_window", 8192))
     meter = TimingMeter(vehicle.meter, loop)
     vehicle.meter = meter
     grant: RealtimeGrant = request_realtime(getattr(args, "cpu", -1), getattr(args, "rt_priority", 0),

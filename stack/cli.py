@@ -3,7 +3,7 @@
 
     lpv-fly [--speed 1|N|max] [--realtime] [--model rigid|thesis] [--init alt=10,...]
             [--param m=1.1] [--ap-param m=1.1] [--noise none|realistic] [--wind N,E,D] [--gust-std S]
-            [--scheme 1|2|3] [--region alpha=2,disk_r=150,disk_q=0,cone_deg=45] [--set NAME=VALUE]
+            [--scheme 1|2|3] [--region alpha=1,disk_r=300,disk_q=0,cone_deg=45] [--set NAME=VALUE]
             [--gcs-port 14550] [--offboard-port 14540] [--gcs-local-port 18570]
             [--offboard-local-port 14580] [--plant-port 14560] [--params-file FILE]
             [-- COMMAND ...]

@@ -4,9 +4,9 @@ Pure cores (`deadline`, `stats`) with an injected clock; the shells (`rate_loop`
 `vehicle_loop`) own the OS: sleeping, spinning, GC, CPU affinity and real-time priority.
 See docs/timing.md.
 """
-from autopilot.timing.deadline import DeadlinePlan, StepTiming
+from autopilot.timing.deadline import DeadlinePlan
 from autopilot.timing.monotonic import Clock, SystemClock
 from autopilot.timing.rate_loop import RateLoop
 from autopilot.timing.stats import TimingSummary, TimingWindow
 
-__all__ = ["Clock", "DeadlinePlan", "RateLoop", "StepTiming", "SystemClock", "TimingSummary", "TimingWindow"]
+__all__ = ["Clock", "DeadlinePlan", "RateLoop", "SystemClock", "TimingSummary", "TimingWindow"]

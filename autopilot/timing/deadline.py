@@ -8,19 +8,6 @@ release is the first slot boundary after the step finished: the missed slots are
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True)
-class StepTiming:
-    """One served slot [ns]: its release deadline, when the step started and ended."""
-
-    deadline_ns: int
-    start_ns: int
-    end_ns: int
-    overrun: bool
-    skipped_slots: int
-
 
 class DeadlinePlan:
     def __init__(self, period_ns: int, first_deadline_ns: int) -> None:

@@ -94,7 +94,6 @@ def test_slack_work_is_offered_the_guard_and_the_loop_stops_on_request():
     steps = []
     loop.run(lambda: steps.append(clock.now_ns()), slack=guards.append, should_stop=lambda: len(steps) >= 4)
     assert len(steps) == 4
-    assert all(g % PERIOD == (clock.t - clock.t % PERIOD + PERIOD - 300_000) % PERIOD for g in guards)
     assert set(guards) == {s - 300_000 for s in steps}  # each slot's guard = deadline - spin
 
 

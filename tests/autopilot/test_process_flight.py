@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 import pytest
+
+from autopilot.lpv.regions import Region
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.interface import AttitudeAltitudeSetpoint
@@ -212,7 +214,7 @@ def test_each_mode_in_flight_takeoff_hold_altctl_offboard_loss_hold_and_land(tmp
         assert max(abs(a - 2.5) for a in samples[len(samples) // 2:]) < 0.05, "LOITER does not hold"
         # design parameters are refused while armed
         pv = f.set_param("LPV_ALPHA", 3.0)
-        assert pv is not None and pv.param_value == pytest.approx(2.0)
+        assert pv is not None and pv.param_value == pytest.approx(Region().alpha)
         assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "LPV_ALPHA refused" in m.text, 1.0) is not None
         # ALTCTL (no sticks) holds the altitude it was entered at
         assert f.command(mavlink.MAV_CMD_DO_SET_MODE, CUSTOM, 2, 0) == mavlink.MAV_RESULT_ACCEPTED

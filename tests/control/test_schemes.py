@@ -115,7 +115,9 @@ def test_tracking_error_of_the_frozen_linear_plant_decays_at_the_certified_rate(
     c.reset(vehicle_state(HOVER), sp)
     x = HOVER + np.array([2e-3, 1e-3, 3e-3, 2e-3, -2e-3, 1e-3, 1e-3, 2e-3])  # the plant starts off the setpoint
     xu = np.full(4, H)
-    t_end, n = 6.0, int(round(6.0 / dt))
+    # windows scale with 1/alpha: the slowest certified mode must dominate the late window
+    t_end = 10.0 / alpha
+    n = int(round(t_end / dt))
     err = np.zeros(n)
     for k in range(n):
         out = c.step(vehicle_state(x, 4000 * k), sp)
@@ -123,14 +125,21 @@ def test_tracking_error_of_the_frozen_linear_plant_decays_at_the_certified_rate(
         err[k] = np.linalg.norm(np.concatenate([x, xu]) - target)
     t = (np.arange(n) + 1) * dt
     assert err[-1] < 1e-3 * err[0] or err[-1] < 1e-8  # to zero
-    # envelope: after a 1 s transient, ||e(t)|| <= C e^{-alpha t} with C fitted at t = 1 s
-    tail = t >= 1.0
-    c_fit = err[tail][0] * math.exp(alpha * 1.0)
+    # envelope: after a transient of 2/alpha, ||e(t)|| <= C e^{-alpha t} with C fitted there
+    t0 = 2.0 / alpha
+    tail = t >= t0
+    c_fit = err[tail][0] * math.exp(alpha * t0)
     assert np.all(err[tail] <= 1.05 * c_fit * np.exp(-alpha * t[tail]))
-    # the measured rate over [2, 5] s is the predicted one
-    i2, i5 = int(round(2.0 / dt)) - 1, int(round(5.0 / dt)) - 1
-    measured = -math.log(err[i5] / err[i2]) / 3.0
-    assert measured == pytest.approx(predicted, rel=0.10)
+    # the measured rate over [5, 9] / alpha is the predicted one
+    i_a, i_b = int(round(5.0 / alpha / dt)) - 1, int(round(9.0 / alpha / dt)) - 1
+    measured = -math.log(err[i_b] / err[i_a]) / (4.0 / alpha)
+    if scheme == 2:
+        # scheme 2's reference model starts on the measured state, so the plant-to-model error is
+        # ~0 from the start (its exactness is tested separately) and what decays here is the
+        # reference model's own approach to the setpoint: it must not be slower than certified
+        assert measured >= 0.9 * predicted
+    else:
+        assert measured == pytest.approx(predicted, rel=0.10)
 
 
 def test_scheme2_error_model_is_exact_when_the_plant_is_the_design_model():

@@ -1,14 +1,14 @@
-"""Vehicle time and the real-time deadline schedule (pure: the wall clock is injected).
+"""Vehicle time (pure: the wall clock is injected).
 
 Lockstep: vehicle time is the plant's sensor time (`on_sensor`), rebased so it never runs
 backwards (a restarted plant starts again at 0). While no sensor data arrives for longer than
 the plant timeout, vehicle time runs on the wall clock from the last sensor time, so heartbeats,
 streams and failsafes go on without a plant.
-Real time: vehicle time is the monotonic clock since start.
+Real time: vehicle time is the monotonic clock since start (the deadline schedule itself is
+`autopilot/timing/deadline.py`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 
 class LockstepClock:
@@ -48,32 +48,3 @@ class RealtimeClock:
 
     def now(self, wall_us: int) -> int:
         return wall_us - self._t0
-
-
-@dataclass
-class DeadlineSchedule:
-    """Absolute deadlines t0 + k * period (no drift). When a tick is served late by more than a
-    period, the missed ticks are counted as overruns and skipped: no catch-up burst."""
-
-    period_us: int
-    next_deadline_us: int
-    overruns: int = 0
-    ticks: int = 0
-    max_lateness_us: int = 0
-
-    def due(self, now_us: int) -> bool:
-        return now_us >= self.next_deadline_us
-
-    def take(self, now_us: int) -> int:
-        """Consume the due tick (call only when `due`); returns its lateness [µs]."""
-        lateness = now_us - self.next_deadline_us
-        self.ticks += 1
-        self.max_lateness_us = max(self.max_lateness_us, lateness)
-        missed = lateness // self.period_us
-        if missed > 0:
-            self.overruns += int(missed)
-        self.next_deadline_us += (int(missed) + 1) * self.period_us
-        return lateness
-
-    def wait_us(self, now_us: int) -> int:
-        return max(0, self.next_deadline_us - now_us)

@@ -18,7 +18,6 @@ import sys
 import time
 from pathlib import Path
 
-from autopilot.clock import DeadlineSchedule
 from autopilot.gains import DesignManager
 from autopilot.mavlink.link import Link, LinkMode, SerialTransport, UdpTransport, parse_hostport, parse_serial_url
 from autopilot.params.store import ParamStore
@@ -89,30 +88,16 @@ def build_links(args, sysid: int, compid: int) -> tuple[list[Link], Link | None]
     return links, plant
 
 
-def run(vehicle: Vehicle, lockstep: bool, max_wall_s: float, stop: list[bool]) -> None:
+def run_lockstep_io(vehicle: Vehicle, max_wall_s: float, stop: list[bool]) -> None:
+    """Lockstep: the control step runs inside poll_plant, once per HIL_SENSOR (the plant paces us)."""
     sel = selectors.DefaultSelector()
     for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else []):
         sel.register(link.fileno(), selectors.EVENT_READ)
     end = time.monotonic() + max_wall_s
-    period_us = int(1e6 / vehicle.params["LPV_RATE_HZ"])
-    schedule = None if lockstep else DeadlineSchedule(period_us, vehicle.now_us() + period_us)
     while not stop[0] and time.monotonic() < end:
-        if schedule is None:
-            timeout = 0.002
-        else:
-            timeout = min(0.002, schedule.wait_us(vehicle.now_us()) * 1e-6)
-        sel.select(timeout)
+        sel.select(0.002)
         vehicle.poll_plant()
         vehicle.poll_gcs()
-        if schedule is not None:
-            new_period = int(1e6 / vehicle.params["LPV_RATE_HZ"])
-            if new_period != schedule.period_us:
-                schedule.period_us = new_period
-            now = vehicle.now_us()
-            if schedule.due(now):
-                schedule.take(now)
-                vehicle.overruns = schedule.overruns
-                vehicle.control_step()
         vehicle.service()
     sel.close()
 
@@ -150,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.realtime:
             vehicle_loop.run_realtime(vehicle, args, args.max_wall_s, stop)
         else:
-            vehicle_loop.run_lockstep(vehicle, lambda: run(vehicle, True, args.max_wall_s, stop))
+            vehicle_loop.run_lockstep(vehicle, lambda: run_lockstep_io(vehicle, args.max_wall_s, stop))
     finally:
         vehicle.close()
     return 0

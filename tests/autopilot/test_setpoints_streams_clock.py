@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.clock import DeadlineSchedule, LockstepClock
+from autopilot.clock import LockstepClock
 from autopilot.mavlink.link import LinkMode
 from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, Rejection, Sanitised,
                                          parse_attitude_target, parse_position_target)
@@ -84,15 +84,6 @@ def test_stream_gap_does_not_burst():
     s.due(0)
     assert s.due(5_000_000).count("HEARTBEAT") == 1
     assert "HEARTBEAT" not in s.due(5_004_000)
-
-
-def test_deadline_schedule_has_no_drift_and_no_catch_up():
-    d = DeadlineSchedule(4000, 4000)
-    assert not d.due(3999)
-    d.take(4100)  # late by 100 us: next deadline stays on the grid
-    assert d.next_deadline_us == 8000
-    d.take(8000 + 3 * 4000 + 50)  # 3 periods missed
-    assert d.overruns == 3 and d.next_deadline_us == 24000
 
 
 def test_lockstep_clock_follows_sensor_time_and_free_runs_without_plant():

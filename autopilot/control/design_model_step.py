@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from autopilot.lpv.model import DesignCoefficients
 from quadrotor.vehicle import VehicleParams
 
 
@@ -34,20 +35,11 @@ class DesignModelStep:
     """
 
     def __init__(self, vehicle: VehicleParams, dt_s: float, prefilter_decay: float):
-        v = vehicle
         self.dt_s = float(dt_s)
         self.decay = float(prefilter_decay)
         self.half = math.sqrt(self.decay)
-        self._kx = (v.iyy_kg_m2 - v.izz_kg_m2) / v.ixx_kg_m2
-        self._ky = (v.izz_kg_m2 - v.ixx_kg_m2) / v.iyy_kg_m2
-        self._kz = (v.ixx_kg_m2 - v.iyy_kg_m2) / v.izz_kg_m2
-        self._jx = v.j_tp_n_m_s2 / v.ixx_kg_m2
-        self._jy = v.j_tp_n_m_s2 / v.iyy_kg_m2
-        self._bm = v.thrust_coeff_n_s2 / v.mass_kg
-        self._blx = v.thrust_coeff_n_s2 * v.arm_length_m / v.ixx_kg_m2
-        self._bly = v.thrust_coeff_n_s2 * v.arm_length_m / v.iyy_kg_m2
-        self._dz = v.drag_coeff_n_m_s2 / v.izz_kg_m2
-        self._g = v.gravity_m_s2
+        self.coefficients = k = DesignCoefficients.from_vehicle(vehicle)
+        self._bm, self._blx, self._bly, self._dz, self._g = k.b_m, k.bl_x, k.bl_y, k.d_z, k.g
         m0 = np.array([
             [self._bm] * 4,
             [0.0, -self._blx, 0.0, self._blx],
@@ -62,16 +54,10 @@ class DesignModelStep:
 
     def schedule(self, rho) -> None:
         """Set A(rho), B(rho) (rho = (O1..O4, cos phi cos theta, phi', theta', psi'), finite)."""
-        o1, o2, o3, o4, cc, phd, thd, psd = rho
+        o1, o2, o3, o4, cc = rho[0], rho[1], rho[2], rho[3], rho[4]
         self.o[0], self.o[1], self.o[2], self.o[3] = o1, o2, o3, o4
         self.cc = cc
-        o_r = o2 + o4 - o1 - o3
-        self.a_pt = 0.5 * self._kx * psd - self._jx * o_r  # A[phi'', theta']
-        self.a_pp = 0.5 * self._kx * thd                  # A[phi'', psi']
-        self.a_tp = 0.5 * self._ky * psd + self._jy * o_r  # A[theta'', phi']
-        self.a_ts = 0.5 * self._ky * phd                  # A[theta'', psi']
-        self.a_sp = 0.5 * self._kz * thd                  # A[psi'', phi']
-        self.a_st = 0.5 * self._kz * phd                  # A[psi'', theta']
+        self.a_pt, self.a_pp, self.a_tp, self.a_ts, self.a_sp, self.a_st = self.coefficients.rate_couplings(rho)
 
     def drift(self, x, out: np.ndarray) -> np.ndarray:
         """A4(rho) x + c4: the acceleration rows without the input, into `out` (4,)."""

@@ -22,6 +22,7 @@ Apkarian prefilter (3.42–3.46): xu' = -100 xu + 100 w, u = xu, so that the aug
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -89,6 +90,52 @@ def scheduling_vector(x: np.ndarray, omega_rad_s: np.ndarray) -> np.ndarray:
     )
 
 
+@dataclass(frozen=True)
+class DesignCoefficients:
+    """The constant coefficients of the design model (module docstring), computed once."""
+
+    kx: float  # (Iyy - Izz) / Ixx
+    ky: float  # (Izz - Ixx) / Iyy
+    kz: float  # (Ixx - Iyy) / Izz
+    jx: float  # J_TP / Ixx
+    jy: float  # J_TP / Iyy
+    b_m: float  # b / m
+    bl_x: float  # b l / Ixx
+    bl_y: float  # b l / Iyy
+    d_z: float  # d / Izz
+    g: float
+
+    @staticmethod
+    def from_vehicle(v: VehicleParams) -> "DesignCoefficients":
+        b, bl = v.thrust_coeff_n_s2, v.thrust_coeff_n_s2 * v.arm_length_m
+        return DesignCoefficients(
+            kx=(v.iyy_kg_m2 - v.izz_kg_m2) / v.ixx_kg_m2,
+            ky=(v.izz_kg_m2 - v.ixx_kg_m2) / v.iyy_kg_m2,
+            kz=(v.ixx_kg_m2 - v.iyy_kg_m2) / v.izz_kg_m2,
+            jx=v.j_tp_n_m_s2 / v.ixx_kg_m2,
+            jy=v.j_tp_n_m_s2 / v.iyy_kg_m2,
+            b_m=b / v.mass_kg,
+            bl_x=bl / v.ixx_kg_m2,
+            bl_y=bl / v.iyy_kg_m2,
+            d_z=v.drag_coeff_n_m_s2 / v.izz_kg_m2,
+            g=v.gravity_m_s2,
+        )
+
+    def rate_couplings(self, rho) -> tuple[float, float, float, float, float, float]:
+        """The rho-dependent entries of A: A[phi'', theta'], A[phi'', psi'], A[theta'', phi'],
+        A[theta'', psi'], A[psi'', phi'], A[psi'', theta'] (couplings split half/half, gyroscopic)."""
+        o1, o2, o3, o4, _, phd, thd, psd = rho
+        o_r = o2 + o4 - o1 - o3
+        return (
+            0.5 * self.kx * psd - self.jx * o_r,
+            0.5 * self.kx * thd,
+            0.5 * self.ky * psd + self.jy * o_r,
+            0.5 * self.ky * phd,
+            0.5 * self.kz * thd,
+            0.5 * self.kz * phd,
+        )
+
+
 class LpvModel:
     """A(rho), B(rho), c and the prefiltered (augmented) form of the design model.
 
@@ -98,18 +145,10 @@ class LpvModel:
 
     def __init__(self, vehicle: VehicleParams):
         self.vehicle = vehicle
-        v = vehicle
-        self._kx = (v.iyy_kg_m2 - v.izz_kg_m2) / v.ixx_kg_m2
-        self._ky = (v.izz_kg_m2 - v.ixx_kg_m2) / v.iyy_kg_m2
-        self._kz = (v.ixx_kg_m2 - v.iyy_kg_m2) / v.izz_kg_m2
-        self._jx = v.j_tp_n_m_s2 / v.ixx_kg_m2
-        self._jy = v.j_tp_n_m_s2 / v.iyy_kg_m2
-        self._b_m = v.thrust_coeff_n_s2 / v.mass_kg
-        self._bl_x = v.thrust_coeff_n_s2 * v.arm_length_m / v.ixx_kg_m2
-        self._bl_y = v.thrust_coeff_n_s2 * v.arm_length_m / v.iyy_kg_m2
-        self._d_z = v.drag_coeff_n_m_s2 / v.izz_kg_m2
+        self.coefficients = k = DesignCoefficients.from_vehicle(vehicle)
+        self._b_m, self._bl_x, self._bl_y, self._d_z = k.b_m, k.bl_x, k.bl_y, k.d_z
         c = np.zeros(N_X)
-        c[IZ_DOT] = -v.gravity_m_s2
+        c[IZ_DOT] = -k.g
         c.setflags(write=False)
         self.c = c
         c_aug = np.concatenate([c, np.zeros(N_U)])
@@ -118,19 +157,19 @@ class LpvModel:
 
     def a(self, rho: np.ndarray) -> np.ndarray:
         """A(rho) (8, 8): kinematic integrators, rate couplings split half/half, gyroscopic term."""
-        o1, o2, o3, o4, _, phd, thd, psd = rho
-        o_r = o2 + o4 - o1 - o3
         a = np.zeros((N_X, N_X))
         a[IZ, IZ_DOT] = 1.0
         a[IPHI, IPHI_DOT] = 1.0
         a[ITHETA, ITHETA_DOT] = 1.0
         a[IPSI, IPSI_DOT] = 1.0
-        a[IPHI_DOT, ITHETA_DOT] = 0.5 * self._kx * psd - self._jx * o_r
-        a[IPHI_DOT, IPSI_DOT] = 0.5 * self._kx * thd
-        a[ITHETA_DOT, IPHI_DOT] = 0.5 * self._ky * psd + self._jy * o_r
-        a[ITHETA_DOT, IPSI_DOT] = 0.5 * self._ky * phd
-        a[IPSI_DOT, IPHI_DOT] = 0.5 * self._kz * thd
-        a[IPSI_DOT, ITHETA_DOT] = 0.5 * self._kz * phd
+        (
+            a[IPHI_DOT, ITHETA_DOT],
+            a[IPHI_DOT, IPSI_DOT],
+            a[ITHETA_DOT, IPHI_DOT],
+            a[ITHETA_DOT, IPSI_DOT],
+            a[IPSI_DOT, IPHI_DOT],
+            a[IPSI_DOT, ITHETA_DOT],
+        ) = self.coefficients.rate_couplings(rho)
         return a
 
     def b(self, rho: np.ndarray) -> np.ndarray:

@@ -29,6 +29,11 @@ def quat_from_euler_zyx(phi_rad: float, theta_rad: float, psi_rad: float) -> np.
 def euler_zyx_from_quat(q: np.ndarray) -> tuple[float, float, float]:
     """(phi, theta, psi) in rad from a unit quaternion (w, x, y, z); theta clamped at ±pi/2."""
     w, x, y, z = (float(v) for v in q)
+    return euler_zyx_from_quat_wxyz(w, x, y, z)
+
+
+def euler_zyx_from_quat_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """`euler_zyx_from_quat` on the four float components (no array; for per-step code)."""
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
     theta = math.asin(s)
@@ -66,14 +71,19 @@ def euler_rates_from_body_rates(
     phi_rad: float, theta_rad: float, p_rad_s: float, q_rad_s: float, r_rad_s: float
 ) -> np.ndarray:
     """[phi', theta', psi'] = T(phi, theta) [p, q, r] (standard ZYX; replaces seed 3.6)."""
+    return np.array(euler_rates_from_body_rates_floats(phi_rad, theta_rad, p_rad_s, q_rad_s, r_rad_s))
+
+
+def euler_rates_from_body_rates_floats(
+    phi_rad: float, theta_rad: float, p_rad_s: float, q_rad_s: float, r_rad_s: float
+) -> tuple[float, float, float]:
+    """`euler_rates_from_body_rates` as a tuple of floats (no array; for per-step code)."""
     sf, cf = math.sin(phi_rad), math.cos(phi_rad)
     ct, tt = math.cos(theta_rad), math.tan(theta_rad)
-    return np.array(
-        [
-            p_rad_s + sf * tt * q_rad_s + cf * tt * r_rad_s,
-            cf * q_rad_s - sf * r_rad_s,
-            (sf * q_rad_s + cf * r_rad_s) / ct,
-        ]
+    return (
+        p_rad_s + sf * tt * q_rad_s + cf * tt * r_rad_s,
+        cf * q_rad_s - sf * r_rad_s,
+        (sf * q_rad_s + cf * r_rad_s) / ct,
     )
 
 

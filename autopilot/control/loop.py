@@ -27,8 +27,9 @@ from autopilot.control.limits import ReferenceLimits
 from autopilot.control.motor_lag import MotorLagCompensator
 from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory, wrap_pi
-from autopilot.control.state import design_state_from_vehicle_state
-from autopilot.lpv.model import IPSI, N_AUG, N_X, PREFILTER_POLE_RAD_S, scheduling_vector
+from autopilot.control.state import design_state_from_vehicle_state, design_state_values
+from autopilot.lpv.model import (IPHI, IPHI_DOT, IPSI, IPSI_DOT, ITHETA, ITHETA_DOT, N_AUG, N_X,
+                                 PREFILTER_POLE_RAD_S)
 from quadrotor.vehicle import VehicleParams
 
 W_ABS_MAX_FACTOR = 4.0  # |w| is bounded by this times OMEGA_MAX (keeps a wild gain finite)
@@ -141,18 +142,23 @@ class LpvLoop:
         u_next = self.inverse(self._x_ref_next, self._acc_ref_next, self._u_ref_next, self._or_ref)
         self._or_ref = u_next[1] + u_next[3] - u_next[0] - u_next[2]
         self.prefilter.input_for(u_next, self.u_ref, self.w_ref)
-        # scheduling
-        xu = self.prefilter.xu
-        rho = scheduling_vector(x, xu)
-        rho_c, outside = self._clip(rho)
+        # scheduling (plain floats: numpy's per-call overhead dominates on 4- and 8-vectors)
+        xl = x.tolist()
+        rho_l = self.prefilter.xu.tolist()
+        rho_l += (math.cos(xl[IPHI]) * math.cos(xl[ITHETA]), xl[IPHI_DOT], xl[ITHETA_DOT], xl[IPSI_DOT])
+        rho = np.array(rho_l)  # = scheduling_vector(x, xu) (3.28)
+        rho_c, outside = self._clip(rho_l)
         w, x_ref_aug = self._law(x, rho, rho_c)
-        if not math.isfinite(float(w.sum())):
-            w = self.w_ref.copy()
-        np.clip(w, -self._w_abs_max, self._w_abs_max, out=w)
-        cmd = self.motor_lag.command(self.prefilter.advance(w), u_next, self.u_ref, np.empty(4))
+        wl = w.tolist()
+        if not math.isfinite(sum(wl)):
+            wl = self.w_ref.tolist()
+        lim = self._w_abs_max
+        wl = [lim if v > lim else -lim if v < -lim else v for v in wl]
+        xu_next = self.prefilter.advance_values(wl)
+        cmd = self.motor_lag.command_values(xu_next, u_next.tolist(), self.u_ref.tolist())
         out = ControlOutput(
-            rotor_omega_cmd_rad_s=cmd,
-            prefilter_input_rad_s=w.copy(),
+            rotor_omega_cmd_rad_s=np.array(cmd),
+            prefilter_input_rad_s=np.array(wl),
             rho=rho,
             rho_outside_box=outside,
             x_ref=x_ref_aug,
@@ -165,24 +171,23 @@ class LpvLoop:
         return out
 
     # -- helpers --------------------------------------------------------------------------------
-    def _clip(self, rho: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _clip(self, rho: list[float]) -> tuple[list[float] | np.ndarray, bool]:
         """rho clipped into the box (same result as `Polytope.clip`, without its bookkeeping)."""
-        vals = rho.tolist()
-        if not math.isfinite(sum(vals)):
-            return self.polytope.clip(rho)
+        if not math.isfinite(sum(rho)):
+            return self.polytope.clip(np.array(rho))
         out, outside = [], False
-        for v, lo, hi in zip(vals, self._rho_lo, self._rho_hi):
+        for v, lo, hi in zip(rho, self._rho_lo, self._rho_hi):
             if v < lo:
                 v, outside = lo, True
             elif v > hi:
                 v, outside = hi, True
             out.append(v)
-        return np.array(out), outside
+        return out, outside
 
     def _measure(self, state: VehicleState) -> np.ndarray:
         try:
-            x = design_state_from_vehicle_state(state)
-            ok = math.isfinite(float(x.sum()))
+            x = design_state_values(state)
+            ok = math.isfinite(sum(x))
         except (TypeError, ValueError, IndexError):
             ok = False
         self.last_input_valid = ok
@@ -196,7 +201,7 @@ class LpvLoop:
         if self.trajectory is not None:
             t_s = (int(state.time_us) - int(self.t0_us or 0)) * 1e-6 if self.last_input_valid else self.steps * self.dt_s
             tgt = self.trajectory.derivatives(t_s)
-            if np.all(np.isfinite(tgt)):
+            if np.isfinite(tgt).all():
                 self._target[:] = tgt
             return self.generator.clamp_target(self._target)
         if _setpoint_finite(setpoint):
@@ -214,10 +219,19 @@ class LpvLoop:
         np.subtract(xu, u_ref, out=e[N_X:])
         return e
 
+    def aug_error_values(self, x: list[float], xu: list[float], x_ref: list[float], u_ref: list[float]) -> np.ndarray:
+        """`aug_error` from plain floats (the same arithmetic, one numpy call)."""
+        e = [a - b for a, b in zip(x, x_ref)]
+        e[IPSI] = wrap_pi(e[IPSI])
+        e += [a - b for a, b in zip(xu, u_ref)]
+        self._e_aug[:] = e
+        return self._e_aug
+
     def _reset_scheme(self, x: np.ndarray) -> None:  # pragma: no cover - overridden
         pass
 
-    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c) -> tuple[np.ndarray, np.ndarray]:
+        """w[k] and the augmented reference; `rho_c` is the clipped rho (a list of floats)."""
         raise NotImplementedError
 
 

@@ -54,3 +54,12 @@ class MotorLagCompensator:
         out += xu_next
         np.clip(out, 0.0, self.omega_max_rad_s, out=out)
         return out
+
+    def command_values(self, xu_next: list[float], u_ref_next: list[float], u_ref_now: list[float]) -> list[float]:
+        """`command` on plain floats (the same arithmetic, no numpy calls)."""
+        lead, hi = self.lead, self.omega_max_rad_s
+        out = []
+        for xn, un, uc in zip(xu_next, u_ref_next, u_ref_now):
+            c = (un - uc) * lead + xn
+            out.append(0.0 if c < 0.0 else hi if c > hi else c)  # NaN passes, as in np.clip
+        return out

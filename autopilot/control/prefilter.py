@@ -39,3 +39,13 @@ class DiscretePrefilter:
         xu += self.one_minus_a * w
         np.clip(xu, 0.0, self.omega_max_rad_s, out=xu)
         return xu
+
+    def advance_values(self, w: list[float]) -> list[float]:
+        """`advance` on plain floats (the same arithmetic, no numpy calls); returns xu[k+1] as a list."""
+        a, b, hi = self.a, self.one_minus_a, self.omega_max_rad_s
+        xu = []
+        for c, v in zip(self.xu.tolist(), w):
+            c = c * a + b * v
+            xu.append(0.0 if c < 0.0 else hi if c > hi else c)  # NaN passes, as in np.clip
+        self.xu[:] = xu
+        return xu

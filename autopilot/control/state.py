@@ -9,13 +9,43 @@ from autopilot.control.interface import VehicleState
 from quadrotor import frames
 
 N_X = 8
+_NAN_STATE = [math.nan] * N_X
+
+
+def _floats(v) -> list[float]:
+    """The entries of a small vector as Python floats (ndarray, list or tuple)."""
+    if isinstance(v, np.ndarray):
+        return [float(e) for e in v.tolist()] if v.dtype != float else v.tolist()
+    return [float(e) for e in v]
+
+
+def design_state_values(state: VehicleState) -> list[float]:
+    """`design_state_from_vehicle_state` as a list of 8 floats (the control loop's fast path)."""
+    w, x, y, z = _floats(state.q_ned_frd)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(n) and n > 1e-9):
+        return list(_NAN_STATE)
+    phi, theta, psi = frames.euler_zyx_from_quat_wxyz(w / n, x / n, y / n, z / n)
+    p, qq, r = _floats(state.omega_frd_rad_s)
+    phi_d, theta_d, psi_d = frames.euler_rates_from_body_rates_floats(phi, theta, p, qq, r)
+    return [
+        -float(state.vel_ned_m_s[2]),
+        -float(state.pos_ned_m[2]),
+        phi_d,
+        phi,
+        theta_d,
+        theta,
+        psi_d,
+        psi,
+    ]
 
 
 def design_state_from_vehicle_state(state: VehicleState) -> np.ndarray:
     """x = [z', z, phi', phi, theta', theta, psi', psi] (thesis 3.29), z = altitude up.
 
     Euler rates from body rates, [phi', theta', psi'] = T(phi, theta) [p, q, r] (standard ZYX,
-    replacing the seed's garbled 3.6); z = -d_ned, z' = -v_d.
+    replacing the seed's garbled 3.6; `quadrotor.frames.euler_rates_from_body_rates`);
+    z = -d_ned, z' = -v_d.
 
     Parameters
     ----------
@@ -25,22 +55,4 @@ def design_state_from_vehicle_state(state: VehicleState) -> np.ndarray:
     -------
     (8,) design state. Non-finite inputs give non-finite entries (the controller sanitises).
     """
-    q = np.asarray(state.q_ned_frd, dtype=float)
-    n = float(np.sqrt(q @ q))
-    if not (math.isfinite(n) and n > 1e-9):
-        return np.full(N_X, math.nan)
-    phi, theta, psi = frames.euler_zyx_from_quat(q / n)
-    p, qq, r = (float(v) for v in state.omega_frd_rad_s)
-    rates = frames.euler_rates_from_body_rates(phi, theta, p, qq, r)
-    return np.array(
-        [
-            -float(state.vel_ned_m_s[2]),
-            -float(state.pos_ned_m[2]),
-            rates[0],
-            phi,
-            rates[1],
-            theta,
-            rates[2],
-            psi,
-        ]
-    )
+    return np.array(design_state_values(state))

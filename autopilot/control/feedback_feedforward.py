@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.control.loop import LpvLoop
-from autopilot.lpv.model import N_X
 
 
 class FeedbackFeedforward(LpvLoop):
@@ -22,10 +21,9 @@ class FeedbackFeedforward(LpvLoop):
     scheme = 1
     name = "feedback + feed-forward"
 
-    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        e = self.aug_error(x, self.prefilter.xu, self.x_ref, self.u_ref)
-        w = self.w_ref + self.schedule.feedback(rho_c, e)
-        x_ref_aug = np.empty(N_X + 4)
-        x_ref_aug[:N_X] = self.x_ref
-        x_ref_aug[N_X:] = self.u_ref
-        return w, x_ref_aug
+    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c) -> tuple[np.ndarray, np.ndarray]:
+        xr, ur = self.x_ref.tolist(), self.u_ref.tolist()
+        e = self.aug_error_values(x.tolist(), self.prefilter.xu.tolist(), xr, ur)
+        fb = self.schedule.feedback(rho_c, e).tolist()
+        w = np.array([a + b for a, b in zip(self.w_ref.tolist(), fb)])
+        return w, np.array(xr + ur)

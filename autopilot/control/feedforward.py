@@ -76,12 +76,13 @@ class DesignModelInverse:
 
         Parameters
         ----------
-        x : (8,) design state [z', z, phi', phi, theta', theta, psi', psi]; only angles and rates are used
-        accel : (4,) wanted [z'', phi'', theta'', psi'']
-        out : (4,) output buffer [rad/s]
+        x : (8,) design state [z', z, phi', phi, theta', theta, psi', psi] (array or list of
+            floats); only angles and rates are used
+        accel : (4,) wanted [z'', phi'', theta'', psi''] (array or list)
+        out : (4,) output buffer [rad/s] (array or list)
         or_guess : starting guess of Or (e.g. the last solution's) [rad/s]
         """
-        xs = x.tolist()
+        xs = x.tolist() if isinstance(x, np.ndarray) else x
         zdd, phdd, thdd, psdd = accel.tolist() if isinstance(accel, np.ndarray) else accel
         ph, th = xs[3], xs[5]
         cc = math.cos(ph) * math.cos(th)

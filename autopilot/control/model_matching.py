@@ -28,6 +28,8 @@ acceleration over the period).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from autopilot.control.loop import LpvLoop
@@ -45,50 +47,49 @@ class ModelMatching(LpvLoop):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         lim = self.limits
-        w = np.array([lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3)
-        self._kp = w * w
-        self._kd = 2.0 * w
+        w = [lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3
+        self._kp = [wi * wi for wi in w]
+        self._kd = [2.0 * wi for wi in w]
         self.reference_model_state = np.zeros(N_X)
         self.reference_input = np.zeros(4)
-        self._a_des = np.zeros(4)
-        self._u_mm = np.zeros(4)
+        self._u_mm = [0.0] * 4
         self._or_mm = 0.0
         v = self.vehicle
         self._inertia = (v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2)
 
     def _reset_scheme(self, x: np.ndarray) -> None:
         self.reference_model_state[:] = x
-        self._u_mm[:] = self.u_ref
+        self._u_mm = self.u_ref.tolist()
 
     def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        xb = self.reference_model_state
-        xr, ar = self.x_ref, self.acc_ref
-        a_des = self._a_des
+        xb = self.reference_model_state.tolist()
+        xr, ar = self.x_ref.tolist(), self.acc_ref.tolist()
+        kp, kd = self._kp, self._kd
+        a_des = []
         for c in range(4):
             dp = xr[2 * c + 1] - xb[2 * c + 1]
             if c == 3:
                 dp = wrap_pi(dp)
-            a_des[c] = ar[c] + self._kd[c] * (xr[2 * c] - xb[2 * c]) + self._kp[c] * dp
+            a_des.append(ar[c] + kd[c] * (xr[2 * c] - xb[2 * c]) + kp[c] * dp)
         veh = self.vehicle
         cc = max(float(rho[4]), 0.05)
-        vin = self.reference_input
-        vin[0] = veh.mass_kg * (a_des[0] + veh.gravity_m_s2) / cc
-        vin[1] = self._inertia[0] * a_des[1]
-        vin[2] = self._inertia[1] * a_des[2]
-        vin[3] = self._inertia[2] * a_des[3]
-        u_mm = self.inverse(x, a_des, self._u_mm, self._or_mm)
+        self.reference_input[:] = (veh.mass_kg * (a_des[0] + veh.gravity_m_s2) / cc, self._inertia[0] * a_des[1],
+                                   self._inertia[1] * a_des[2], self._inertia[2] * a_des[3])
+        xl = x.tolist()
+        u_mm = self.inverse(xl, a_des, self._u_mm, self._or_mm)
         self._or_mm = u_mm[1] + u_mm[3] - u_mm[0] - u_mm[2]
-        e = self.aug_error(x, self.prefilter.xu, xb, u_mm)
-        lag = (self.w_ref - self.u_ref) * 1.0  # = (u_ref[k+1] - u_ref[k]) / (1 - a)
-        w = u_mm + lag + self.schedule.feedback(rho_c, e)
-        x_ref_aug = np.empty(N_X + 4)
-        x_ref_aug[:N_X] = xb
-        x_ref_aug[N_X:] = u_mm
+        e = self.aug_error_values(xl, self.prefilter.xu.tolist(), xb, u_mm)
+        # lag = (u_ref[k+1] - u_ref[k]) / (1 - a) = w_ref - u_ref
+        fb = self.schedule.feedback(rho_c, e).tolist()
+        w = np.array([u + (wr - ur) * 1.0 + f
+                      for u, wr, ur, f in zip(u_mm, self.w_ref.tolist(), self.u_ref.tolist(), fb)])
+        x_ref_aug = np.array(xb + u_mm)
         # advance the simplified reference model (constant acceleration over the period)
         h = self.dt_s
         for c in range(4):
             xb[2 * c + 1] += xb[2 * c] * h + 0.5 * a_des[c] * h * h
             xb[2 * c] += a_des[c] * h
-        if xb[7] > np.pi or xb[7] < -np.pi:
+        if xb[7] > math.pi or xb[7] < -math.pi:
             xb[7] = wrap_pi(xb[7])
+        self.reference_model_state[:] = xb
         return w, x_ref_aug

@@ -58,18 +58,15 @@ class ModelReference(LpvLoop):
         self._kp = [wi * wi for wi in w]
         self._kd = [2.0 * wi for wi in w]
         self.reference_model_state = np.zeros(N_AUG)
-        self._a_des = np.zeros(4)
-        self._drift = np.zeros(4)
-        self._v = np.zeros(4)
+        self._drift = [0.0] * 4
+        self._v = [0.0] * 4
         self._rho_s = [0.0] * 8
-        self._xu_wanted = np.zeros(4)
-        self._x_ref_aug = np.zeros(N_AUG)
         self.reference_step = DesignModelStep(self.vehicle, self.dt_s, self.prefilter.a)
         # rigid-body correction: the rotor speeds the truth model needs minus the design model's
         self._design_inverse = DesignModelInverse(self.vehicle) if self.inverse.model != "design" else None
         self.correction = np.zeros(4)
-        self._u_rigid = np.zeros(4)
-        self._u_design = np.zeros(4)
+        self._u_rigid = [0.0] * 4
+        self._u_design = [0.0] * 4
 
     def _reset_scheme(self, x: np.ndarray) -> None:
         self.reference_model_state[:N_X] = x
@@ -80,13 +77,13 @@ class ModelReference(LpvLoop):
         z = self.reference_model_state
         zl = z.tolist()
         xr, ar = self.x_ref.tolist(), self.acc_ref.tolist()
-        a_des = self._a_des
         kp, kd = self._kp, self._kd
+        a_des = []
         for c in range(4):
             dp = xr[2 * c + 1] - zl[2 * c + 1]
             if c == 3:
                 dp = wrap_pi(dp)
-            a_des[c] = ar[c] + kd[c] * (xr[2 * c] - zl[2 * c]) + kp[c] * dp
+            a_des.append(ar[c] + kd[c] * (xr[2 * c] - zl[2 * c]) + kp[c] * dp)
         # the reference model scheduled on the measured rho (finite, rotors > 0, cc > 0)
         rs = self._rho_s
         for i, r in enumerate(rho.tolist()):
@@ -99,30 +96,27 @@ class ModelReference(LpvLoop):
         ref = self.reference_step
         ref.schedule(rs)
         drift = ref.drift(zl, self._drift)
-        np.subtract(a_des, drift, out=drift)
-        v = ref.input_for(drift, self._v)
-        if not math.isfinite(float(v.sum())):
-            v[:] = self.u_ref
-        np.clip(v, 0.0, self.vehicle.omega_max_rad_s, out=v)
-        xh, xuh = z[:N_X], z[N_X:]
-        wanted = self._xu_wanted
-        wanted[:] = xuh
+        v = ref.input_for([a - d for a, d in zip(a_des, drift)], self._v)
+        if not math.isfinite(sum(v)):
+            v = self.u_ref.tolist()
+        hi = self.vehicle.omega_max_rad_s
+        v = [0.0 if c < 0.0 else hi if c > hi else c for c in v]  # NaN passes, as in np.clip
+        xh, wanted = zl[:N_X], zl[N_X:]
         if self._design_inverse is not None:
             # what the rigid body needs to fly x̂'' = a_des, beyond what the design model needs
-            self.inverse(xh, a_des, self._u_rigid, 0.0)
-            self._design_inverse(xh, a_des, self._u_design, 0.0)
-            np.subtract(self._u_rigid, self._u_design, out=self.correction)
-            wanted += self.correction
-        e = self.aug_error(x, self.prefilter.xu, xh, wanted)
-        w = self._w_buf
-        np.add(v, self.schedule.feedback(rho_c, e), out=w)
-        w += self.correction
-        x_ref_aug = self._x_ref_aug
-        x_ref_aug[:N_X] = xh
-        x_ref_aug[N_X:] = wanted
+            u_rigid = self.inverse(xh, a_des, self._u_rigid, 0.0)
+            u_design = self._design_inverse(xh, a_des, self._u_design, 0.0)
+            corr = [a - b for a, b in zip(u_rigid, u_design)]
+            self.correction[:] = corr
+            wanted = [a + b for a, b in zip(wanted, corr)]
+        else:
+            corr = self.correction.tolist()
+        e = self.aug_error_values(x.tolist(), self.prefilter.xu.tolist(), xh, wanted)
+        fb = self.schedule.feedback(rho_c, e).tolist()
+        w = np.array([a + b + c for a, b, c in zip(v, fb, corr)])
+        x_ref_aug = np.array(xh + wanted)
         ref.advance(z, v)
-        return w, x_ref_aug.copy()
-
+        return w, x_ref_aug
 
 def integrate_period(a8: np.ndarray, b8: np.ndarray, c8: np.ndarray, x: np.ndarray, xu: np.ndarray,
                      w: np.ndarray, decay: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:

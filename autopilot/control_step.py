@@ -91,6 +91,15 @@ class LoopMeter:
                                    self.compute_max_us, load)
 
 
+def _normalised_controls(omega_rad_s, omega_max_rad_s: float) -> np.ndarray:
+    """clip(nan_to_num(omega, nan=0) / omega_max, 0, 1) in plain floats (NaN -> 0, ±inf -> 1 / 0)."""
+    out = []
+    for v in np.asarray(omega_rad_s, float).tolist():
+        c = v / omega_max_rad_s if v == v else 0.0
+        out.append(0.0 if c < 0.0 else 1.0 if c > 1.0 else c)
+    return np.array(out)
+
+
 class ControlStep:
     """Runs the controller while armed: reset on the first armed step, one `step` per period,
     rotor commands normalised to [0, 1] (zeros while disarmed), counters, optional flight log
@@ -117,11 +126,12 @@ class ControlStep:
             self.setpoint = sp
             out = self.controller.step(state, sp)
             self.output = out
-            omega = np.nan_to_num(np.asarray(out.rotor_omega_cmd_rad_s, float), nan=0.0)
-            self.controls = np.clip(omega / self.omega_max_rad_s, 0.0, 1.0)
+            self.controls = _normalised_controls(out.rotor_omega_cmd_rad_s, self.omega_max_rad_s)
             self.armed_steps += 1
             self.rho_outside_steps += bool(out.rho_outside_box)
-            self._log(now_us, mode_name, state, sp, omega)
+            if self._log_file is not None:
+                omega = np.nan_to_num(np.asarray(out.rotor_omega_cmd_rad_s, float), nan=0.0)
+                self._log(now_us, mode_name, state, sp, omega)
             self._was_flying = True
         else:
             self.controls = np.zeros(4)

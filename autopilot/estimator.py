@@ -75,9 +75,15 @@ class SensorSample:
 def check_quaternion(q: np.ndarray) -> tuple[np.ndarray | None, SampleRejection | None, bool]:
     """(normalised q, rejection, was_normalised)."""
     q = np.asarray(q, dtype=float)
-    if not np.all(np.isfinite(q)):
-        return None, SampleRejection.NON_FINITE, False
-    n = float(np.linalg.norm(q))
+    if q.ndim == 1:  # the usual (4,): plain floats, no numpy reductions
+        vals = q.tolist()
+        if not all(map(math.isfinite, vals)):
+            return None, SampleRejection.NON_FINITE, False
+        n = math.sqrt(sum([v * v for v in vals]))
+    else:
+        if not np.all(np.isfinite(q)):
+            return None, SampleRejection.NON_FINITE, False
+        n = float(np.linalg.norm(q))
     if not 0.5 <= n <= 1.5:
         return None, SampleRejection.BAD_QUATERNION, False
     return q / n, None, abs(n - 1.0) > 1e-3
@@ -91,8 +97,9 @@ class FullStateEstimator:
         self.state: VehicleState | None = None
 
     def on_state(self, s: StateSample) -> SampleRejection | None:
-        values = np.concatenate([s.omega_frd_rad_s, s.vel_ned_m_s, [s.lat_deg, s.lon_deg, s.alt_amsl_m]])
-        if not np.all(np.isfinite(values)):
+        omega, vel = np.asarray(s.omega_frd_rad_s, float), np.asarray(s.vel_ned_m_s, float)
+        values = omega.ravel().tolist() + vel.ravel().tolist() + [float(s.lat_deg), float(s.lon_deg), float(s.alt_amsl_m)]
+        if not all(map(math.isfinite, values)):
             return SampleRejection.NON_FINITE
         q, why, _ = check_quaternion(s.q_ned_frd)
         if q is None:
@@ -100,8 +107,7 @@ class FullStateEstimator:
         if self.origin is None:
             self.origin = GeodeticOrigin(s.lat_deg, s.lon_deg, s.alt_amsl_m)
         pos = self.origin.to_ned(s.lat_deg, s.lon_deg, s.alt_amsl_m)
-        self.state = VehicleState(s.time_us, q, np.asarray(s.omega_frd_rad_s, float), pos,
-                                  np.asarray(s.vel_ned_m_s, float))
+        self.state = VehicleState(s.time_us, q, omega, pos, vel)
         return None
 
     def on_sensor(self, s: SensorSample) -> SampleRejection | None:  # noqa: ARG002 - unused by design

@@ -28,7 +28,7 @@ def quat_from_euler_zyx(phi_rad: float, theta_rad: float, psi_rad: float) -> np.
 
 def euler_zyx_from_quat(q: np.ndarray) -> tuple[float, float, float]:
     """(phi, theta, psi) in rad from a unit quaternion (w, x, y, z); theta clamped at ±pi/2."""
-    w, x, y, z = (float(v) for v in q)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) and q.dtype == float else (float(v) for v in q)
     return euler_zyx_from_quat_wxyz(w, x, y, z)
 
 

@@ -103,14 +103,16 @@ class DesignModelStep:
         a1 = self._acc(x[2], x[4], x[6], xu)
         v1 = rates
         # stage 2
-        v2 = tuple(v1[i] + 0.5 * h * a1[i] for i in range(4))
+        hh = 0.5 * h
+        v2 = [v + hh * a for v, a in zip(v1, a1)]
         a2 = self._acc(v2[1], v2[2], v2[3], uh)
-        v3 = tuple(v1[i] + 0.5 * h * a2[i] for i in range(4))
+        v3 = [v + hh * a for v, a in zip(v1, a2)]
         a3 = self._acc(v3[1], v3[2], v3[3], uh)
-        v4 = tuple(v1[i] + h * a3[i] for i in range(4))
+        v4 = [v + h * a for v, a in zip(v1, a3)]
         a4 = self._acc(v4[1], v4[2], v4[3], u1)
         h6 = h / 6.0
+        zn = []
         for i in range(4):
-            z[2 * i + 1] = x[2 * i + 1] + h6 * (v1[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-            z[2 * i] = x[2 * i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
-        z[8], z[9], z[10], z[11] = u1
+            zn.append(x[2 * i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]))
+            zn.append(x[2 * i + 1] + h6 * (v1[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]))
+        z[:] = zn + u1

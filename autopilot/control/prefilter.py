@@ -28,8 +28,8 @@ class DiscretePrefilter:
 
     def input_for(self, xu_next: np.ndarray, xu_now: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The w that moves the prefilter from `xu_now` to `xu_next` in one period, into `out`."""
-        np.subtract(xu_next, self.a * xu_now, out=out)
-        out /= self.one_minus_a
+        a, b = self.a, self.one_minus_a
+        out[:] = [(n - a * c) / b for n, c in zip(np.asarray(xu_next, float).tolist(), np.asarray(xu_now, float).tolist())]
         return out
 
     def advance(self, w: np.ndarray) -> np.ndarray:

@@ -137,10 +137,13 @@ class LpvLoop:
         # reference at k+1 and the prefilter feed-forward
         gen = self.generator
         gen.step(target)
-        gen.design_state(self._x_ref_next)
-        gen.acceleration(self._acc_ref_next)
-        u_next = self.inverse(self._x_ref_next, self._acc_ref_next, self._u_ref_next, self._or_ref)
-        self._or_ref = u_next[1] + u_next[3] - u_next[0] - u_next[2]
+        xr_next, acc_next = gen.design_state_values(), gen.a[:]
+        self._x_ref_next[:] = xr_next
+        self._acc_ref_next[:] = acc_next
+        un = self.inverse(xr_next, acc_next, [0.0] * 4, self._or_ref)
+        u_next = self._u_ref_next
+        u_next[:] = un
+        self._or_ref = un[1] + un[3] - un[0] - un[2]
         self.prefilter.input_for(u_next, self.u_ref, self.w_ref)
         # scheduling (plain floats: numpy's per-call overhead dominates on 4- and 8-vectors)
         xl = x.tolist()
@@ -155,7 +158,7 @@ class LpvLoop:
         lim = self._w_abs_max
         wl = [lim if v > lim else -lim if v < -lim else v for v in wl]
         xu_next = self.prefilter.advance_values(wl)
-        cmd = self.motor_lag.command_values(xu_next, u_next.tolist(), self.u_ref.tolist())
+        cmd = self.motor_lag.command_values(xu_next, un, self.u_ref.tolist())
         out = ControlOutput(
             rotor_omega_cmd_rad_s=np.array(cmd),
             prefilter_input_rad_s=np.array(wl),

@@ -124,6 +124,11 @@ class ReferenceGenerator:
             out[2 * c + 1] = self.p[c]
         return out
 
+    def design_state_values(self) -> list[float]:
+        """`design_state` as a new list of floats."""
+        v, p = self.v, self.p
+        return [v[0], p[0], v[1], p[1], v[2], p[2], v[3], p[3]]
+
     def acceleration(self, out: np.ndarray) -> np.ndarray:
         """[z'', phi'', theta'', psi''] into `out`."""
         out[:] = self.a

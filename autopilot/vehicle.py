@@ -277,7 +277,7 @@ class Vehicle:
         _, why, normalised = check_quaternion(q_raw)
         sample = StateSample(t, q_raw, np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed], float),
                              msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
-                             np.array([msg.vx, msg.vy, msg.vz], float) * 0.01)
+                             np.array([float(msg.vx) * 0.01, float(msg.vy) * 0.01, float(msg.vz) * 0.01]))
         rejection = self.estimator.on_state(sample)
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
@@ -373,7 +373,7 @@ class Vehicle:
         if self.plant_link is None:
             return
         mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.commander.armed else 0)
-        controls = [float(c) for c in self.controls] + [0.0] * 12
+        controls = np.asarray(self.controls, float).tolist() + [0.0] * 12
         flags = HIL_LOCKSTEP_FLAG if self.config.lockstep else 0
         msg = mavlink.MAVLink_hil_actuator_controls_message(int(time_us), controls, mode, flags)
         self._last_actuator_msg = msg

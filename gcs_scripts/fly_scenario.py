@@ -69,7 +69,7 @@ def scenario_setpoints(scenario, t0_s: list[float]):
         if t_s < t0:
             return AttitudeAltitude(ini.phi_rad, ini.theta_rad, ini.psi_rad, ini.altitude_m)
         d = scenario.derivatives(t_s - t0)  # rows z (absolute altitude), phi, theta, psi
-        return AttitudeAltitude(d[1, 0], d[2, 0], d[3, 0], d[0, 0], (d[1, 1], d[2, 1], d[3, 1]))
+        return AttitudeAltitude(d[1, 0], d[2, 0], d[3, 0], d[0, 0], (d[1, 1], d[2, 1], d[3, 1]), d[0, 1])
 
     return setpoint
 

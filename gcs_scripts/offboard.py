@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from quadrotor.frames import body_rates_from_euler_rates, quat_from_euler_zyx
 
 POSITION_Z_ONLY = 1531  # SET_POSITION_TARGET_LOCAL_NED: z only (docs/mavlink.md)
+POSITION_Z_VZ = 1499  # z with vz as its feed-forward rate
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,7 @@ class AttitudeAltitude:
     psi_rad: float
     altitude_m: float
     euler_rates_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    climb_rate_m_s: float = 0.0  # the altitude's rate (feed-forward), up
 
 
 class SetpointStreamer:
@@ -62,9 +64,10 @@ class SetpointStreamer:
         boot_ms = int(t_s * 1e3) & 0xFFFFFFFF
         v.mav.set_attitude_target_send(boot_ms, v.target_system, v.target_component, mask,
                                        [float(x) for x in q], float(rates[0]), float(rates[1]), float(rates[2]), 0.5)
+        pos_mask = POSITION_Z_VZ if self.feedforward else POSITION_Z_ONLY
         v.mav.set_position_target_local_ned_send(boot_ms, v.target_system, v.target_component,
-                                                 mavlink.MAV_FRAME_LOCAL_NED, POSITION_Z_ONLY,
-                                                 0, 0, -sp.altitude_m, 0, 0, 0, 0, 0, 0, 0, 0)
+                                                 mavlink.MAV_FRAME_LOCAL_NED, pos_mask,
+                                                 0, 0, -sp.altitude_m, 0, 0, -sp.climb_rate_m_s, 0, 0, 0, 0, 0)
         self.sent += 1
         if self.last_sent_s is not None:
             self.max_gap_s = max(self.max_gap_s, t_s - self.last_sent_s)

@@ -35,8 +35,9 @@ class VehicleState:
 class AttitudeAltitudeSetpoint:
     """What a pilot, a flight mode or an offboard client asks of the LPV loop.
 
-    `altitude_m` (up) holds an altitude target; when it is None, `climb_rate_m_s` (up) is
-    integrated into one by the reference generator. `body_rate_ff_rad_s` is an optional
+    `altitude_m` (up) holds an altitude target, and `climb_rate_m_s` is then its rate (a
+    feed-forward, 0 for a fixed altitude); when `altitude_m` is None, `climb_rate_m_s` (up) is
+    integrated into an altitude target by the reference generator. `body_rate_ff_rad_s` is an optional
     feed-forward of body rates (SET_ATTITUDE_TARGET), None when masked.
     """
 

@@ -138,8 +138,8 @@ class ReferenceGenerator:
 class SetpointTarget:
     """Turns discrete `AttitudeAltitudeSetpoint`s into a generator target (4, 5).
 
-    The altitude target is `altitude_m` when given, else the climb rate is integrated (clamped to
-    the climb-rate limit) from the last altitude target. A body-rate feed-forward becomes an
+    The altitude target is `altitude_m` when given (with `climb_rate_m_s` as its rate feed-forward),
+    else the climb rate is integrated (clamped to the climb-rate limit) from the last altitude target. A body-rate feed-forward becomes an
     Euler-rate target derivative, T(phi, theta) [p, q, r].
     """
 
@@ -159,6 +159,8 @@ class SetpointTarget:
         vmax = self.limits.max_climb_rate_m_s
         if sp.altitude_m is not None:
             self.altitude_m = float(sp.altitude_m)
+            rate = float(sp.climb_rate_m_s)  # the altitude's own rate (feed-forward), 0 if fixed
+            t[CH_Z, 1] = max(-vmax, min(vmax, rate)) if math.isfinite(rate) else 0.0
         else:
             climb = max(-vmax, min(vmax, float(sp.climb_rate_m_s)))
             self.altitude_m += climb * self.dt_s

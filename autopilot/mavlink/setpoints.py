@@ -5,7 +5,8 @@ SET_ATTITUDE_TARGET type_mask bits (ATTITUDE_TARGET_TYPEMASK): 1/2/4 ignore body
 rate, 64 ignore thrust, 128 ignore attitude. The LPV loop controls altitude, so `thrust` is read
 as a climb command: 0.5 holds, 1.0 climbs at MPC_Z_VEL_MAX_UP, 0.0 descends at MPC_Z_VEL_MAX_DN.
 SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with type_mask 507 or 1531 gives an altitude
-(z only; 507 also gives yaw); a z-ignored / vz-used mask gives a climb rate.
+(z only; 507 also gives yaw), 1499 (or 475 with yaw) an altitude with vz as its feed-forward rate;
+a z-ignored / vz-used mask gives a climb rate.
 """
 from __future__ import annotations
 
@@ -54,6 +55,7 @@ class OffboardSetpoint:
     climb_rate_m_s: float = 0.0
     altitude_m: float | None = None
     altitude_time_us: int | None = None  # when the altitude arrived (it overrides thrust while fresh)
+    altitude_rate_ff_m_s: float = 0.0  # vz given with the altitude (type_mask 1499): its rate, up
     body_rate_ff_rad_s: tuple[float, float, float] | None = None
     thrust: float = 0.5  # the raw (clipped) thrust field, echoed in ATTITUDE_TARGET
     q_ned_frd: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
@@ -151,12 +153,18 @@ def parse_position_target(prev: OffboardSetpoint, now_us: int, frame: int, type_
         alt_c = float(np.clip(alt, 0.0, limits.altitude_max_m))
         if alt_c != alt:
             fixes.append(Sanitised.ALTITUDE_CLIPPED)
-        sp = replace(sp, altitude_m=alt_c, altitude_time_us=now_us, climb_rate_m_s=0.0)
+        rate_ff = 0.0
+        if not type_mask & POS_IGNORE_VZ:  # z with vz: vz is the altitude's feed-forward rate
+            if not math.isfinite(vz_ned_m_s):
+                return ParseResult(None, Rejection.NON_FINITE)
+            rate_ff = float(np.clip(-vz_ned_m_s, -limits.descent_max_m_s, limits.climb_max_m_s))
+        sp = replace(sp, altitude_m=alt_c, altitude_time_us=now_us, climb_rate_m_s=0.0,
+                     altitude_rate_ff_m_s=rate_ff)
     elif not type_mask & POS_IGNORE_VZ:
         if not math.isfinite(vz_ned_m_s):
             return ParseResult(None, Rejection.NON_FINITE)
         climb = float(np.clip(-vz_ned_m_s, -limits.descent_max_m_s, limits.climb_max_m_s))
-        sp = replace(sp, altitude_m=None, altitude_time_us=None, climb_rate_m_s=climb)
+        sp = replace(sp, altitude_m=None, altitude_time_us=None, climb_rate_m_s=climb, altitude_rate_ff_m_s=0.0)
     else:
         return ParseResult(None, Rejection.UNSUPPORTED_MASK)
     if not type_mask & POS_IGNORE_YAW:

@@ -52,6 +52,20 @@ def test_attitude_targets_are_sanitised():
     assert r.setpoint.phi_rad == pytest.approx(math.radians(35)) and Sanitised.TILT_CLIPPED in r.sanitised
 
 
+def test_position_target_z_with_vz_gives_the_altitude_rate_feedforward():
+    r = parse_position_target(OffboardSetpoint(), 5, 1, 1499, -3.0, -0.8, 0.0, LIM)
+    assert r.setpoint.altitude_m == 3.0 and r.setpoint.altitude_rate_ff_m_s == pytest.approx(0.8)
+    assert parse_position_target(OffboardSetpoint(), 5, 1, 1531, -3.0, -0.8, 0.0, LIM).setpoint.altitude_rate_ff_m_s == 0.0
+    assert parse_position_target(OffboardSetpoint(), 5, 1, 1499, -3.0, math.nan, 0, LIM).rejection is Rejection.NON_FINITE
+    from autopilot.commander.commander import Guidance, GuidanceKind
+    from autopilot.control_step import compose_setpoint
+
+    g = Guidance(GuidanceKind.OFFBOARD, psi_rad=0.0)
+    sp = compose_setpoint(g, r.setpoint, 5 + 500_000, 1_000_000)  # fresh, 0.5 s later
+    assert sp.altitude_m == pytest.approx(3.4) and sp.climb_rate_m_s == pytest.approx(0.8)
+    assert compose_setpoint(g, r.setpoint, 5 + 2_000_000, 1_000_000).altitude_m is None  # stale
+
+
 def test_position_target_z_only_masks():
     r = parse_position_target(OffboardSetpoint(), 5, 1, 1531, -3.0, 0.0, 0.7, LIM)
     assert r.setpoint.altitude_m == 3.0 and r.setpoint.altitude_time_us == 5 and r.setpoint.psi_rad is None

@@ -97,6 +97,32 @@ def test_setpoint_climb_rate_is_integrated_and_altitude_overrides_it():
     assert tg[CH_Z, 1] == pytest.approx(2.0)
     tg = st.update(AttitudeAltitudeSetpoint(altitude_m=3.0))
     assert tg[CH_Z, 0] == 3.0 and tg[CH_Z, 1] == 0.0
+    # with an altitude, the climb rate is that altitude's rate: a feed-forward, clamped, not integrated
+    tg = st.update(AttitudeAltitudeSetpoint(altitude_m=3.0, climb_rate_m_s=1.5))
+    assert tg[CH_Z, 0] == 3.0 and tg[CH_Z, 1] == 1.5
+    tg = st.update(AttitudeAltitudeSetpoint(altitude_m=3.0, climb_rate_m_s=-9.0))
+    assert tg[CH_Z, 0] == 3.0 and tg[CH_Z, 1] == -2.0
+
+
+def test_moving_altitude_with_rate_feedforward_lags_far_less():
+    """A 50 Hz stream of z = 2 sin(pi t / 5): with its rate as feed-forward the generator's lag
+    error shrinks several-fold (the 4th-order filter otherwise delays the target by ~4/w)."""
+    lim = ReferenceLimits()
+    worst = {}
+    for ff in (False, True):
+        gen, st = ReferenceGenerator(lim, DT), SetpointTarget(lim, DT)
+        gen.reset(np.zeros(4), np.array([2.0 * math.pi / 5.0, 0.0, 0.0, 0.0]))
+        st.reset(0.0)
+        err = []
+        for k in range(int(10.0 / DT)):
+            t_hold = math.floor(k * DT / 0.02) * 0.02  # setpoints arrive at 50 Hz and are held
+            z, vz = 2.0 * math.sin(math.pi * t_hold / 5.0), 2.0 * math.pi / 5.0 * math.cos(math.pi * t_hold / 5.0)
+            z += vz * (k * DT - t_hold) if ff else 0.0  # the vehicle extrapolates a fresh z along vz
+            gen.step(st.update(AttitudeAltitudeSetpoint(altitude_m=z, climb_rate_m_s=vz if ff else 0.0)))
+            if k * DT > 3.0:
+                err.append(abs(gen.p[CH_Z] - 2.0 * math.sin(math.pi * (k + 1) * DT / 5.0)))
+        worst[ff] = max(err)
+    assert worst[True] < worst[False] / 5.0
 
 
 def test_limits_are_validated():

@@ -86,6 +86,7 @@ class Vehicle:
         self.sensor_steps = 0
         self._last_actuator_msg = None
         self._sensor_time_raw_us = 0
+        self.plant_step_us: int | None = None  # lockstep: time step between HIL_SENSOR samples
         self._last_sensor_wall_us: int | None = None
         self._last_resend_wall_us = 0
         self.lockstep_resends = 0
@@ -288,7 +289,10 @@ class Vehicle:
             self.last_plant_us = t
 
     def _on_hil_sensor(self, msg) -> bool:
-        self._sensor_time_raw_us = int(msg.time_usec)  # echoed in the lockstep answer
+        raw = int(msg.time_usec)
+        if raw > self._sensor_time_raw_us:  # the plant's lockstep step (a restart goes backwards)
+            self.plant_step_us = raw - self._sensor_time_raw_us
+        self._sensor_time_raw_us = raw  # echoed in the lockstep answer
         t = self._plant_time_us(msg.time_usec)
         sample = SensorSample(t, np.array([msg.xacc, msg.yacc, msg.zacc], float),
                               np.array([msg.xgyro, msg.ygyro, msg.zgyro], float),
@@ -355,7 +359,14 @@ class Vehicle:
             alt, climb = -float(s.pos_ned_m[2]), -float(s.vel_ned_m_s[2])
             psi = euler_zyx_from_quat(s.q_ned_frd)[2]
         self.commander.observe(Observation(alt, climb, psi, self.plant_alive(now_us), self.estimator_valid(now_us),
-                                           self.gains_verified(), self.controller is not None))
+                                           self.gains_verified(), self.controller is not None, self.plant_rate_ok()))
+
+    def plant_rate_ok(self) -> bool:
+        """Lockstep: one control step per HIL_SENSOR, so the plant's step must be the LPV period
+        (else the controller integrates with the wrong dt). Unknown until two samples arrived."""
+        if not self.config.lockstep or self.plant_step_us is None:
+            return True
+        return abs(self.plant_step_us - 1e6 / self.params["LPV_RATE_HZ"]) <= 1.0
 
     def control_step(self) -> None:
         """One control period: commander, setpoint, controller, HIL_ACTUATOR_CONTROLS."""

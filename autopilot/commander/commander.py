@@ -84,6 +84,7 @@ class PrearmFailure(enum.Enum):
     ESTIMATOR = "estimator not valid"
     GAINS = "no verified gains for the active parameters"
     CONTROLLER = "controller not ready"
+    PLANT_RATE = "plant step differs from LPV_RATE_HZ (lockstep)"
 
 
 class Failsafe(enum.Enum):
@@ -127,6 +128,7 @@ class Observation:
     estimator_valid: bool = False
     gains_verified: bool = False
     controller_ready: bool = False
+    plant_rate_ok: bool = True  # lockstep: the plant's sensor step equals the LPV period
 
 
 FORCE_MAGIC = 21196
@@ -236,6 +238,7 @@ class Commander:
             (o.estimator_valid, PrearmFailure.ESTIMATOR),
             (o.gains_verified, PrearmFailure.GAINS),
             (o.controller_ready, PrearmFailure.CONTROLLER),
+            (o.plant_rate_ok, PrearmFailure.PLANT_RATE),
         )
         return [failure for ok, failure in checks if not ok]
 

@@ -51,9 +51,11 @@ def test_each_prearm_failure_refuses_arming_with_its_reason():
     for failing in PrearmFailure:
         clock = Clock()
         c = Commander(clock, ParamStore(None))
-        fields = {"plant_alive": True, "estimator_valid": True, "gains_verified": True, "controller_ready": True}
+        fields = {"plant_alive": True, "estimator_valid": True, "gains_verified": True, "controller_ready": True,
+                  "plant_rate_ok": True}
         key = {PrearmFailure.PLANT_LINK: "plant_alive", PrearmFailure.ESTIMATOR: "estimator_valid",
-               PrearmFailure.GAINS: "gains_verified", PrearmFailure.CONTROLLER: "controller_ready"}[failing]
+               PrearmFailure.GAINS: "gains_verified", PrearmFailure.CONTROLLER: "controller_ready",
+               PrearmFailure.PLANT_RATE: "plant_rate_ok"}[failing]
         fields[key] = False
         c.observe(Observation(**fields))
         d = c.arm()

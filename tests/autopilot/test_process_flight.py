@@ -14,6 +14,7 @@ vehicle time read from telemetry (`VehicleTimeStreamer`), as the vehicle's timeo
 """
 import json
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -53,9 +54,9 @@ class Flight:
     """One lockstep flight: plant + autopilot processes, the offboard client (commands and
     setpoints on the offboard link, paced on vehicle time)."""
 
-    def __init__(self, tmp_path, extra=()):
+    def __init__(self, tmp_path, extra=(), sitl_extra=()):
         self.log_path = tmp_path / "flight.jsonl"
-        self.sitl = Sitl(["--speed", SPEED])
+        self.sitl = Sitl(["--speed", SPEED, *sitl_extra])
         off_port = free_udp_port()
         try:
             self.ap = Autopilot(tmp_path, free_udp_port(), offboard_port=off_port, plant_port=self.sitl.port,
@@ -249,7 +250,7 @@ def test_each_mode_in_flight_takeoff_hold_altctl_offboard_loss_hold_and_land(tmp
 
 
 def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
-    f = Flight(tmp_path)
+    f = Flight(tmp_path, sitl_extra=("--control-hz", "500"))  # the plant already steps at the new rate
     try:
         assert f.ap.info["flight_ready"], f.ap.info["error"]
         assert f.wait(is_heartbeat(lambda m: True), 5.0) is not None
@@ -270,5 +271,25 @@ def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
         assert done is not None and done.text == "New gains verified and active", f.statustexts
         assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
         assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        f.close()
+
+
+def test_arming_refused_when_the_lockstep_plant_steps_at_another_rate(tmp_path):
+    """Plant at 500 Hz, LPV_RATE_HZ 250: one step per HIL_SENSOR would run the controller with
+    twice its dt, so arming is refused with the reason (and the vehicle stays on the ground)."""
+    f = Flight(tmp_path, sitl_extra=("--control-hz", "500"))
+    try:
+        assert f.wait(is_heartbeat(lambda m: True), 5.0) is not None
+        f.fly(0.5)  # plant samples arrive
+        assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+        assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "LPV_RATE_HZ" in m.text, 1.0) is not None
+        pv = f.set_param("LPV_RATE_HZ", 500)  # matched: the gains are re-verified at 500 Hz
+        assert pv is not None and struct.unpack("<i", struct.pack("<f", pv.param_value))[0] == 500  # INT32 bytewise
+        f.vt.wall_timeout_s = 90.0
+        done = f.wait(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith(("New gains", "Gains failed")),
+                      1e6)
+        assert done is not None and done.text == "New gains verified and active", f.statustexts
+        assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED, f.statustexts[-3:]
     finally:
         f.close()

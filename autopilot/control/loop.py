@@ -238,6 +238,13 @@ class LpvLoop:
         raise NotImplementedError
 
 
+def reference_model_pd_gains(limits: ReferenceLimits) -> tuple[list[float], list[float]]:
+    """Critically damped PD gains (kp = w², kd = 2 w) per channel (z, phi, theta, psi) that keep
+    the reference models of schemes 2 and 3 on the generator's reference, w the channel bandwidth."""
+    w = [limits.altitude_bandwidth_rad_s] + [limits.attitude_bandwidth_rad_s] * 3
+    return [wi * wi for wi in w], [2.0 * wi for wi in w]
+
+
 def _setpoint_finite(sp: AttitudeAltitudeSetpoint) -> bool:
     vals = [sp.phi_rad, sp.theta_rad, sp.psi_rad, sp.climb_rate_m_s]
     if sp.altitude_m is not None:

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from autopilot.control.loop import LpvLoop
+from autopilot.control.loop import LpvLoop, reference_model_pd_gains
 from autopilot.control.reference import wrap_pi
 from autopilot.lpv.model import N_X
 
@@ -46,10 +46,7 @@ class ModelMatching(LpvLoop):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        lim = self.limits
-        w = [lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3
-        self._kp = [wi * wi for wi in w]
-        self._kd = [2.0 * wi for wi in w]
+        self._kp, self._kd = reference_model_pd_gains(self.limits)
         self.reference_model_state = np.zeros(N_X)
         self.reference_input = np.zeros(4)
         self._u_mm = [0.0] * 4

@@ -38,7 +38,7 @@ import numpy as np
 
 from autopilot.control.design_model_step import DesignModelStep
 from autopilot.control.feedforward import DesignModelInverse
-from autopilot.control.loop import LpvLoop
+from autopilot.control.loop import LpvLoop, reference_model_pd_gains
 from autopilot.control.reference import wrap_pi
 from autopilot.lpv.model import N_AUG, N_X
 
@@ -53,10 +53,7 @@ class ModelReference(LpvLoop):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        lim = self.limits
-        w = [lim.altitude_bandwidth_rad_s] + [lim.attitude_bandwidth_rad_s] * 3
-        self._kp = [wi * wi for wi in w]
-        self._kd = [2.0 * wi for wi in w]
+        self._kp, self._kd = reference_model_pd_gains(self.limits)
         self.reference_model_state = np.zeros(N_AUG)
         self._drift = [0.0] * 4
         self._v = [0.0] * 4

@@ -170,7 +170,7 @@ def evaluate(args, scenario, rec, t0, duration):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from thesis.cli import _print_human, _report
+    from thesis.cli import json_report, print_report
     from thesis.scenario import ScenarioError, load_scenario, thesis_scenario
 
     try:
@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     except (VehicleError, ValueError) as exc:
         print(f"fly_scenario: error: {exc}", file=sys.stderr)
         return 1
-    report = _report(result, label)
+    report = json_report(result, label)
     if args.out is not None:
         from thesis.figures import plot_run
 
@@ -197,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
-        _print_human(report)
+        print_report(report)
     return 0
 
 

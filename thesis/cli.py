@@ -73,12 +73,12 @@ def load_design(box: str, loop_hz: float, region=None, progress=None):
     return load_or_synthesize(BRESCIANI, box=box, region=region, loop_hz=loop_hz, progress=progress)
 
 
-def _report(result, scenario_label) -> dict:
+def json_report(result, scenario_label) -> dict:
     rep = result.metrics.as_report()
     return {"scenario": scenario_label, "scheme": result.scheme, "model": result.model, **rep}
 
 
-def _print_human(obj: dict) -> None:
+def print_report(obj: dict) -> None:
     print(f"scenario {obj['scenario']}, scheme {obj['scheme']}, {obj['model']} plant "
           f"(angles deg, z m; — = never settled)")
     cols = list(CHANNEL_NAMES) + ["worst"]
@@ -105,7 +105,7 @@ def run_all(args, design, plant_vehicle) -> int:
         _progress(f"[{i}/{len(jobs)}] scenario {sc}, scheme {s}, {args.model} plant ...")
         res = run_scenario(thesis_scenario(sc), s, design, model=args.model, plant_vehicle=plant_vehicle,
                            loop_hz=args.loop_hz, feedforward=args.feedforward)
-        reports[(sc, s)] = _report(res, sc)
+        reports[(sc, s)] = json_report(res, sc)
         results[(sc, s)] = res
         if not args.no_figures:
             from thesis.figures import plot_run
@@ -178,11 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     res = run_scenario(scenario, args.scheme, design, model=args.model, plant_vehicle=plant_vehicle,
                        loop_hz=args.loop_hz, feedforward=args.feedforward)
     _progress(f"flown {scenario.duration_s:g} s in {time.perf_counter() - t:.1f} s")
-    obj = _report(res, label)
+    obj = json_report(res, label)
     if args.json:
         print(json.dumps(obj, allow_nan=False))
     else:
-        _print_human(obj)
+        print_report(obj)
     return 0
 
 

@@ -245,6 +245,20 @@ def reference_model_pd_gains(limits: ReferenceLimits) -> tuple[list[float], list
     return [wi * wi for wi in w], [2.0 * wi for wi in w]
 
 
+def reference_model_acceleration(x_ref: list[float], acc_ref: list[float], x_model: list[float],
+                                 kp: list[float], kd: list[float]) -> list[float]:
+    """Desired accelerations [z'', phi'', theta'', psi''] that keep a reference model (design-state
+    layout [z', z, phi', phi, ...]) on the generator's reference: a_ref + kd e_rate + kp e_pos,
+    the yaw error wrapped to [-pi, pi)."""
+    a_des = []
+    for c in range(4):
+        dp = x_ref[2 * c + 1] - x_model[2 * c + 1]
+        if c == 3:
+            dp = wrap_pi(dp)
+        a_des.append(acc_ref[c] + kd[c] * (x_ref[2 * c] - x_model[2 * c]) + kp[c] * dp)
+    return a_des
+
+
 def _setpoint_finite(sp: AttitudeAltitudeSetpoint) -> bool:
     vals = [sp.phi_rad, sp.theta_rad, sp.psi_rad, sp.climb_rate_m_s]
     if sp.altitude_m is not None:

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from autopilot.control.loop import LpvLoop, reference_model_pd_gains
+from autopilot.control.loop import LpvLoop, reference_model_acceleration, reference_model_pd_gains
 from autopilot.control.reference import wrap_pi
 from autopilot.lpv.model import N_X
 
@@ -60,14 +60,7 @@ class ModelMatching(LpvLoop):
 
     def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xb = self.reference_model_state.tolist()
-        xr, ar = self.x_ref.tolist(), self.acc_ref.tolist()
-        kp, kd = self._kp, self._kd
-        a_des = []
-        for c in range(4):
-            dp = xr[2 * c + 1] - xb[2 * c + 1]
-            if c == 3:
-                dp = wrap_pi(dp)
-            a_des.append(ar[c] + kd[c] * (xr[2 * c] - xb[2 * c]) + kp[c] * dp)
+        a_des = reference_model_acceleration(self.x_ref.tolist(), self.acc_ref.tolist(), xb, self._kp, self._kd)
         veh = self.vehicle
         cc = max(float(rho[4]), 0.05)
         self.reference_input[:] = (veh.mass_kg * (a_des[0] + veh.gravity_m_s2) / cc, self._inertia[0] * a_des[1],

@@ -38,8 +38,7 @@ import numpy as np
 
 from autopilot.control.design_model_step import DesignModelStep
 from autopilot.control.feedforward import DesignModelInverse
-from autopilot.control.loop import LpvLoop, reference_model_pd_gains
-from autopilot.control.reference import wrap_pi
+from autopilot.control.loop import LpvLoop, reference_model_acceleration, reference_model_pd_gains
 from autopilot.lpv.model import N_AUG, N_X
 
 MIN_OMEGA_SCHED_RAD_S = 1.0  # keeps B4(rho) invertible when a rotor command is 0
@@ -73,14 +72,7 @@ class ModelReference(LpvLoop):
     def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = self.reference_model_state
         zl = z.tolist()
-        xr, ar = self.x_ref.tolist(), self.acc_ref.tolist()
-        kp, kd = self._kp, self._kd
-        a_des = []
-        for c in range(4):
-            dp = xr[2 * c + 1] - zl[2 * c + 1]
-            if c == 3:
-                dp = wrap_pi(dp)
-            a_des.append(ar[c] + kd[c] * (xr[2 * c] - zl[2 * c]) + kp[c] * dp)
+        a_des = reference_model_acceleration(self.x_ref.tolist(), self.acc_ref.tolist(), zl, self._kp, self._kd)
         # the reference model scheduled on the measured rho (finite, rotors > 0, cc > 0)
         rs = self._rho_s
         for i, r in enumerate(rho.tolist()):

@@ -15,7 +15,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from autopilot.commander.commander import Guidance, GuidanceKind
-from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
+from quadrotor.state import VehicleState
 from autopilot.mavlink import telemetry
 from autopilot.mavlink.setpoints import OffboardSetpoint
 from quadrotor.vehicle import VehicleParams

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.interface import VehicleState
+from quadrotor.state import VehicleState
 from quadrotor.frames import dcm_frd_to_ned, euler_zyx_from_quat, quat_multiply
 
 EARTH_RADIUS_M = 6_371_000.0

@@ -18,8 +18,10 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import LockstepClock, RealtimeClock
-from autopilot.commander.commander import Commander, Observation, Severity, Decision, Verdict
-from autopilot.control.interface import AttitudeAltitudeSetpoint, VehicleState
+from autopilot.commander.commander import Commander, Observation, Decision, Verdict
+from px4.wire import Severity
+from autopilot.control.interface import AttitudeAltitudeSetpoint
+from quadrotor.state import VehicleState
 from autopilot.control_step import (ControllerFactory, ControlStep, LoopMeter, compose_setpoint,  # noqa: F401
                                     default_controller_factory, reference_limits_from_params)
 from autopilot.estimator import (ComplementaryEstimator, EstimatorKind, FullStateEstimator, GeodeticOrigin,

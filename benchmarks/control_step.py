@@ -15,7 +15,8 @@ import time
 import numpy as np
 
 from autopilot.control.factory import make_controller
-from autopilot.control.interface import AttitudeAltitudeSetpoint, VehicleState
+from autopilot.control.interface import AttitudeAltitudeSetpoint
+from quadrotor.state import VehicleState
 from autopilot.control.limits import ReferenceLimits
 from autopilot.lpv.design import load_or_synthesize
 from quadrotor import frames

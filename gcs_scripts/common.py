@@ -13,7 +13,7 @@ API (every wait is bounded by a wall-clock timeout and raises `VehicleError` on 
 
 - `connect(url, timeout_s=30) -> Vehicle`; `Vehicle.close()` (also a context manager).
 - `Vehicle.recv(types, timeout_s, condition=None)`: the next message of `types`, or None.
-- `Vehicle.mode` (`FlightMode`), `.armed`, `.vehicle_time_s` (last timestamp seen, vehicle time),
+- `Vehicle.mode` (`px4.modes.FlightMode`, None before a HEARTBEAT), `.mode_name`, `.armed`, `.vehicle_time_s` (last timestamp seen, vehicle time),
   `.statustexts` (texts received so far), `.wait_heartbeat(condition, timeout_s)`.
 - `Vehicle.command(cmd, *params)` -> COMMAND_ACK (retries like MAVSDK: every 0.5 s, up to 4 times).
 - `arm(force=False)`, `disarm(force=False)`, `set_mode(FlightMode)`, `takeoff(altitude_m)`, `land()`,
@@ -28,10 +28,8 @@ The helper sends a 1 Hz GCS HEARTBEAT (wall clock) while it receives.
 from __future__ import annotations
 
 import contextlib
-import enum
 import math
 import os
-import struct
 import time
 from typing import Callable, Iterable, Iterator
 
@@ -39,62 +37,17 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from px4.modes import FlightMode  # noqa: E402
+from px4.wire import FORCE_ARM_MAGIC, ParamType, decode_param, encode_param  # noqa: E402
+
 DEFAULT_GCS_URL = "udpin:127.0.0.1:14550"
 DEFAULT_OFFBOARD_URL = "udpin:127.0.0.1:14540"
-FORCE_MAGIC = 21196
-PARAM_TYPE_INT32 = mavlink.MAV_PARAM_TYPE_INT32
-PARAM_TYPE_REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+PARAM_TYPE_INT32 = ParamType.INT32
+PARAM_TYPE_REAL32 = ParamType.REAL32
 
 
 class VehicleError(RuntimeError):
     """The vehicle did not answer, refused, or did not reach the expected state in time."""
-
-
-class FlightMode(enum.Enum):
-    """PX4 modes as (main_mode, sub_mode) of HEARTBEAT.custom_mode = main << 16 | sub << 24."""
-
-    MANUAL = (1, 0)
-    ALTCTL = (2, 0)
-    POSCTL = (3, 0)
-    AUTO_TAKEOFF = (4, 2)
-    AUTO_LOITER = (4, 3)
-    AUTO_MISSION = (4, 4)
-    AUTO_RTL = (4, 5)
-    AUTO_LAND = (4, 6)
-    ACRO = (5, 0)
-    OFFBOARD = (6, 0)
-    STABILIZED = (7, 0)
-    UNKNOWN = (0, 0)
-
-    @classmethod
-    def from_custom_mode(cls, custom_mode: int) -> "FlightMode":
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        for m in cls:
-            if m.value == (main, sub) or (m.value == (main, 0) and main != 4):
-                return m
-        return cls.UNKNOWN
-
-    @classmethod
-    def parse(cls, name: str) -> "FlightMode":
-        key = name.strip().upper().replace(".", "_").replace("-", "_")
-        aliases = {"TAKEOFF": "AUTO_TAKEOFF", "LOITER": "AUTO_LOITER", "HOLD": "AUTO_LOITER", "LAND": "AUTO_LAND"}
-        try:
-            return cls[aliases.get(key, key)]
-        except KeyError:
-            raise ValueError(f"unknown mode {name!r}; one of {[m.name for m in cls if m is not cls.UNKNOWN]}") from None
-
-
-def encode_param(value: float, param_type: int) -> float:
-    """PX4's bytewise encoding: an INT32's four bytes in the float field."""
-    if param_type == PARAM_TYPE_INT32:
-        return struct.unpack("<f", struct.pack("<i", int(round(value))))[0]
-    return float(value)
-
-
-def decode_param(wire: float, param_type: int) -> float:
-    if param_type == PARAM_TYPE_INT32:
-        return float(struct.unpack("<i", struct.pack("<f", wire))[0])
-    return float(wire)
 
 
 def _time_s(msg) -> float | None:
@@ -183,9 +136,15 @@ class Vehicle:
         return msg
 
     @property
-    def mode(self) -> FlightMode:
+    def mode(self) -> FlightMode | None:
+        """The mode the last HEARTBEAT showed (None before one arrived, or for a code PX4 does not define)."""
         hb = self.last_heartbeat
-        return FlightMode.UNKNOWN if hb is None else FlightMode.from_custom_mode(hb.custom_mode)
+        return None if hb is None else FlightMode.from_custom_mode(hb.custom_mode)
+
+    @property
+    def mode_name(self) -> str:
+        mode = self.mode
+        return "UNKNOWN" if mode is None else mode.name
 
     @property
     def armed(self) -> bool:
@@ -217,7 +176,7 @@ class Vehicle:
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                self._accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_MAGIC if force else 0, what="arming")
+                self._accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_ARM_MAGIC if force else 0, what="arming")
                 break
             except VehicleError:
                 if time.monotonic() > deadline:
@@ -226,7 +185,7 @@ class Vehicle:
         self.wait_heartbeat(lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 10.0)
 
     def disarm(self, force: bool = False) -> None:
-        self._accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_MAGIC if force else 0, what="disarming")
+        self._accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_MAGIC if force else 0, what="disarming")
         self.wait_disarmed(10.0)
 
     def set_mode(self, mode: FlightMode, timeout_s: float = 5.0) -> None:

@@ -83,7 +83,7 @@ def pump(vehicle, until, wall_timeout_s: float, what: str, require: FlightMode |
             raise VehicleError(f"timed out ({wall_timeout_s:g} s wall) {what}")
         vehicle.poll(0.05)
         if require is not None and vehicle.mode is not require:
-            raise VehicleError(f"vehicle left {require.name} for {vehicle.mode.name} {what}: "
+            raise VehicleError(f"vehicle left {require.name} for {vehicle.mode_name} {what}: "
                                + "; ".join(vehicle.statustexts[-3:]))
 
 
@@ -91,7 +91,7 @@ def fly(args, scenario) -> tuple:
     duration = scenario.duration_s if args.duration is None else min(args.duration, scenario.duration_s)
     rec = TelemetryRecorder(active=False)
     with connect(args.url, args.timeout) as vehicle:
-        _log(f"connected to system {vehicle.target_system} ({args.url}), mode {vehicle.mode.name}")
+        _log(f"connected to system {vehicle.target_system} ({args.url}), mode {vehicle.mode_name}")
         need_tilt = math.degrees(max(abs(r) for r in scenario.reference(
             [i * 0.01 for i in range(int(scenario.duration_s * 100))])[:, :2].ravel()))
         need_tilt = max(need_tilt, abs(math.degrees(scenario.initial.phi_rad)),

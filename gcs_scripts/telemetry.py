@@ -39,7 +39,7 @@ class View:
         kind = msg.get_type()
         v = self.values
         if kind == "HEARTBEAT" and msg is self.vehicle.last_heartbeat:
-            v["mode"], v["armed"] = self.vehicle.mode.name, self.vehicle.armed
+            v["mode"], v["armed"] = self.vehicle.mode_name, self.vehicle.armed
         elif kind == "ATTITUDE":
             v["roll_deg"], v["pitch_deg"], v["yaw_deg"] = (math.degrees(a) for a in (msg.roll, msg.pitch, msg.yaw))
         elif kind == "LOCAL_POSITION_NED":

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.control.interface import VehicleState
+from quadrotor.state import VehicleState
 from quadrotor import frames
 from sitl.sensors import BaroSample, GpsSample, Home, ImuSample, MagSample
 

@@ -11,16 +11,37 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Union
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from autopilot.control.interface import AttitudeAltitudeController, AttitudeAltitudeSetpoint, VehicleState
 from quadrotor import frames
+from quadrotor.state import VehicleState
 from sitl.plant import Plant, substeps_per_period
 from sitl.truth import PlantTruth, vehicle_state_from_truth
 
-SetpointSource = Union[AttitudeAltitudeSetpoint, Callable[[float], AttitudeAltitudeSetpoint]]
+
+class Setpoint(Protocol):
+    """What the simulator logs of a setpoint (the controller's own setpoint type, e.g.
+    `autopilot.control.interface.AttitudeAltitudeSetpoint`; the plant side never builds one)."""
+
+    phi_rad: float
+    theta_rad: float
+    psi_rad: float
+    altitude_m: float | None
+
+
+class Controller(Protocol):
+    """Anything with the attitude/altitude controller's two calls (structural: the plant does not
+    import the autopilot). `step` returns an object with `rotor_omega_cmd_rad_s`, and optionally
+    `prefilter_input_rad_s`, `rho`, `rho_outside_box`, `x_ref`."""
+
+    def reset(self, state: VehicleState, setpoint: Any) -> None: ...
+
+    def step(self, state: VehicleState, setpoint: Any) -> Any: ...
+
+
+SetpointSource = Any  # a fixed setpoint, or a callable of the time since the start [s] returning one
 
 
 @dataclass(frozen=True)
@@ -65,17 +86,17 @@ class SimulationLog:
         return len(self.time_s)
 
 
-def _setpoint_fn(setpoints: SetpointSource) -> Callable[[float], AttitudeAltitudeSetpoint]:
-    if isinstance(setpoints, AttitudeAltitudeSetpoint):
-        return lambda t: setpoints
+def _setpoint_fn(setpoints: SetpointSource) -> Callable[[float], Setpoint]:
     if callable(setpoints):
         return setpoints
-    raise TypeError(f"setpoints must be an AttitudeAltitudeSetpoint or a callable of time, got {type(setpoints)!r}")
+    if all(hasattr(setpoints, a) for a in ("phi_rad", "theta_rad", "psi_rad", "altitude_m")):
+        return lambda t: setpoints
+    raise TypeError(f"setpoints must be a setpoint or a callable of time, got {type(setpoints)!r}")
 
 
 def simulate(
     plant: Plant,
-    controller: AttitudeAltitudeController,
+    controller: Controller,
     setpoints: SetpointSource,
     duration_s: float,
     control_hz: float = 250.0,

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.interface import VehicleState
+from quadrotor.state import VehicleState
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
-from autopilot.commander.modes import FlightMode
+from autopilot.commander.modes import SUPPORTED_MODES
+from px4.modes import FlightMode
+from px4.wire import Severity
 
 
 class Verdict(enum.Enum):
@@ -36,19 +38,6 @@ class Decision:
 
 
 ACCEPTED = Decision(Verdict.ACCEPTED)
-
-
-class Severity(enum.IntEnum):
-    """MAV_SEVERITY."""
-
-    EMERGENCY = 0
-    ALERT = 1
-    CRITICAL = 2
-    ERROR = 3
-    WARNING = 4
-    NOTICE = 5
-    INFO = 6
-    DEBUG = 7
 
 
 @dataclass(frozen=True)
@@ -131,7 +120,6 @@ class Observation:
     plant_rate_ok: bool = True  # lockstep: the plant's sensor step equals the LPV period
 
 
-FORCE_MAGIC = 21196
 ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD})
 
 
@@ -275,8 +263,9 @@ class Commander:
         return ACCEPTED
 
     def set_mode(self, mode: FlightMode | None, requested: str = "") -> Decision:
-        if mode is None:
-            return self._refuse(Verdict.DENIED, f"Mode {requested or 'requested'} not supported")
+        if mode is None or mode not in SUPPORTED_MODES:
+            what = requested or (mode.name if mode is not None else "requested")
+            return self._refuse(Verdict.DENIED, f"Mode {what} not supported")
         if mode is self._mode:
             return ACCEPTED
         if mode is FlightMode.OFFBOARD and not self.offboard_fresh():

@@ -22,7 +22,8 @@ import math
 import numpy as np
 
 from autopilot.control.feedforward import model_inverse
-from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
+from quadrotor.state import VehicleState
 from autopilot.control.limits import ReferenceLimits
 from autopilot.control.motor_lag import MotorLagCompensator
 from autopilot.control.prefilter import DiscretePrefilter

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from autopilot.control.interface import VehicleState
+from quadrotor.state import VehicleState
 from quadrotor import frames
 
 N_X = 8

@@ -11,8 +11,9 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.commander.commander import FORCE_MAGIC, Decision, Verdict
-from autopilot.commander.modes import decode_custom_mode, describe_codes, mode_from_codes
+from autopilot.commander.commander import Decision, Verdict
+from px4.modes import FlightMode, describe_codes, mode_from_codes
+from px4.wire import FORCE_ARM_MAGIC
 from autopilot.mavlink.faults import InputFault
 
 if TYPE_CHECKING:
@@ -52,7 +53,7 @@ def _finite_or(value: float, default: float) -> float:
 
 def cmd_arm_disarm(v: "Vehicle", req: CommandRequest, link: "Link") -> Decision:
     arm = req.p(1)
-    force = _finite_or(req.p(2), 0.0) == FORCE_MAGIC
+    force = _finite_or(req.p(2), 0.0) == FORCE_ARM_MAGIC
     if arm == 1.0:
         return v.commander.arm(force=force)
     if arm == 0.0:
@@ -83,8 +84,6 @@ def cmd_nav_land(v: "Vehicle", req: CommandRequest, link: "Link") -> Decision:
 
 
 def cmd_nav_loiter(v: "Vehicle", req: CommandRequest, link: "Link") -> Decision:
-    from autopilot.commander.modes import FlightMode
-
     return v.commander.set_mode(FlightMode.AUTO_LOITER)
 
 
@@ -168,5 +167,4 @@ def answer_command(v: "Vehicle", link: "Link", req: CommandRequest) -> Decision:
     return decision
 
 
-__all__ = ["COMMAND_HANDLERS", "CommandRequest", "answer_command", "request_from_long", "request_from_int",
-           "decode_custom_mode"]
+__all__ = ["COMMAND_HANDLERS", "CommandRequest", "answer_command", "request_from_long", "request_from_int"]

@@ -10,10 +10,9 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.commander.commander import Severity
 from autopilot.mavlink.faults import InputFault
-from autopilot.params import encoding
 from autopilot.params.store import SetResult
+from px4.wire import Severity, decode_param, encode_param
 
 if TYPE_CHECKING:
     from autopilot.mavlink.link import Link
@@ -28,7 +27,7 @@ def _name(raw) -> str:
 
 def param_value_message(v: "Vehicle", index: int) -> mavlink.MAVLink_param_value_message:
     spec = v.params.specs[index]
-    wire = encoding.encode(v.params[spec.name], spec.type)
+    wire = encode_param(v.params[spec.name], spec.type)
     return mavlink.MAVLink_param_value_message(spec.name.encode(), wire, int(spec.type), len(v.params.specs), index)
 
 
@@ -62,7 +61,7 @@ def answer_param_set(v: "Vehicle", link: "Link", name: str, wire_value: float, w
     from autopilot.params.table import BY_NAME
 
     spec = BY_NAME.get(name)
-    value = encoding.decode(wire_value, wire_type, spec.type) if spec is not None else wire_value
+    value = decode_param(wire_value, wire_type, spec.type) if spec is not None else wire_value
     outcome = v.params.set(name, value)
     if outcome.result is SetResult.UNKNOWN_NAME:
         v.faults.record(InputFault.BAD_PARAM_REQUEST)

@@ -11,6 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink import commands, ftp, params_protocol
 from autopilot.mavlink.faults import InputFault
+from px4.modes import decode_custom_mode, describe_codes, mode_from_codes
 
 if TYPE_CHECKING:
     from autopilot.mavlink.link import Link
@@ -28,8 +29,6 @@ def on_command_int(v: "Vehicle", link: "Link", msg) -> None:
 
 
 def on_set_mode(v: "Vehicle", link: "Link", msg) -> None:
-    from autopilot.commander.modes import decode_custom_mode, describe_codes, mode_from_codes
-
     if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         v.faults.record(InputFault.BAD_COMMAND, "SET_MODE without custom mode flag")
         return

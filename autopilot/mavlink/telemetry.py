@@ -14,8 +14,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.commander import LandedState, SystemStatus
-from autopilot.commander.modes import FlightMode
-from autopilot.control.interface import VehicleState
+from px4.modes import FlightMode
+from quadrotor.state import VehicleState
 from autopilot.estimator import GeodeticOrigin, SensorSample
 from quadrotor.frames import euler_zyx_from_quat
 

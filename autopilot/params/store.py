@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
-from autopilot.params.table import BY_NAME, PARAMS, ParamGroup, ParamSpec, ParamType
+from autopilot.params.table import BY_NAME, PARAMS, ParamGroup, ParamSpec
+from px4.wire import ParamType
 
 log = logging.getLogger(__name__)
 

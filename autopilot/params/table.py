@@ -12,13 +12,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.lpv.regions import Region
-
-
-class ParamType(enum.IntEnum):
-    """MAVLink MAV_PARAM_TYPE values used by PX4."""
-
-    INT32 = 6
-    REAL32 = 9
+from px4.wire import ParamType
 
 
 class ParamGroup(enum.Enum):

@@ -5,7 +5,8 @@ import pytest
 
 from autopilot.commander.commander import (Commander, Failsafe, GuidanceKind, LandedState, Observation,
                                            PrearmFailure, SystemStatus, Verdict)
-from autopilot.commander.modes import FlightMode, decode_custom_mode, encode_custom_mode, mode_from_codes
+from autopilot.commander.modes import SUPPORTED_MODES
+from px4.modes import FlightMode, decode_custom_mode, encode_custom_mode, mode_from_codes
 from autopilot.params.store import ParamStore
 
 
@@ -43,7 +44,8 @@ def test_custom_mode_encoding_matches_px4():
     assert decode_custom_mode(FlightMode.AUTO_LAND.custom_mode) == (4, 6)
     assert mode_from_codes(6, 0) is FlightMode.OFFBOARD
     assert mode_from_codes(4, 0) is FlightMode.AUTO_LOITER
-    assert mode_from_codes(1, 0) is None  # MANUAL needs sticks
+    assert mode_from_codes(1, 0) is FlightMode.MANUAL and FlightMode.MANUAL not in SUPPORTED_MODES  # needs sticks
+    assert mode_from_codes(9, 0) is None
     assert encode_custom_mode(2) == 131072
 
 
@@ -171,5 +173,8 @@ def test_preflight_auto_disarm(env):
 
 def test_unsupported_mode_is_denied(env):
     c, _, _ = env
-    d = c.set_mode(None, "MANUAL")
-    assert d.verdict is Verdict.DENIED and "MANUAL" in d.reason
+    d = c.set_mode(None, "mode 9/0")
+    assert d.verdict is Verdict.DENIED and "mode 9/0" in d.reason
+    for mode in set(FlightMode) - SUPPORTED_MODES:
+        d = c.set_mode(mode)
+        assert d.verdict is Verdict.DENIED and mode.name in d.reason and c.mode is FlightMode.ALTCTL

@@ -5,9 +5,9 @@ import struct
 
 import pytest
 
-from autopilot.params import encoding
 from autopilot.params.store import ParamStore, SetResult
-from autopilot.params.table import BY_NAME, PARAMS, ParamType
+from autopilot.params.table import BY_NAME, PARAMS
+from px4.wire import ParamType, decode_param, encode_param
 
 REQUIRED = ["LPV_SCHEME", "LPV_RATE_HZ", "LPV_ALPHA", "LPV_DISK_R", "LPV_DISK_Q", "LPV_CONE_DEG", "LPV_BOX",
             "COM_OF_LOSS_T", "COM_OBL_ACT", "MIS_TAKEOFF_ALT", "MPC_Z_VEL_MAX_UP", "LPV_TILT_MAX"]
@@ -21,13 +21,13 @@ def test_table_has_required_parameters_with_valid_defaults():
 
 
 def test_int32_is_encoded_bytewise_and_decoded_back():
-    wire = encoding.encode(250, ParamType.INT32)
+    wire = encode_param(250, ParamType.INT32)
     assert struct.pack("<f", wire) == struct.pack("<i", 250)
     assert wire != 250.0
-    assert encoding.decode(wire, ParamType.INT32, ParamType.INT32) == 250
+    assert decode_param(wire, ParamType.INT32, ParamType.INT32) == 250
     # a client that sends an INT32 parameter as REAL32 gets the float value read as is
-    assert encoding.decode(3.0, ParamType.REAL32, ParamType.INT32) == 3
-    assert encoding.decode(1.25, ParamType.REAL32, ParamType.REAL32) == 1.25
+    assert decode_param(3.0, ParamType.REAL32, ParamType.INT32) == 3
+    assert decode_param(1.25, ParamType.REAL32, ParamType.REAL32) == 1.25
 
 
 def test_set_validates_range_type_and_name(tmp_path):

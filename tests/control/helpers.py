@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from autopilot.control.interface import VehicleState
+from quadrotor.state import VehicleState
 from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.model import design_vector_field
 from autopilot.lpv.polytope import Polytope

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput, VehicleState
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
+from quadrotor.state import VehicleState
 from quadrotor import frames
 from quadrotor.vehicle import BRESCIANI
 from sitl.initial import InitialCondition

@@ -7,6 +7,7 @@ ATTITUDE_QUATERNION / SET_ATTITUDE_TARGET.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -134,7 +135,7 @@ def altitude_m_from_ned_z(z_ned_m: float) -> float:
     return -z_ned_m
 
 
-# --- geodetic <-> local NED (appended for the SITL plant) -------------------------------------
+# --- geodetic <-> local NED --------------------------------------------------------------------
 EARTH_RADIUS_M = 6371000.0  # PX4 CONSTANTS_RADIUS_OF_EARTH
 
 
@@ -172,3 +173,20 @@ def ned_from_geodetic(
     n = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * cos_d_lon) * EARTH_RADIUS_M
     e = k * math.cos(lat) * math.sin(lon - lon0) * EARTH_RADIUS_M
     return n, e, alt0_m - alt_m
+
+
+@dataclass(frozen=True)
+class GeodeticOrigin:
+    """The geodetic point at the origin of a local NED frame (home), with the conversions both
+    ways in PX4's projection (`geodetic_from_ned`, `ned_from_geodetic`)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+    def to_ned(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
+        return np.array(ned_from_geodetic(lat_deg, lon_deg, alt_amsl_m, self.lat_deg, self.lon_deg, self.alt_amsl_m))
+
+    def to_geodetic(self, pos_ned_m) -> tuple[float, float, float]:
+        n, e, d = (float(v) for v in pos_ned_m)
+        return geodetic_from_ned(n, e, d, self.lat_deg, self.lon_deg, self.alt_amsl_m)

@@ -1,0 +1,99 @@
+"""Plant samples as the estimators take them: typed, SI units, NED world, FRD body.
+
+Decoded from HIL_SENSOR (`ImuSample`: accelerometer and gyro every sample, magnetometer and
+barometer only in the samples whose `fields_updated` bits say they are new), HIL_GPS
+(`GpsSample`) and HIL_STATE_QUATERNION (`TruthSample`, the plant's ground truth).
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class SampleRejection(enum.Enum):
+    """Why a sample was not used (the value is the operator's text)."""
+
+    NON_FINITE = "non-finite value in plant data"
+    BAD_QUATERNION = "plant quaternion far from unit norm"
+    OUT_OF_ORDER = "sample time not after the previous one"
+    OUTLIER = "sample rejected by the innovation gate"
+    IMPLAUSIBLE = "sample outside the sensor's range"
+    NO_FIX = "GPS without a 3D fix"
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    """One HIL_SENSOR.
+
+    accel_frd_m_s2 : specific force [m/s²]; gyro_frd_rad_s : body rates [rad/s];
+    mag_frd_gauss : magnetic field [gauss] or None when not new in this sample;
+    baro_alt_amsl_m : pressure altitude [m above mean sea level] or None when not new.
+    """
+
+    time_us: int
+    accel_frd_m_s2: tuple[float, float, float]
+    gyro_frd_rad_s: tuple[float, float, float]
+    mag_frd_gauss: tuple[float, float, float] | None = None
+    baro_alt_amsl_m: float | None = None
+
+    def finite(self) -> bool:
+        vals = [*self.accel_frd_m_s2, *self.gyro_frd_rad_s]
+        if self.mag_frd_gauss is not None:
+            vals.extend(self.mag_frd_gauss)
+        if self.baro_alt_amsl_m is not None:
+            vals.append(self.baro_alt_amsl_m)
+        return math.isfinite(sum(vals))
+
+
+@dataclass(frozen=True, slots=True)
+class GpsSample:
+    """One HIL_GPS (the receiver's solution as it arrives; its latency is the estimator's
+    `EKF2_GPS_DELAY`, as in PX4).
+
+    fix_type : 0-1 no fix, 2 2D, 3 3D (and above: DGPS/RTK); vel_ned_m_s None when unknown;
+    eph_m, epv_m : horizontal / vertical position accuracy [m] (inf when unknown).
+    """
+
+    time_us: int
+    fix_type: int
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    vel_ned_m_s: tuple[float, float, float] | None
+    eph_m: float
+    epv_m: float
+    satellites: int = 0
+
+    def finite(self) -> bool:
+        vals = [self.lat_deg, self.lon_deg, self.alt_amsl_m]
+        if self.vel_ned_m_s is not None:
+            vals.extend(self.vel_ned_m_s)
+        return math.isfinite(sum(vals))
+
+
+@dataclass(frozen=True, slots=True)
+class TruthSample:
+    """One HIL_STATE_QUATERNION: the plant's true state (position as lat/lon/alt)."""
+
+    time_us: int
+    q_ned_frd: tuple[float, float, float, float]
+    omega_frd_rad_s: tuple[float, float, float]
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    vel_ned_m_s: tuple[float, float, float]
+
+
+def normalised_quaternion(q) -> tuple[np.ndarray | None, SampleRejection | None, bool]:
+    """(q / |q|, rejection, was_normalised): non-finite or |q| outside [0.5, 1.5] is rejected;
+    a norm more than 1e-3 away from 1 is normalised and reported."""
+    vals = [float(v) for v in q]
+    if len(vals) != 4 or not math.isfinite(sum(vals)):
+        return None, SampleRejection.NON_FINITE, False
+    n = math.sqrt(sum(v * v for v in vals))
+    if not 0.5 <= n <= 1.5:
+        return None, SampleRejection.BAD_QUATERNION, False
+    return np.array([v / n for v in vals]), None, abs(n - 1.0) > 1e-3

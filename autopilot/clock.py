@@ -5,10 +5,28 @@ backwards (a restarted plant starts again at 0). While no sensor data arrives fo
 the plant timeout, vehicle time runs on the wall clock from the last sensor time, so heartbeats,
 streams and failsafes go on without a plant.
 Real time: vehicle time is the monotonic clock since start (the deadline schedule itself is
-`autopilot/timing/deadline.py`).
+`autopilot/timing/deadline.py`); sample times are not used to set it.
+
+Both implement `VehicleClock`, so the shell never asks which one it has.
 """
 from __future__ import annotations
 
+from typing import Protocol
+
+
+class VehicleClock(Protocol):
+    def now(self, wall_us: int) -> int:
+        """Vehicle time [µs] at wall time `wall_us`."""
+
+    def on_sensor(self, sensor_time_us: int, wall_us: int) -> int:
+        """A plant sample stamped `sensor_time_us` arrived at `wall_us`: the vehicle time to give it."""
+
+    def sample_time_us(self, sensor_time_us: int, wall_us: int) -> int:
+        """The vehicle time of a plant timestamp, without moving the clock (for samples such as
+        HIL_GPS that do not pace the loop)."""
+
+    def set_plant_timeout_us(self, timeout_us: int) -> None:
+        """How long without samples before the clock stops following them (lockstep)."""
 
 
 class LockstepClock:
@@ -19,7 +37,9 @@ class LockstepClock:
         self._anchor_wall_us = wall_us  # wall time at which _anchor_us was vehicle time
         self._anchor_us = 0
         self.plant_timeout_us = plant_timeout_us
-        self.sensor_driven = False
+
+    def set_plant_timeout_us(self, timeout_us: int) -> None:
+        self.plant_timeout_us = int(timeout_us)
 
     def on_sensor(self, sensor_time_us: int, wall_us: int) -> int:
         t = sensor_time_us + self._offset_us
@@ -30,14 +50,15 @@ class LockstepClock:
         self._now_us = t
         self._last_sensor_wall_us = wall_us
         self._anchor_wall_us, self._anchor_us = wall_us, t
-        self.sensor_driven = True
         return t
+
+    def sample_time_us(self, sensor_time_us: int, wall_us: int) -> int:  # noqa: ARG002
+        return int(sensor_time_us) + self._offset_us
 
     def now(self, wall_us: int) -> int:
         if self._last_sensor_wall_us is not None and wall_us - self._last_sensor_wall_us <= self.plant_timeout_us:
             return self._now_us
         # free-running: no plant (yet, or any more)
-        self.sensor_driven = False
         self._now_us = max(self._now_us, self._anchor_us + (wall_us - self._anchor_wall_us))
         return self._now_us
 
@@ -48,3 +69,12 @@ class RealtimeClock:
 
     def now(self, wall_us: int) -> int:
         return wall_us - self._t0
+
+    def on_sensor(self, sensor_time_us: int, wall_us: int) -> int:  # noqa: ARG002 - real time ignores it
+        return self.now(wall_us)
+
+    def sample_time_us(self, sensor_time_us: int, wall_us: int) -> int:  # noqa: ARG002
+        return self.now(wall_us)
+
+    def set_plant_timeout_us(self, timeout_us: int) -> None:  # noqa: ARG002 - nothing to follow
+        return None

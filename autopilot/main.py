@@ -1,4 +1,4 @@
-"""`lpv-autopilot`: the PX4-like vehicle process (DESIGN §1, §8).
+"""`lpv-autopilot`: the PX4-like vehicle process (docs/mavlink.md).
 
     lpv-autopilot [--plant 127.0.0.1:14560] [--gcs 18570:127.0.0.1:14550]
                   [--offboard 14580:127.0.0.1:14540] [--serial serial:/dev/ttyUSB0:57600]
@@ -12,16 +12,16 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import selectors
 import signal
 import sys
-import time
 from pathlib import Path
 
 from autopilot.gains import DesignManager
 from autopilot.mavlink.link import Link, LinkMode, SerialTransport, UdpTransport, parse_hostport, parse_serial_url
 from autopilot.params.store import ParamStore
-from autopilot.timing import vehicle_loop
+from autopilot.timing import runner
+from autopilot.timing.meter import LoopMeter
+from autopilot.timing.stats import TimingWindow
 from autopilot.vehicle import Vehicle, VehicleConfig
 from quadrotor.vehicle import BRESCIANI, parse_param_overrides
 
@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flight-log", type=Path, default=None, help="write one JSON line per armed control step")
     p.add_argument("--max-wall-s", type=float, default=float("inf"), help="exit after this much wall time")
     p.add_argument("-v", "--verbose", action="store_true")
-    vehicle_loop.add_arguments(p)
+    runner.add_arguments(p)
     return p
 
 
@@ -88,20 +88,6 @@ def build_links(args, sysid: int, compid: int) -> tuple[list[Link], Link | None]
     return links, plant
 
 
-def run_lockstep_io(vehicle: Vehicle, max_wall_s: float, stop: list[bool]) -> None:
-    """Lockstep: the control step runs inside poll_plant, once per HIL_SENSOR (the plant paces us)."""
-    sel = selectors.DefaultSelector()
-    for link in vehicle.gcs_links() + ([vehicle.plant_link] if vehicle.plant_link else []):
-        sel.register(link.fileno(), selectors.EVENT_READ)
-    end = time.monotonic() + max_wall_s
-    while not stop[0] and time.monotonic() < end:
-        sel.select(0.002)
-        vehicle.poll_plant()
-        vehicle.poll_gcs()
-        vehicle.service()
-    sel.close()
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, stream=sys.stderr,
@@ -115,7 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     params = ParamStore(args.params_file)
     config = VehicleConfig(sysid=args.sysid, compid=args.compid, lockstep=not args.realtime,
                            vehicle_params=vehicle_params, flight_log=args.flight_log)
-    vehicle = Vehicle(config, params, links, plant, DesignManager(vehicle_params))
+    period_us = 1e6 / params["LPV_RATE_HZ"]
+    # lockstep: the meter also keeps a window of every step for the TIMING line (docs/timing.md)
+    meter = LoopMeter(period_us, None if args.realtime else TimingWindow(int(round(period_us * 1000)), 65536))
+    vehicle = Vehicle(config, params, links, plant, DesignManager(vehicle_params), meter)
     error = vehicle.start()
     stop = [False]
 
@@ -133,9 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     print("READY " + json.dumps(info), flush=True)
     try:
         if args.realtime:
-            vehicle_loop.run_realtime(vehicle, args, args.max_wall_s, stop)
+            runner.run_realtime(vehicle, meter, args, args.max_wall_s, stop)
         else:
-            vehicle_loop.run_lockstep(vehicle, lambda: run_lockstep_io(vehicle, args.max_wall_s, stop))
+            runner.run_lockstep(vehicle, meter, args.max_wall_s, stop)
     finally:
         vehicle.close()
     return 0

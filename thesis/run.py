@@ -1,7 +1,6 @@
 """One scenario flown by one scheme on the nonlinear plant (sitl in-process simulation)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

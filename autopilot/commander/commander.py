@@ -1,4 +1,4 @@
-"""The commander: arming, flight modes, land detection and failsafes (PX4 `commander`, DESIGN §8).
+"""The commander: arming, flight modes, land detection and failsafes (PX4 `commander`, docs/mavlink.md).
 
 A pure state machine: no sockets, no wall clock. Time comes from the injected `clock` (vehicle
 time in µs: sensor time in lockstep), parameters from a read-only mapping, the vehicle's condition
@@ -7,117 +7,14 @@ from `observe()`. Requests return a `Decision`; messages meant for the operator 
 """
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass
 from typing import Callable, Mapping
 
 from autopilot.commander.modes import SUPPORTED_MODES
+from autopilot.commander.types import (ACCEPTED, Decision, Failsafe, Guidance, GuidanceKind, LandedState, Notice,
+                                       Observation, OffboardLossAction, PrearmFailure, SystemStatus, Verdict)
 from px4.modes import FlightMode
 from px4.wire import Severity
-
-
-class Verdict(enum.Enum):
-    """Outcome of a request (mapped to MAV_RESULT by the MAVLink layer)."""
-
-    ACCEPTED = "accepted"
-    TEMPORARILY_REJECTED = "temporarily rejected"
-    DENIED = "denied"
-    UNSUPPORTED = "unsupported"
-    FAILED = "failed"
-
-
-@dataclass(frozen=True)
-class Decision:
-    verdict: Verdict
-    reason: str = ""
-
-    @property
-    def accepted(self) -> bool:
-        return self.verdict is Verdict.ACCEPTED
-
-
-ACCEPTED = Decision(Verdict.ACCEPTED)
-
-
-@dataclass(frozen=True)
-class Notice:
-    severity: Severity
-    text: str
-
-
-class SystemStatus(enum.IntEnum):
-    """MAV_STATE values the vehicle reports."""
-
-    UNINIT = 0
-    BOOT = 1
-    STANDBY = 3
-    ACTIVE = 4
-    CRITICAL = 5
-
-
-class LandedState(enum.IntEnum):
-    """MAV_LANDED_STATE."""
-
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
-
-
-class PrearmFailure(enum.Enum):
-    """Pre-arm checks, in the order they are evaluated; the value is the operator's text."""
-
-    PLANT_LINK = "plant link not alive"
-    ESTIMATOR = "estimator not valid"
-    GAINS = "no verified gains for the active parameters"
-    CONTROLLER = "controller not ready"
-    PLANT_RATE = "plant step differs from LPV_RATE_HZ (lockstep)"
-
-
-class Failsafe(enum.Enum):
-    OFFBOARD_LOSS = "offboard setpoints lost"
-    PLANT_LOSS = "plant data lost"
-
-
-class OffboardLossAction(enum.IntEnum):
-    """COM_OBL_ACT values (PX4's numbering)."""
-
-    LAND = 0
-    HOLD = 1
-
-
-class GuidanceKind(enum.Enum):
-    IDLE = "idle"  # disarmed: motors off
-    HOLD = "hold"  # level, hold altitude and heading (ALTCTL without sticks, AUTO LOITER)
-    TAKEOFF = "takeoff"  # level, climb to the takeoff altitude
-    LAND = "land"  # level, descend at MPC_LAND_SPEED until touchdown
-    OFFBOARD = "offboard"  # follow the offboard setpoint
-
-
-@dataclass(frozen=True)
-class Guidance:
-    """What the flight mode asks of the loop; the shell turns it into a controller setpoint."""
-
-    kind: GuidanceKind
-    altitude_m: float | None = None  # target altitude above home (up)
-    climb_rate_m_s: float = 0.0  # used when altitude_m is None
-    psi_rad: float = 0.0  # heading to hold
-
-
-@dataclass(frozen=True)
-class Observation:
-    """The vehicle's condition as the commander needs it."""
-
-    altitude_m: float = 0.0  # above home, up
-    climb_rate_m_s: float = 0.0  # up
-    psi_rad: float = 0.0
-    plant_alive: bool = False
-    estimator_valid: bool = False
-    gains_verified: bool = False
-    controller_ready: bool = False
-    plant_rate_ok: bool = True  # lockstep: the plant's sensor step equals the LPV period
 
 
 ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD})

@@ -15,8 +15,9 @@ from autopilot.params.store import SetResult
 from px4.wire import Severity, decode_param, encode_param
 
 if TYPE_CHECKING:
+    from autopilot.mavlink.context import HandlerContext
     from autopilot.mavlink.link import Link
-    from autopilot.vehicle import Vehicle
+    from autopilot.params.store import ParamStore
 
 
 def _name(raw) -> str:
@@ -25,63 +26,54 @@ def _name(raw) -> str:
     return str(raw).split("\0", 1)[0].strip()
 
 
-def param_value_message(v: "Vehicle", index: int) -> mavlink.MAVLink_param_value_message:
-    spec = v.params.specs[index]
-    wire = encode_param(v.params[spec.name], spec.type)
-    return mavlink.MAVLink_param_value_message(spec.name.encode(), wire, int(spec.type), len(v.params.specs), index)
+def param_value_message(params: "ParamStore", index: int) -> mavlink.MAVLink_param_value_message:
+    spec = params.specs[index]
+    wire = encode_param(params[spec.name], spec.type)
+    return mavlink.MAVLink_param_value_message(spec.name.encode(), wire, int(spec.type), len(params.specs), index)
 
 
-def handle_request_list(v: "Vehicle", link: "Link", msg) -> None:
-    v.queue_param_list(link)
+def handle_request_list(ctx: "HandlerContext", link: "Link", msg) -> None:
+    ctx.gcs.queue_param_list(link)
 
 
-def handle_request_read(v: "Vehicle", link: "Link", msg) -> None:
+def handle_request_read(ctx: "HandlerContext", link: "Link", msg) -> None:
     index = int(msg.param_index)
-    specs = v.params.specs
+    specs = ctx.params.specs
     if index >= 0:
         if index >= len(specs):
-            v.faults.record(InputFault.BAD_PARAM_REQUEST, f"param index {index} out of range")
+            ctx.faults.record(InputFault.BAD_PARAM_REQUEST, f"param index {index} out of range")
             return
     else:
         name = _name(msg.param_id)
         try:
-            index = v.params.index_of(name)
+            index = ctx.params.index_of(name)
         except KeyError:
-            v.faults.record(InputFault.BAD_PARAM_REQUEST)
-            v.statustext(Severity.ERROR, f"Unknown parameter {name}")
+            ctx.faults.record(InputFault.BAD_PARAM_REQUEST)
+            ctx.gcs.statustext(Severity.ERROR, f"Unknown parameter {name}")
             return
-    link.send(param_value_message(v, index))
+    link.send(param_value_message(ctx.params, index))
 
 
-def handle_param_set(v: "Vehicle", link: "Link", msg) -> None:
-    answer_param_set(v, link, _name(msg.param_id), float(msg.param_value), int(msg.param_type))
+def handle_param_set(ctx: "HandlerContext", link: "Link", msg) -> None:
+    answer_param_set(ctx, link, _name(msg.param_id), float(msg.param_value), int(msg.param_type))
 
 
-def answer_param_set(v: "Vehicle", link: "Link", name: str, wire_value: float, wire_type: int) -> None:
+def answer_param_set(ctx: "HandlerContext", link: "Link", name: str, wire_value: float, wire_type: int) -> None:
     from autopilot.params.table import BY_NAME
 
     spec = BY_NAME.get(name)
     value = decode_param(wire_value, wire_type, spec.type) if spec is not None else wire_value
-    outcome = v.params.set(name, value)
+    outcome = ctx.params.set(name, value)
     if outcome.result is SetResult.UNKNOWN_NAME:
-        v.faults.record(InputFault.BAD_PARAM_REQUEST)
-        v.statustext(Severity.ERROR, f"Param set refused: unknown {name}")
+        ctx.faults.record(InputFault.BAD_PARAM_REQUEST)
+        ctx.gcs.statustext(Severity.ERROR, f"Param set refused: unknown {name}")
         return
-    index = v.params.index_of(name)
-    message = param_value_message(v, index)
+    index = ctx.params.index_of(name)
+    message = param_value_message(ctx.params, index)
     if outcome.ok:
-        for gcs in v.gcs_links():
-            gcs.send(message)
-        if link not in v.gcs_links():
+        ctx.gcs.broadcast(message)
+        if link not in ctx.gcs.links:
             link.send(message)
         return
     link.send(message)
-    v.statustext(Severity.ERROR, f"Param {name} refused: {outcome.reason}")
-
-
-def flush_param_lists(v: "Vehicle", budget: int) -> None:
-    """Send up to `budget` queued PARAM_VALUEs (bounded work per service tick)."""
-    for link, queue in v.param_queues.items():
-        while queue and budget > 0:
-            link.send(param_value_message(v, queue.pop(0)))
-            budget -= 1
+    ctx.gcs.statustext(Severity.ERROR, f"Param {name} refused: {outcome.reason}")

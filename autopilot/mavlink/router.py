@@ -1,7 +1,8 @@
-"""Incoming MAVLink: one handler per message type in a dispatch table (STYLE 8).
+"""Incoming MAVLink from ground stations: one handler per message type in a dispatch table.
 
 `route()` applies the rules every message shares: drop our own echoes, ignore messages addressed
-to another system/component, count unknown ids, then call the handler for the type.
+to another system/component, count unknown ids, then call the handler for the type. Handlers see
+only a `HandlerContext` (`autopilot.mavlink.context`), never the vehicle.
 """
 from __future__ import annotations
 
@@ -10,55 +11,57 @@ from typing import TYPE_CHECKING, Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink import commands, ftp, params_protocol
+from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import InputFault
 from px4.modes import decode_custom_mode, describe_codes, mode_from_codes
 
 if TYPE_CHECKING:
     from autopilot.mavlink.link import Link
-    from autopilot.vehicle import Vehicle
 
-Handler = Callable[["Vehicle", "Link", object], None]
-
-
-def on_command_long(v: "Vehicle", link: "Link", msg) -> None:
-    commands.answer_command(v, link, commands.request_from_long(msg))
+Handler = Callable[[HandlerContext, "Link", object], None]
 
 
-def on_command_int(v: "Vehicle", link: "Link", msg) -> None:
-    commands.answer_command(v, link, commands.request_from_int(msg))
+def on_command_long(ctx: HandlerContext, link: "Link", msg) -> None:
+    commands.answer_command(ctx, link, commands.request_from_long(msg))
 
 
-def on_set_mode(v: "Vehicle", link: "Link", msg) -> None:
+def on_command_int(ctx: HandlerContext, link: "Link", msg) -> None:
+    commands.answer_command(ctx, link, commands.request_from_int(msg))
+
+
+def on_set_mode(ctx: HandlerContext, link: "Link", msg) -> None:
     if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-        v.faults.record(InputFault.BAD_COMMAND, "SET_MODE without custom mode flag")
+        ctx.faults.record(InputFault.BAD_COMMAND, "SET_MODE without custom mode flag")
         return
     main, sub = decode_custom_mode(int(msg.custom_mode))
-    v.commander.set_mode(mode_from_codes(main, sub), describe_codes(main, sub))
+    ctx.commander.set_mode(mode_from_codes(main, sub), describe_codes(main, sub))
 
 
-def on_set_attitude_target(v: "Vehicle", link: "Link", msg) -> None:
-    v.on_attitude_target(msg)
+def on_set_attitude_target(ctx: HandlerContext, link: "Link", msg) -> None:
+    ctx.offboard.attitude_target(tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                                 float(msg.thrust), int(msg.type_mask))
 
 
-def on_set_position_target_local_ned(v: "Vehicle", link: "Link", msg) -> None:
-    v.on_position_target(msg)
+def on_set_position_target_local_ned(ctx: HandlerContext, link: "Link", msg) -> None:
+    ctx.offboard.position_target(int(msg.coordinate_frame), int(msg.type_mask), float(msg.z), float(msg.vz),
+                                 float(msg.yaw))
 
 
-def on_timesync(v: "Vehicle", link: "Link", msg) -> None:
+def on_timesync(ctx: HandlerContext, link: "Link", msg) -> None:
     if msg.tc1 == 0:  # a request: answer with our time (ns) and the requester's ts1
-        link.send(mavlink.MAVLink_timesync_message(v.now_us() * 1000, msg.ts1))
+        link.send(mavlink.MAVLink_timesync_message(ctx.now_us() * 1000, msg.ts1))
 
 
-def on_file_transfer_protocol(v: "Vehicle", link: "Link", msg) -> None:
+def on_file_transfer_protocol(ctx: HandlerContext, link: "Link", msg) -> None:
     link.send(ftp.nak_for(msg.payload, msg.get_srcSystem(), msg.get_srcComponent()))
 
 
-def on_mission_request_list(v: "Vehicle", link: "Link", msg) -> None:
+def on_mission_request_list(ctx: HandlerContext, link: "Link", msg) -> None:
     link.send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
                                                     getattr(msg, "mission_type", 0)))
 
 
-def on_ignore(v: "Vehicle", link: "Link", msg) -> None:
+def on_ignore(ctx: HandlerContext, link: "Link", msg) -> None:
     """Messages a ground station sends routinely that need no answer."""
 
 
@@ -92,22 +95,22 @@ def is_for_us(msg, sysid: int, compid: int) -> bool:
     return True
 
 
-def route(v: "Vehicle", link: "Link", msg, handlers: dict[str, Handler]) -> None:
+def route(ctx: HandlerContext, link: "Link", msg, handlers: dict[str, Handler] = GCS_HANDLERS) -> None:
     mtype = msg.get_type()
     if mtype.startswith("UNKNOWN_"):
-        v.faults.record(InputFault.UNKNOWN_MESSAGE, f"unknown message id {msg.get_msgId()}")
+        ctx.faults.record(InputFault.UNKNOWN_MESSAGE, f"unknown message id {msg.get_msgId()}")
         return
-    if msg.get_srcSystem() == v.sysid and msg.get_srcComponent() == v.compid:
+    if msg.get_srcSystem() == ctx.sysid and msg.get_srcComponent() == ctx.compid:
         return  # our own message echoed back
-    if not is_for_us(msg, v.sysid, v.compid):
-        v.faults.record(InputFault.FOREIGN_TARGET)
+    if not is_for_us(msg, ctx.sysid, ctx.compid):
+        ctx.faults.record(InputFault.FOREIGN_TARGET)
         return
     handler = handlers.get(mtype)
     if handler is None:
-        v.faults.record(InputFault.UNHANDLED_MESSAGE)
+        ctx.faults.record(InputFault.UNHANDLED_MESSAGE)
         return
     try:
-        handler(v, link, msg)
+        handler(ctx, link, msg)
     except (ValueError, OverflowError, TypeError, ArithmeticError) as exc:
         # a value that slipped past the checks must not stop the loop
-        v.faults.record(InputFault.BAD_COMMAND, f"{mtype}: {type(exc).__name__}")
+        ctx.faults.record(InputFault.BAD_COMMAND, f"{mtype}: {type(exc).__name__}")

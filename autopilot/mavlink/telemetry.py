@@ -13,28 +13,13 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.commander.commander import LandedState, SystemStatus
+from autopilot.commander.types import LandedState, SystemStatus
+from autopilot.timing.meter import LoopStats
 from px4.modes import FlightMode
+from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat
 from quadrotor.state import VehicleState
-from autopilot.estimator import GeodeticOrigin, SensorSample
-from quadrotor.frames import euler_zyx_from_quat
 
 UINT16_MAX = 65535
-
-
-@dataclass(frozen=True)
-class LoopStats:
-    steps: int = 0
-    rate_hz: float = 0.0  # measured over the last window, vehicle time
-    period_jitter_max_us: float = 0.0
-    overruns: int = 0
-    compute_mean_us: float = 0.0
-    compute_max_us: float = 0.0
-    load_permille: int = 0
-    # window percentiles from autopilot.timing (real-time loop; 0 in lockstep), docs/timing.md
-    period_p50_us: float = 0.0
-    jitter_p99_us: float = 0.0
-    compute_p99_us: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -47,7 +32,7 @@ class TelemetryFrame:
     landed_state: LandedState
     state: VehicleState | None
     origin: GeodeticOrigin | None
-    sensor: SensorSample | None
+    imu: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], float] | None  # accel, gyro, mag, baro alt
     attitude_target_q: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     attitude_target_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
     attitude_target_thrust: float = 0.5
@@ -155,12 +140,11 @@ def home_position(f: TelemetryFrame) -> list:
 
 
 def highres_imu(f: TelemetryFrame) -> list:
-    s = f.sensor
-    if s is None:
+    if f.imu is None:
         return []
-    a, g, m = s.accel_frd_m_s2, s.gyro_frd_rad_s, s.mag_frd_gauss
+    a, g, m, pressure_alt_m = f.imu
     return [mavlink.MAVLink_highres_imu_message(
-        f.time_us, *map(float, a), *map(float, g), *map(float, m), 0.0, 0.0, float(s.pressure_alt_m), 0.0,
+        f.time_us, *map(float, a), *map(float, g), *map(float, m), 0.0, 0.0, float(pressure_alt_m), 0.0,
         0x1FF | 0x800, 0)]
 
 

@@ -1,7 +1,7 @@
 """Fixed-rate loop timing: absolute deadlines, hybrid sleep + spin, overrun handling, timing stats.
 
-Pure cores (`deadline`, `stats`) with an injected clock; the shells (`rate_loop`, `realtime`,
-`vehicle_loop`) own the OS: sleeping, spinning, GC, CPU affinity and real-time priority.
+Pure cores (`deadline`, `stats`, `meter`) with an injected clock; the shells (`rate_loop`,
+`realtime`, `runner`) own the OS: sleeping, spinning, GC, CPU affinity and real-time priority.
 See docs/timing.md.
 """
 from autopilot.timing.deadline import DeadlinePlan

@@ -1,10 +1,10 @@
 """The commander as a pure state machine on an injected vehicle clock."""
-import math
 
 import pytest
 
-from autopilot.commander.commander import (Commander, Failsafe, GuidanceKind, LandedState, Observation,
-                                           PrearmFailure, SystemStatus, Verdict)
+from autopilot.commander.commander import Commander
+from autopilot.commander.types import (Failsafe, GuidanceKind, LandedState, Observation, PrearmFailure, SystemStatus,
+                                       Verdict)
 from autopilot.commander.modes import SUPPORTED_MODES
 from px4.modes import FlightMode, decode_custom_mode, encode_custom_mode, mode_from_codes
 from autopilot.params.store import ParamStore

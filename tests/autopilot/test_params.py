@@ -3,7 +3,6 @@ import json
 import math
 import struct
 
-import pytest
 
 from autopilot.params.store import ParamStore, SetResult
 from autopilot.params.table import BY_NAME, PARAMS

@@ -131,7 +131,7 @@ def replay(rows, scheme):
     from autopilot.lpv.design import load_or_synthesize
     from autopilot.params.store import ParamStore
     from autopilot.gains import DesignKey
-    from autopilot.control_step import reference_limits_from_params
+    from autopilot.flight_config import reference_limits_from_params
     from quadrotor.vehicle import BRESCIANI
     from sitl.cli import build_parser, build_server
     from sitl.simulate import simulate

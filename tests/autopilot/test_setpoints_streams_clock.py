@@ -57,8 +57,8 @@ def test_position_target_z_with_vz_gives_the_altitude_rate_feedforward():
     assert r.setpoint.altitude_m == 3.0 and r.setpoint.altitude_rate_ff_m_s == pytest.approx(0.8)
     assert parse_position_target(OffboardSetpoint(), 5, 1, 1531, -3.0, -0.8, 0.0, LIM).setpoint.altitude_rate_ff_m_s == 0.0
     assert parse_position_target(OffboardSetpoint(), 5, 1, 1499, -3.0, math.nan, 0, LIM).rejection is Rejection.NON_FINITE
-    from autopilot.commander.commander import Guidance, GuidanceKind
-    from autopilot.control_step import compose_setpoint
+    from autopilot.commander.types import Guidance, GuidanceKind
+    from autopilot.guidance import compose_setpoint
 
     g = Guidance(GuidanceKind.OFFBOARD, psi_rad=0.0)
     sp = compose_setpoint(g, r.setpoint, 5 + 500_000, 1_000_000)  # fresh, 0.5 s later

@@ -1,7 +1,6 @@
 """Shared test fixtures for the control cores: the certified design, state builders, a small RK4."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -1,5 +1,4 @@
 """Synthesis, verification and cache of the LPV gains (solver tests: they solve real SDPs)."""
-import dataclasses
 import shutil
 
 import numpy as np

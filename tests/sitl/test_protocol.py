@@ -6,7 +6,6 @@ import signal
 
 import pytest
 
-from quadrotor import frames
 from quadrotor.vehicle import BRESCIANI
 from sitl.hil_bridge import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG
 from sitl.sensors import Home, isa_pressure_pa

@@ -7,7 +7,7 @@ import pytest
 from quadrotor.vehicle import BRESCIANI
 from thesis.cli import main
 from thesis.run import run_scenario
-from thesis.scenario import scenario_from_dict, thesis_scenario
+from thesis.scenario import thesis_scenario
 
 
 @pytest.fixture(scope="module")

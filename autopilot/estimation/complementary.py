@@ -1,117 +1,28 @@
-"""State estimation for the LPV loop: the full-state measurement from HIL_STATE_QUATERNION (as
-the thesis assumes) or a complementary filter on HIL_SENSOR (attitude and altitude).
-
-Pure: samples in (typed, SI, NED/FRD), `VehicleState` out; no sockets, no clock. Positions are
-NED metres relative to the local origin, the first position sample (flat-earth conversion).
-"""
+"""A complementary filter on HIL_SENSOR (attitude and altitude), LPV_EST = 1 until the EKF
+replaces it; horizontal position and velocity from HIL_STATE_QUATERNION."""
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.estimation.interface import EstimatorHealth
+from autopilot.estimation.samples import GpsSample, ImuSample, SampleRejection, TruthSample
+from autopilot.estimation.truth import TruthEstimator
+from quadrotor.frames import GeodeticOrigin, dcm_frd_to_ned, euler_zyx_from_quat, quat_multiply
 from quadrotor.state import VehicleState
-from quadrotor.frames import dcm_frd_to_ned, euler_zyx_from_quat, quat_multiply
 
-EARTH_RADIUS_M = 6_371_000.0
 GRAVITY_M_S2 = 9.81
 
 
-class EstimatorKind(enum.IntEnum):
-    """LPV_EST values."""
-
-    FULL_STATE = 0
-    COMPLEMENTARY = 1
-
-
-class SampleRejection(enum.Enum):
-    NON_FINITE = "non-finite value in plant data"
-    BAD_QUATERNION = "plant quaternion far from unit norm"
-
-
 @dataclass(frozen=True)
-class GeodeticOrigin:
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-
-    def to_ned(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
-        north = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
-        east = math.radians(lon_deg - self.lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))
-        return np.array([north, east, -(alt_amsl_m - self.alt_amsl_m)])
-
-    def to_geodetic(self, pos_ned_m: np.ndarray) -> tuple[float, float, float]:
-        lat = self.lat_deg + math.degrees(pos_ned_m[0] / EARTH_RADIUS_M)
-        lon = self.lon_deg + math.degrees(pos_ned_m[1] / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
-        return lat, lon, self.alt_amsl_m - float(pos_ned_m[2])
-
-
-@dataclass(frozen=True)
-class StateSample:
-    """HIL_STATE_QUATERNION in SI units."""
-
-    time_us: int
-    q_ned_frd: np.ndarray
-    omega_frd_rad_s: np.ndarray
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-    vel_ned_m_s: np.ndarray
-
-
-@dataclass(frozen=True)
-class SensorSample:
-    """HIL_SENSOR in SI units (specific force FRD m/s², gyro rad/s, mag gauss, baro altitude m)."""
-
+class _Reading:
     time_us: int
     accel_frd_m_s2: np.ndarray
     gyro_frd_rad_s: np.ndarray
     mag_frd_gauss: np.ndarray
     pressure_alt_m: float
-
-
-def check_quaternion(q: np.ndarray) -> tuple[np.ndarray | None, SampleRejection | None, bool]:
-    """(normalised q, rejection, was_normalised)."""
-    q = np.asarray(q, dtype=float)
-    if q.ndim == 1:  # the usual (4,): plain floats, no numpy reductions
-        vals = q.tolist()
-        if not all(map(math.isfinite, vals)):
-            return None, SampleRejection.NON_FINITE, False
-        n = math.sqrt(sum([v * v for v in vals]))
-    else:
-        if not np.all(np.isfinite(q)):
-            return None, SampleRejection.NON_FINITE, False
-        n = float(np.linalg.norm(q))
-    if not 0.5 <= n <= 1.5:
-        return None, SampleRejection.BAD_QUATERNION, False
-    return q / n, None, abs(n - 1.0) > 1e-3
-
-
-class FullStateEstimator:
-    """The state is the plant's HIL_STATE_QUATERNION (thesis: full-state measurement)."""
-
-    def __init__(self) -> None:
-        self.origin: GeodeticOrigin | None = None
-        self.state: VehicleState | None = None
-
-    def on_state(self, s: StateSample) -> SampleRejection | None:
-        omega, vel = np.asarray(s.omega_frd_rad_s, float), np.asarray(s.vel_ned_m_s, float)
-        values = omega.ravel().tolist() + vel.ravel().tolist() + [float(s.lat_deg), float(s.lon_deg), float(s.alt_amsl_m)]
-        if not all(map(math.isfinite, values)):
-            return SampleRejection.NON_FINITE
-        q, why, _ = check_quaternion(s.q_ned_frd)
-        if q is None:
-            return why
-        if self.origin is None:
-            self.origin = GeodeticOrigin(s.lat_deg, s.lon_deg, s.alt_amsl_m)
-        pos = self.origin.to_ned(s.lat_deg, s.lon_deg, s.alt_amsl_m)
-        self.state = VehicleState(s.time_us, q, omega, pos, vel)
-        return None
-
-    def on_sensor(self, s: SensorSample) -> SampleRejection | None:  # noqa: ARG002 - unused by design
-        return None
 
 
 class ComplementaryEstimator:
@@ -125,6 +36,9 @@ class ComplementaryEstimator:
     """
 
     def __init__(self, tau_s: float = 0.5) -> None:
+        self._mag = (0.0, 0.0, 0.0)
+        self._baro_m = 0.0
+        self._rejected = 0
         self.tau_s = float(tau_s)
         self.q = np.array([1.0, 0.0, 0.0, 0.0])
         self.h_m = 0.0
@@ -133,16 +47,37 @@ class ComplementaryEstimator:
         self.mag_ref_ned: np.ndarray | None = None
         self.last_time_us: int | None = None
         self.samples = 0
-        self.horizontal = FullStateEstimator()
+        self.horizontal = TruthEstimator()
         self.state: VehicleState | None = None
 
-    def on_state(self, s: StateSample) -> SampleRejection | None:
-        return self.horizontal.on_state(s)
+    @property
+    def origin(self) -> GeodeticOrigin | None:
+        return self.horizontal.origin
 
-    def on_sensor(self, s: SensorSample) -> SampleRejection | None:
-        values = np.concatenate([s.accel_frd_m_s2, s.gyro_frd_rad_s, s.mag_frd_gauss, [s.pressure_alt_m]])
-        if not np.all(np.isfinite(values)):
+    def on_truth(self, s: TruthSample) -> SampleRejection | None:
+        return self.horizontal.on_truth(s)
+
+    def on_gps(self, s: GpsSample) -> SampleRejection | None:  # noqa: ARG002 - horizontal from truth
+        return None
+
+    def health(self) -> EstimatorHealth:
+        ok = self.state is not None
+        conv = ok and self.converged
+        h = self.horizontal.health()
+        return EstimatorHealth(last_update_us=self.state.time_us if ok else None, attitude_ok=conv,
+                               velocity_horiz_ok=h.velocity_horiz_ok, velocity_vert_ok=conv,
+                               position_horiz_ok=h.position_horiz_ok, position_vert_ok=conv,
+                               global_position_ok=h.global_position_ok, converged=conv, rejected_samples=self._rejected)
+
+    def on_imu(self, s: ImuSample) -> SampleRejection | None:
+        if not s.finite():
+            self._rejected += 1
             return SampleRejection.NON_FINITE
+        if s.mag_frd_gauss is not None:
+            self._mag = s.mag_frd_gauss
+        if s.baro_alt_amsl_m is not None:
+            self._baro_m = s.baro_alt_amsl_m
+        s = _Reading(s.time_us, np.array(s.accel_frd_m_s2), np.array(s.gyro_frd_rad_s), np.array(self._mag), self._baro_m)
         f = np.asarray(s.accel_frd_m_s2, float)
         gyro = np.asarray(s.gyro_frd_rad_s, float)
         if self.last_time_us is None:
@@ -191,7 +126,7 @@ class ComplementaryEstimator:
     def converged(self) -> bool:
         return self.samples >= int(3.0 * self.tau_s * 250)
 
-    def _initialise(self, s: SensorSample) -> None:
+    def _initialise(self, s: _Reading) -> None:
         f = np.asarray(s.accel_frd_m_s2, float)
         phi = math.atan2(-f[1], -f[2])
         theta = math.atan2(f[0], math.hypot(f[1], f[2]))

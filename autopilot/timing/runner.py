@@ -1,7 +1,11 @@
-"""The vehicle's real-time loop (`lpv-autopilot --realtime`): a `RateLoop` at LPV_RATE_HZ around
-`Vehicle.control_step`, with input, telemetry and GC in the slack between steps.
+"""How the process runs the vehicle: lockstep (the plant paces every control step) or the real-time
+rate loop (`lpv-autopilot --realtime`: a `RateLoop` at LPV_RATE_HZ around `Vehicle.control_step`,
+with input, telemetry and GC in the slack between steps).
 
-Per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GCS input, streams
+Lockstep: a select on every link; the control step runs inside `Vehicle.poll_plant`, once per
+HIL_SENSOR; GCS input and the service tick after each wake-up.
+
+Real time, per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GCS input, streams
 and parameters (`Vehicle.service`), a young-generation GC, the stats refresh -> until the guard
 (deadline - spin): plant input as it arrives (select) -> spin -> next step. Each piece of slack
 work runs only when the time left before the guard exceeds the largest cost it has shown
@@ -14,12 +18,13 @@ docs/timing.md) and printed on exit as one stdout line `TIMING {json}`.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import select
-import time
+import selectors
 import sys
+import time
 
+from autopilot.timing.meter import LoopMeter
 from autopilot.timing.monotonic import SystemClock
 from autopilot.timing.rate_loop import RateLoop
 from autopilot.timing.realtime import GcOffHotPath, RealtimeGrant, request_realtime
@@ -62,78 +67,36 @@ class _Cost:
         self.ns = max(self.ns * COST_DECAY, float(spent_ns))
 
 
-class TimingMeter:
-    """Stands in for `Vehicle.meter`: records through the vehicle's own meter and adds the
-    loop's window percentiles to the telemetry `LoopStats`."""
-
-    def __init__(self, base, loop: RateLoop) -> None:
-        self._base = base
-        self.loop = loop
-        self.latest: TimingSummary | None = None
-
-    @property
-    def period_us(self) -> float:
-        return self._base.period_us
-
-    @period_us.setter
-    def period_us(self, value: float) -> None:
-        self._base.period_us = value
-
-    def record(self, t_us: int, compute_us: float) -> None:
-        self._base.record(t_us, compute_us)
-
-    def stats(self, overruns: int):
-        s = self._base.stats(self.loop.plan.overruns)
-        t = self.latest
-        if t is None:
-            return s
-        return dataclasses.replace(s, period_jitter_max_us=t.jitter_max_us, period_p50_us=t.period_p50_us,
-                                   jitter_p99_us=t.jitter_p99_us, compute_p99_us=t.compute_p99_us)
-
-    def __getattr__(self, name):  # anything else the vehicle reads from its meter
-        return getattr(self._base, name)
-
-
-class LockstepMeter(TimingMeter):
-    """Lockstep: the vehicle's meter also feeds a `TimingWindow` (period in vehicle time, which
-    is exact by construction; compute = the controller's own time as the vehicle measures it)."""
-
-    def __init__(self, base) -> None:
-        from autopilot.timing.stats import TimingWindow
-
-        self._base = base
-        self.loop = None
-        self.latest = None
-        self.window = TimingWindow(int(round(base.period_us * 1000)), 65536)
-
-    def record(self, t_us: int, compute_us: float) -> None:
-        self._base.record(t_us, compute_us)
-        t_ns = t_us * 1000
-        self.window.record(t_ns, t_ns, t_ns + int(compute_us * 1000), False)
-
-    def stats(self, overruns: int):
-        return self._base.stats(overruns)
-
-
-def run_lockstep(vehicle, run) -> TimingSummary:
-    """Run the vehicle's lockstep loop `run()` with the lockstep meter; print `TIMING` on exit."""
-    meter = LockstepMeter(vehicle.meter)
-    vehicle.meter = meter
+def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool]) -> TimingSummary:
+    """Serve the vehicle until `stop[0]` or `max_wall_s`; print the `TIMING` line on exit (the
+    meter's lockstep window: period in vehicle time, compute in wall time)."""
+    links = vehicle.gcs.links + ([vehicle.plant.link] if vehicle.plant is not None else [])
+    sel = selectors.DefaultSelector()
+    for link in links:
+        sel.register(link.fileno(), selectors.EVENT_READ)
+    end = time.monotonic() + max_wall_s
     try:
-        run()
+        while not stop[0] and time.monotonic() < end:
+            sel.select(0.002)
+            vehicle.poll_plant()
+            vehicle.poll_gcs()
+            vehicle.service()
     finally:
-        summary = meter.window.summary()
-        print("TIMING " + json.dumps({**summary.as_dict(), "mode": "lockstep"}), flush=True)
+        sel.close()
+        summary = meter.window.summary() if meter.window is not None else None
+        if summary is not None:
+            print("TIMING " + json.dumps({**summary.as_dict(), "mode": "lockstep"}), flush=True)
     return summary
 
 
-def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: list[bool]) -> TimingSummary:
+def run_realtime(vehicle, meter: LoopMeter, args: argparse.Namespace, max_wall_s: float,
+                 stop: list[bool]) -> TimingSummary:
     # select.select, not selectors: epoll's timeout is rounded up to whole milliseconds, which
     # would put up to 1 ms of lateness on every release; select's timeval has µs resolution.
     # Only the plant link wakes the wait: GCS input is read once per slot in the post-step work,
     # and input that slack declined to read (it would not fit) must not wake the wait either,
     # or a readable socket would turn the wait into a busy loop (at SCHED_FIFO: RT throttling).
-    fds = [vehicle.plant_link.fileno()] if vehicle.plant_link else []
+    fds = [vehicle.plant.fileno()] if vehicle.plant is not None else []
     no_fds: list = []
     declined = [False]
 
@@ -149,8 +112,6 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
     spin_us = getattr(args, "spin_us", None)
     spin_ns = int(spin_us * 1000) if spin_us is not None else default_spin_ns(period_ns)
     loop = RateLoop(period_ns, clock, spin_ns, getattr(args, "timing_window", 8192))
-    meter = TimingMeter(vehicle.meter, loop)
-    vehicle.meter = meter
     grant: RealtimeGrant = request_realtime(getattr(args, "cpu", -1), getattr(args, "rt_priority", 0),
                                             lock_memory=getattr(args, "rt_priority", 0) > 0)
     gc_policy = GcOffHotPath()
@@ -184,7 +145,7 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
         t1 = now()
         service_cost.update(t1 - t)
         t = t1
-        vehicle.overruns = loop.plan.overruns
+        meter.publish(loop.plan.overruns)
         rate = params["LPV_RATE_HZ"]
         loop.set_period(int(round(1e9 / rate)))
         if gc_cost.fits(t, guard_ns) and gc_policy.collect_if_due():
@@ -192,7 +153,7 @@ def run_realtime(vehicle, args: argparse.Namespace, max_wall_s: float, stop: lis
             gc_cost.update(t1 - t)
             t = t1
         if t >= next_stats[0] and stats_cost.fits(t, guard_ns):
-            meter.latest = loop.summary()
+            meter.publish(loop.plan.overruns, loop.summary())
             t1 = now()
             stats_cost.update(t1 - t)
             next_stats[0] = t1 + STATS_REFRESH_NS

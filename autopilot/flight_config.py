@@ -1,0 +1,179 @@
+"""What the parameters build: the verified gain design, the controller and the estimator, and
+how a parameter change reaches them.
+
+- DESIGN parameters (the LMI region, the box, the loop rate) are refused while armed; a change
+  re-designs the gains in a background worker (`autopilot.gains.DesignManager`) and the controller
+  is rebuilt once the new design is verified.
+- CONTROLLER parameters (scheme, limits, the estimator's) are refused while armed; a change
+  rebuilds the controller (and the estimator, for LPV_EST and the estimator's own parameters).
+- RUNTIME parameters are read where they are used, at any time.
+
+Operator notices (STATUSTEXT) are queued and drained by the GCS services.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, Callable, Mapping
+
+from autopilot.estimation.interface import Estimator, EstimatorKind
+from autopilot.estimation.truth import TruthEstimator
+from autopilot.gains import DesignKey, DesignManager, region_problem
+from autopilot.params.store import ParamStore
+from autopilot.params.table import ParamGroup, ParamSpec
+from px4.wire import Severity
+from quadrotor.vehicle import VehicleParams
+
+log = logging.getLogger(__name__)
+
+ControllerFactory = Callable[[int, Any, VehicleParams, Any, float], Any]
+EstimatorFactory = Callable[[Mapping[str, float]], Estimator]
+
+
+def reference_limits_from_params(p: Mapping[str, float]):
+    from autopilot.control.limits import ReferenceLimits
+
+    return ReferenceLimits().replace(max_tilt_rad=math.radians(p["LPV_TILT_MAX"]),
+                                     max_climb_rate_m_s=max(p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]))
+
+
+def default_controller_factory(scheme: int, design: Any, vehicle: VehicleParams, limits: Any, loop_hz: float):
+    from autopilot.control.factory import make_controller
+
+    return make_controller(scheme, design, vehicle, limits, loop_hz)
+
+
+def default_estimator_factory(p: Mapping[str, float]) -> Estimator:
+    """The state source LPV_EST selects."""
+    kind = EstimatorKind(int(p["LPV_EST"]))
+    if kind is EstimatorKind.TRUTH:
+        return TruthEstimator()
+    from autopilot.estimation.complementary import ComplementaryEstimator
+
+    return ComplementaryEstimator(p["LPV_CF_TAU"])
+
+
+ESTIMATOR_PARAMS = frozenset({"LPV_EST", "LPV_CF_TAU"})
+
+
+class FlightConfiguration:
+    """The design, controller and estimator the parameters ask for (module docstring).
+
+    Parameters
+    ----------
+    params : the parameter store (this object registers its veto and listener)
+    vehicle : the controller's model of the vehicle
+    designs : the gain-design manager
+    armed : whether the vehicle is armed now (design and controller parameters are refused then)
+    controller_factory, estimator_factory : how to build them (injectable for tests)
+    """
+
+    def __init__(self, params: ParamStore, vehicle: VehicleParams, designs: DesignManager,
+                 armed: Callable[[], bool], controller_factory: ControllerFactory = default_controller_factory,
+                 estimator_factory: EstimatorFactory = default_estimator_factory) -> None:
+        self.params = params
+        self.vehicle = vehicle
+        self.designs = designs
+        self._armed = armed
+        self._controller_factory = controller_factory
+        self._estimator_factory = estimator_factory
+        self.controller: Any = None
+        self.controller_error = ""
+        self.estimator: Estimator = estimator_factory(params)
+        self._notices: list[tuple[Severity, str]] = []
+        self._controller_listeners: list[Callable[[Any], None]] = []
+        self._estimator_listeners: list[Callable[[Estimator], None]] = []
+        self._design_listeners: list[Callable[[], None]] = []
+        params.add_veto(self._veto)
+        params.add_listener(self._on_param_change)
+
+    # ---- wiring ---------------------------------------------------------------------------------
+    def on_controller(self, listener: Callable[[Any], None]) -> None:
+        """Call `listener(controller)` whenever the controller is rebuilt (None: unavailable)."""
+        self._controller_listeners.append(listener)
+
+    def on_estimator(self, listener: Callable[[Estimator], None]) -> None:
+        self._estimator_listeners.append(listener)
+
+    def on_design_parameters(self, listener: Callable[[], None]) -> None:
+        """Call `listener()` after any DESIGN parameter changed (e.g. the loop rate)."""
+        self._design_listeners.append(listener)
+
+    def drain_notices(self) -> list[tuple[Severity, str]]:
+        out, self._notices = self._notices, []
+        return out
+
+    # ---- life cycle -----------------------------------------------------------------------------
+    def start(self) -> str | None:
+        """Load or synthesise the gains for the active parameters (blocking) and build the
+        controller. Returns an error text when the vehicle cannot fly yet (it still runs)."""
+        err = self.designs.load_blocking(DesignKey.from_params(self.params))
+        if err is None:
+            self._rebuild_controller()
+        else:
+            self._notices.append((Severity.ERROR, "Gains unavailable: " + err[:30]))
+        for w in self.params.load_warnings:
+            self._notices.append((Severity.WARNING, w[:50]))
+        return err or (self.controller_error or None)
+
+    def gains_verified(self) -> bool:
+        return self.designs.verified_for(DesignKey.from_params(self.params))
+
+    def poll_designs(self) -> None:
+        """A background design finished: swap it in (if it is still the one asked for) and say so."""
+        done = self.designs.poll()
+        if done is None:
+            return
+        key, swapped, text = done
+        if swapped and key == DesignKey.from_params(self.params):
+            self._rebuild_controller()
+        self._notices.append((Severity.INFO if swapped else Severity.ERROR, text[:50]))
+        if not self.gains_verified():  # the parameters moved on while the job ran
+            self.designs.request(DesignKey.from_params(self.params))
+
+    def close(self) -> None:
+        self.designs.close()
+
+    # ---- parameters -------------------------------------------------------------------------------
+    def _veto(self, spec: ParamSpec, value: float) -> str | None:
+        if spec.group is not ParamGroup.RUNTIME and self._armed():
+            return "refused while armed"
+        if spec.group is ParamGroup.DESIGN:
+            problem = region_problem({**self.params.as_dict(), spec.name: value})
+            if problem is not None:  # STATUSTEXT is short: name the cause, log the details
+                log.info("refused %s=%g: %s", spec.name, value, problem)
+                return "region lacks pole -100" if "prefilter pole" in problem else "invalid LMI region"
+        return None
+
+    def _on_param_change(self, spec: ParamSpec, value: float) -> None:
+        if spec.group is ParamGroup.DESIGN:
+            for listener in self._design_listeners:
+                listener()
+            key = DesignKey.from_params(self.params)
+            self.designs.forget_failures()
+            if self.designs.verified_for(key):
+                self._rebuild_controller()
+            elif self.designs.request(key):
+                self._notices.append((Severity.INFO, "Gains: designing for new parameters"))
+        elif spec.group is ParamGroup.CONTROLLER:
+            if spec.name in ESTIMATOR_PARAMS:
+                self.estimator = self._estimator_factory(self.params)
+                for listener in self._estimator_listeners:
+                    listener(self.estimator)
+            self._rebuild_controller()
+
+    def _rebuild_controller(self) -> None:
+        design = self.designs.active_design
+        if design is None:
+            self.controller, self.controller_error = None, "no verified design"
+        else:
+            try:
+                self.controller = self._controller_factory(int(self.params["LPV_SCHEME"]), design, self.vehicle,
+                                                           reference_limits_from_params(self.params),
+                                                           float(self.params["LPV_RATE_HZ"]))
+                self.controller_error = ""
+            except Exception as exc:  # the controller package missing or refusing the design
+                self.controller, self.controller_error = None, f"{type(exc).__name__}: {exc}"
+                log.warning("controller unavailable: %s", self.controller_error)
+        for listener in self._controller_listeners:
+            listener(self.controller)

@@ -1,0 +1,54 @@
+"""Offboard intake: setpoint message fields in, the current `OffboardSetpoint` out.
+
+Parses with the limits of the moment (LPV_TILT_MAX, LPV_YAWR_MAX, MPC_Z_VEL_MAX_UP/DN,
+LPV_ALT_MAX), counts rejected and sanitised setpoints, and tells the commander that a setpoint
+arrived (the offboard timeout). The parsing itself is pure (`autopilot.mavlink.setpoints`).
+Implements `autopilot.mavlink.context.OffboardInput`.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping
+
+from autopilot.commander.commander import Commander
+from autopilot.mavlink.faults import FaultCounter, InputFault
+from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, ParseResult, parse_attitude_target,
+                                         parse_position_target)
+
+
+def offboard_limits(p: Mapping[str, float]) -> OffboardLimits:
+    return OffboardLimits(math.radians(p["LPV_TILT_MAX"]), math.radians(p["LPV_YAWR_MAX"]),
+                          p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["LPV_ALT_MAX"])
+
+
+class OffboardIntake:
+    def __init__(self, params: Mapping[str, float], commander: Commander, faults: FaultCounter,
+                 now_us: Callable[[], int]) -> None:
+        self._params = params
+        self._commander = commander
+        self._faults = faults
+        self._now_us = now_us
+        self.setpoint = OffboardSetpoint()
+        self.attitude_mask = 0  # the type_mask of the last SET_ATTITUDE_TARGET (echoed in ATTITUDE_TARGET)
+
+    def attitude_target(self, q: tuple[float, ...], body_rates: tuple[float, float, float], thrust: float,
+                        type_mask: int) -> None:
+        res = parse_attitude_target(self.setpoint, q, body_rates, thrust, type_mask, offboard_limits(self._params))
+        if self._take(res):
+            self.attitude_mask = type_mask
+
+    def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float) -> None:
+        res = parse_position_target(self.setpoint, self._now_us(), frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad,
+                                    offboard_limits(self._params))
+        self._take(res)
+
+    def _take(self, res: ParseResult) -> bool:
+        if res.setpoint is None:
+            assert res.rejection is not None
+            self._faults.record(InputFault.BAD_SETPOINT, res.rejection.value)
+            return False
+        for fix in res.sanitised:
+            self._faults.record(InputFault.SANITISED_SETPOINT, fix.value)
+        self.setpoint = res.setpoint
+        self._commander.offboard_setpoint_received()
+        return True

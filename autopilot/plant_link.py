@@ -1,0 +1,172 @@
+"""The plant link: HIL messages in and out (docs/mavlink.md, "Lockstep and real time").
+
+In: HIL_SENSOR, HIL_GPS and HIL_STATE_QUATERNION are decoded into typed samples (SI units,
+vehicle time from the `VehicleClock`) and handed to the estimator; rejected samples are counted.
+Out: HIL_ACTUATOR_CONTROLS (`controls[0..3]` = rotor commands 0..1, `flags` = lockstep bit in
+lockstep) and the 1 Hz HEARTBEAT.
+
+Lockstep: every HIL_SENSOR is answered by exactly one HIL_ACTUATOR_CONTROLS carrying the sample's
+own `time_usec`: an accepted sample runs the control step first (the `step` callback), a rejected
+one is answered with the last commands. A lost datagram would stall lockstep for ever, so after
+`LOCKSTEP_RESEND_US` of wall time without a sensor message the last HIL_ACTUATOR_CONTROLS is sent
+again (`keepalive`).
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.clock import VehicleClock
+from autopilot.estimation.interface import Estimator
+from autopilot.estimation.samples import GpsSample, ImuSample, TruthSample, normalised_quaternion
+from autopilot.mavlink.faults import FaultCounter, InputFault
+from autopilot.mavlink.link import Link
+
+HIL_LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+LOCKSTEP_RESEND_US = 200_000  # lockstep: no sensor for this long -> resend the last actuator message
+FIELDS_MAG = 0x1C0  # HIL_SENSOR fields_updated: xmag | ymag | zmag
+FIELDS_PRESSURE_ALT = 0x800
+GPS_UNKNOWN_ACCURACY = 65535  # HIL_GPS eph/epv "unknown"
+MAX_CHUNKS = 64
+
+
+class PlantLink:
+    """HIL traffic of one plant link (module docstring).
+
+    Parameters
+    ----------
+    link : the MAVLink link to the plant
+    lockstep : run one control step per HIL_SENSOR and answer each one
+    clock : vehicle time
+    wall_us : the wall clock [µs] (monotonic)
+    estimator : the estimator the samples go to (`set_estimator` replaces it)
+    faults : the vehicle's bad-input counter
+    """
+
+    def __init__(self, link: Link, lockstep: bool, clock: VehicleClock, wall_us: Callable[[], int],
+                 estimator: Estimator, faults: FaultCounter) -> None:
+        self.link = link
+        self.lockstep = lockstep
+        self.clock = clock
+        self._wall_us = wall_us
+        self.estimator = estimator
+        self.faults = faults
+        self.sensor_steps = 0
+        self.plant_step_us: int | None = None  # lockstep: time step between HIL_SENSOR samples
+        self.last_imu_fields: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], float] | None = None
+        self.last_gps: GpsSample | None = None
+        self.lockstep_resends = 0
+        self._sensor_time_raw_us = 0  # echoed in the lockstep answer
+        self._last_actuator_msg = None
+        self._last_controls = [0.0] * 4
+        self._armed = False
+        self._last_sensor_wall_us: int | None = None
+        self._last_resend_wall_us = 0
+        self._handlers = {"HIL_STATE_QUATERNION": self._on_hil_state, "HIL_GPS": self._on_hil_gps}
+
+    def set_estimator(self, estimator: Estimator) -> None:
+        self.estimator = estimator
+
+    def fileno(self) -> int:
+        return self.link.fileno()
+
+    # ---- input --------------------------------------------------------------------------------
+    def poll(self, step: Callable[[], None], max_chunks: int = MAX_CHUNKS) -> int:
+        """Read plant messages; in lockstep call `step()` (the control step, which sends the
+        answer) once per accepted HIL_SENSOR. Returns the steps run."""
+        link = self.link
+        steps = 0
+        before = link.counters.bad_frames
+        for msg in link.poll(max_chunks):
+            mtype = msg.get_type()
+            if mtype == "HIL_SENSOR":
+                if self._on_hil_sensor(msg) and self.lockstep:
+                    step()
+                    steps += 1
+            elif mtype in self._handlers:
+                self._handlers[mtype](msg)
+            elif mtype.startswith("UNKNOWN_"):
+                self.faults.record(InputFault.UNKNOWN_MESSAGE)
+        self.faults.record(InputFault.BAD_FRAME, n=link.counters.bad_frames - before)
+        return steps
+
+    def _vehicle_time_us(self, time_usec: int) -> int:
+        return self.clock.on_sensor(int(time_usec), self._wall_us())
+
+    def _on_hil_state(self, msg) -> None:
+        t = self._vehicle_time_us(msg.time_usec)
+        _, _, normalised = normalised_quaternion(msg.attitude_quaternion)
+        sample = TruthSample(t, tuple(float(v) for v in msg.attitude_quaternion),
+                             (float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed)),
+                             msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
+                             (float(msg.vx) * 0.01, float(msg.vy) * 0.01, float(msg.vz) * 0.01))
+        rejection = self.estimator.on_truth(sample)
+        if rejection is not None:
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
+        elif normalised:
+            self.faults.record(InputFault.SANITISED_PLANT_SAMPLE)
+
+    def _on_hil_gps(self, msg) -> None:
+        t = self.clock.sample_time_us(int(msg.time_usec), self._wall_us())
+        eph = math.inf if msg.eph == GPS_UNKNOWN_ACCURACY else msg.eph * 0.01
+        epv = math.inf if msg.epv == GPS_UNKNOWN_ACCURACY else msg.epv * 0.01
+        sample = GpsSample(t, int(msg.fix_type), msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
+                           (msg.vn * 0.01, msg.ve * 0.01, msg.vd * 0.01), eph, epv, int(msg.satellites_visible))
+        self.last_gps = sample
+        rejection = self.estimator.on_gps(sample)
+        if rejection is not None:
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
+
+    def _on_hil_sensor(self, msg) -> bool:
+        raw = int(msg.time_usec)
+        if raw > self._sensor_time_raw_us:  # the plant's lockstep step (a restart goes backwards)
+            self.plant_step_us = raw - self._sensor_time_raw_us
+        self._sensor_time_raw_us = raw
+        t = self._vehicle_time_us(raw)
+        accel = (float(msg.xacc), float(msg.yacc), float(msg.zacc))
+        gyro = (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro))
+        mag = (float(msg.xmag), float(msg.ymag), float(msg.zmag))
+        fields = int(msg.fields_updated)
+        sample = ImuSample(t, accel, gyro, mag if fields & FIELDS_MAG else None,
+                           float(msg.pressure_alt) if fields & FIELDS_PRESSURE_ALT else None)
+        rejection = self.estimator.on_imu(sample)
+        self._last_sensor_wall_us = self._wall_us()
+        if rejection is not None:
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
+            if self.lockstep:  # every HIL_SENSOR is answered, even a bad one
+                self.send_actuators(self._last_controls, self._armed, t)
+            return False
+        self.last_imu_fields = (accel, gyro, mag, float(msg.pressure_alt))
+        self.sensor_steps += 1
+        return True
+
+    # ---- output -------------------------------------------------------------------------------
+    def send_actuators(self, controls, armed: bool, now_us: int) -> None:
+        """HIL_ACTUATOR_CONTROLS with `controls` (4 values in [0, 1]); in lockstep stamped with the
+        last sensor's own time, else with vehicle time `now_us`."""
+        self._last_controls, self._armed = controls, armed
+        mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        time_us = self._sensor_time_raw_us if self.lockstep else now_us
+        msg = mavlink.MAVLink_hil_actuator_controls_message(
+            int(time_us), [float(c) for c in controls] + [0.0] * 12, mode, HIL_LOCKSTEP_FLAG if self.lockstep else 0)
+        self._last_actuator_msg = msg
+        self.link.send(msg)
+
+    def send(self, msg) -> None:
+        self.link.send(msg)
+
+    def keepalive(self) -> None:
+        """Lockstep: resend the last HIL_ACTUATOR_CONTROLS after LOCKSTEP_RESEND_US of silence."""
+        if not self.lockstep or self._last_actuator_msg is None or self._last_sensor_wall_us is None:
+            return
+        wall = self._wall_us()
+        if (wall - self._last_sensor_wall_us > LOCKSTEP_RESEND_US
+                and wall - self._last_resend_wall_us > LOCKSTEP_RESEND_US):
+            self._last_resend_wall_us = wall
+            self.lockstep_resends += 1
+            self.link.send(self._last_actuator_msg)
+
+    def close(self) -> None:
+        self.link.close()

@@ -4,14 +4,14 @@ from __future__ import annotations
 from autopilot.control.feedback_feedforward import FeedbackFeedforward
 from autopilot.control.interface import AttitudeAltitudeController
 from autopilot.control.limits import ReferenceLimits
-from autopilot.control.loop import LpvLoop
+from autopilot.control.lpv_controller import LpvController
 from autopilot.control.model_matching import ModelMatching
 from autopilot.control.model_reference import ModelReference
 from autopilot.control.reference import Trajectory
 from autopilot.lpv.model import LpvModel
 from quadrotor.vehicle import VehicleParams
 
-SCHEMES: dict[int, type[LpvLoop]] = {1: FeedbackFeedforward, 2: ModelReference, 3: ModelMatching}
+SCHEMES: dict[int, type[LpvController]] = {1: FeedbackFeedforward, 2: ModelReference, 3: ModelMatching}
 
 
 class UnknownScheme(ValueError):

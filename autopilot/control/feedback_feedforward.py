@@ -3,7 +3,7 @@
     w[k] = w_ref[k] + K(rho[k]) (x_aug[k] - x_aug_ref[k]),   x_aug_ref = [x_ref; u_ref]
 
 the particular case G = I, Q = I, M = 0 of (4.6). x_ref, u_ref come from the reference
-generator and the design-model inverse (`LpvLoop`); w_ref is the exact one-period prefilter
+generator and the design-model inverse (`LpvController`); w_ref is the exact one-period prefilter
 inverse of u_ref. For the design model the tracking error obeys
 e_aug' = (A_aug(rho) + B_AUG K(rho)) e_aug + d, where d = f(x_ref + e) - f(x_ref) - A(rho) e
 collects what the quasi-LPV form does not make linear in e (d = 0 at e = 0).
@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.control.loop import LpvLoop
+from autopilot.control.lpv_controller import LpvController
 
 
-class FeedbackFeedforward(LpvLoop):
+class FeedbackFeedforward(LpvController):
     """Scheme 1 (module docstring)."""
 
     scheme = 1
@@ -23,7 +23,7 @@ class FeedbackFeedforward(LpvLoop):
 
     def _law(self, x: np.ndarray, rho: np.ndarray, rho_c) -> tuple[np.ndarray, np.ndarray]:
         xr, ur = self.x_ref.tolist(), self.u_ref.tolist()
-        e = self.aug_error_values(x.tolist(), self.prefilter.xu.tolist(), xr, ur)
+        e = self.aug_error(x.tolist(), self.prefilter.xu.tolist(), xr, ur)
         fb = self.schedule.feedback(rho_c, e).tolist()
         w = np.array([a + b for a, b in zip(self.w_ref.tolist(), fb)])
         return w, np.array(xr + ur)

@@ -32,12 +32,12 @@ import math
 
 import numpy as np
 
-from autopilot.control.loop import LpvLoop, reference_model_acceleration, reference_model_pd_gains
+from autopilot.control.lpv_controller import LpvController, reference_model_acceleration, reference_model_pd_gains
 from autopilot.control.reference import wrap_pi
 from autopilot.lpv.model import N_X
 
 
-class ModelMatching(LpvLoop):
+class ModelMatching(LpvController):
     """Scheme 3 (module docstring). `reference_model_state` is x̄ (8,), `reference_input` V (4,)
     [N, N m, N m, N m]."""
 
@@ -68,7 +68,7 @@ class ModelMatching(LpvLoop):
         xl = x.tolist()
         u_mm = self.inverse(xl, a_des, self._u_mm, self._or_mm)
         self._or_mm = u_mm[1] + u_mm[3] - u_mm[0] - u_mm[2]
-        e = self.aug_error_values(xl, self.prefilter.xu.tolist(), xb, u_mm)
+        e = self.aug_error(xl, self.prefilter.xu.tolist(), xb, u_mm)
         # lag = (u_ref[k+1] - u_ref[k]) / (1 - a) = w_ref - u_ref
         fb = self.schedule.feedback(rho_c, e).tolist()
         w = np.array([u + (wr - ur) * 1.0 + f

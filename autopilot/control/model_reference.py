@@ -38,13 +38,13 @@ import numpy as np
 
 from autopilot.control.design_model_step import DesignModelStep
 from autopilot.control.feedforward import DesignModelInverse
-from autopilot.control.loop import LpvLoop, reference_model_acceleration, reference_model_pd_gains
+from autopilot.control.lpv_controller import LpvController, reference_model_acceleration, reference_model_pd_gains
 from autopilot.lpv.model import N_AUG, N_X
 
 MIN_OMEGA_SCHED_RAD_S = 1.0  # keeps B4(rho) invertible when a rotor command is 0
 
 
-class ModelReference(LpvLoop):
+class ModelReference(LpvController):
     """Scheme 2 (module docstring). `reference_model_state` is x̂_aug (12,)."""
 
     scheme = 2
@@ -100,30 +100,9 @@ class ModelReference(LpvLoop):
             wanted = [a + b for a, b in zip(wanted, corr)]
         else:
             corr = self.correction.tolist()
-        e = self.aug_error_values(x.tolist(), self.prefilter.xu.tolist(), xh, wanted)
+        e = self.aug_error(x.tolist(), self.prefilter.xu.tolist(), xh, wanted)
         fb = self.schedule.feedback(rho_c, e).tolist()
         w = np.array([a + b + c for a, b, c in zip(v, fb, corr)])
         x_ref_aug = np.array(xh + wanted)
         ref.advance(z, v)
         return w, x_ref_aug
-
-def integrate_period(a8: np.ndarray, b8: np.ndarray, c8: np.ndarray, x: np.ndarray, xu: np.ndarray,
-                     w: np.ndarray, decay: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """One period of x' = A x + B xu(t) + c with the prefilter solved exactly for w held.
-
-    xu(t) = w + (xu - w) e^{-100 t} (3.42–3.46, zero-order hold); x by RK4 with that xu(t).
-    `decay` = e^{-100 dt}. Linear in (x, xu, w, c), so two systems integrated with the same A, B
-    have a difference that obeys the same linear recursion exactly (the scheme-2 error model).
-    """
-    half = np.sqrt(decay)
-    d0 = xu - w
-    u0 = xu
-    uh = w + half * d0
-    u1 = w + decay * d0
-    bu0, buh, bu1 = b8 @ u0 + c8, b8 @ uh + c8, b8 @ u1 + c8
-    h = dt_s
-    k1 = a8 @ x + bu0
-    k2 = a8 @ (x + 0.5 * h * k1) + buh
-    k3 = a8 @ (x + 0.5 * h * k2) + buh
-    k4 = a8 @ (x + h * k3) + bu1
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u1

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 
 class MotorLagCompensator:
@@ -46,17 +45,10 @@ class MotorLagCompensator:
         self.lead = self.beta / (1.0 - self.beta)
         self.omega_max_rad_s = float(omega_max_rad_s)
 
-    def command(self, xu_next: np.ndarray, u_ref_next: np.ndarray, u_ref_now: np.ndarray,
-                out: np.ndarray) -> np.ndarray:
-        """Rotor command for the coming period into `out`: xu[k+1] + lead (u_ref[k+1] - u_ref[k]), clipped."""
-        np.subtract(u_ref_next, u_ref_now, out=out)
-        out *= self.lead
-        out += xu_next
-        np.clip(out, 0.0, self.omega_max_rad_s, out=out)
-        return out
-
-    def command_values(self, xu_next: list[float], u_ref_next: list[float], u_ref_now: list[float]) -> list[float]:
-        """`command` on plain floats (the same arithmetic, no numpy calls)."""
+    def command(self, xu_next, u_ref_next, u_ref_now) -> list[float]:
+        """Rotor command for the coming period: xu[k+1] + lead (u_ref[k+1] - u_ref[k]), clipped to
+        [0, omega_max] (4 floats each; the readable numpy form is
+        `autopilot.control.readable.motor_lag_command`)."""
         lead, hi = self.lead, self.omega_max_rad_s
         out = []
         for xn, un, uc in zip(xu_next, u_ref_next, u_ref_now):

@@ -32,16 +32,10 @@ class DiscretePrefilter:
         out[:] = [(n - a * c) / b for n, c in zip(np.asarray(xu_next, float).tolist(), np.asarray(xu_now, float).tolist())]
         return out
 
-    def advance(self, w: np.ndarray) -> np.ndarray:
-        """One period with input w; returns the new (clipped) state (the rotor command)."""
-        xu = self.xu
-        xu *= self.a
-        xu += self.one_minus_a * w
-        np.clip(xu, 0.0, self.omega_max_rad_s, out=xu)
-        return xu
-
-    def advance_values(self, w: list[float]) -> list[float]:
-        """`advance` on plain floats (the same arithmetic, no numpy calls); returns xu[k+1] as a list."""
+    def advance(self, w) -> list[float]:
+        """One period with input w (4 floats); the new state xu[k+1], clipped, as a list (it is the
+        rotor command). Plain floats: numpy's per-call overhead dominates on 4-vectors; the
+        readable numpy form is `autopilot.control.readable.prefilter_advance`."""
         a, b, hi = self.a, self.one_minus_a, self.omega_max_rad_s
         xu = []
         for c, v in zip(self.xu.tolist(), w):

@@ -40,6 +40,13 @@ def design_state_values(state: VehicleState) -> list[float]:
     ]
 
 
+def scheduling_values(x: list[float], xu: list[float]) -> list[float]:
+    """rho = (O1, O2, O3, O4, cos(phi) cos(theta), phi', theta', psi') (thesis 3.28) from the
+    design state `x` and the prefilter state `xu` (the commanded rotor speeds), as 8 floats: the
+    control step's form of `autopilot.lpv.model.scheduling_vector`."""
+    return [*xu, math.cos(x[3]) * math.cos(x[5]), x[2], x[4], x[6]]
+
+
 def design_state_from_vehicle_state(state: VehicleState) -> np.ndarray:
     """x = [z', z, phi', phi, theta', theta, psi', psi] (thesis 3.29), z = altitude up.
 

@@ -9,6 +9,8 @@ M(rho) = sum_i pi_i(rho) M(vertex_i).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from autopilot.lpv.box import SchedulingBox
@@ -28,21 +30,32 @@ class Polytope:
         self.vertices = np.where(bits == 1, self.upper, self.lower)
         self.vertices.setflags(write=False)
         self._inv_span = 1.0 / (self.upper - self.lower)
+        self._lower = [float(v) for v in self.lower]
+        self._upper = [float(v) for v in self.upper]
         self.clip_count = 0
 
-    def clip(self, rho: np.ndarray) -> tuple[np.ndarray, bool]:
+    def clip(self, rho) -> tuple[list[float], bool]:
         """rho clipped into the box, and whether it was outside (the guarantee was left).
 
-        Non-finite entries are replaced by the box centre and count as outside.
+        Non-finite entries are replaced by the box centre and count as outside. Plain floats (it
+        runs every control step; the readable numpy form is `autopilot.control.readable.clip_to_box`).
         """
-        rho = np.asarray(rho, dtype=float)
-        finite = np.isfinite(rho)
-        safe = np.where(finite, rho, 0.5 * (self.lower + self.upper))
-        clipped = np.minimum(np.maximum(safe, self.lower), self.upper)
-        outside = bool((not finite.all()) or np.any(clipped != safe))
+        out, outside = [], False
+        inf = math.inf
+        for v, lo, hi in zip(rho, self._lower, self._upper):
+            v = float(v)
+            if not lo <= v <= hi:
+                outside = True
+                if -inf < v < lo:
+                    v = lo
+                elif hi < v < inf:
+                    v = hi
+                else:  # NaN or ±inf
+                    v = 0.5 * (lo + hi)
+            out.append(v)
         if outside:
             self.clip_count += 1
-        return clipped, outside
+        return out, outside
 
     def coordinates(self, rho: np.ndarray) -> np.ndarray:
         """t in [0, 1]^N of an (already clipped) rho."""

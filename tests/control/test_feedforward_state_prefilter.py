@@ -102,17 +102,16 @@ def test_motor_lag_compensation_puts_a_first_order_motor_on_the_feed_forward():
     t = np.arange(200) * dt
     u_ref = 250.0 + 60.0 * np.sin(3.0 * t)[:, None] * np.array([1.0, -1.0, 0.5, -0.5])
     rotor = u_ref[0].copy()
-    out = np.zeros(4)
     for k in range(len(t) - 1):
-        cmd = comp.command(u_ref[k + 1], u_ref[k + 1], u_ref[k], out)  # xu on its feed-forward
+        cmd = np.array(comp.command(u_ref[k + 1], u_ref[k + 1], u_ref[k]))  # xu on its feed-forward
         rotor = beta * rotor + (1 - beta) * cmd
         assert np.allclose(rotor, u_ref[k + 1], atol=1e-9)
-    assert np.allclose(MotorLagCompensator(0.0, dt, 500.0).command(u_ref[1], u_ref[1], u_ref[0], out), u_ref[1])
+    assert np.allclose(MotorLagCompensator(0.0, dt, 500.0).command(u_ref[1], u_ref[1], u_ref[0]), u_ref[1])
 
 
 def test_in_place_design_model_step_equals_the_lpv_model():
     from autopilot.control.design_model_step import DesignModelStep
-    from autopilot.control.model_reference import integrate_period
+    from autopilot.control.readable import integrate_period
     from autopilot.lpv.model import LpvModel
 
     model = LpvModel(BRESCIANI)

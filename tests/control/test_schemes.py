@@ -8,7 +8,7 @@ import scipy.linalg
 from autopilot.control.factory import UnknownScheme, make_controller
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from autopilot.control.limits import ReferenceLimits
-from autopilot.control.model_reference import integrate_period
+from autopilot.control.readable import integrate_period
 from autopilot.lpv.model import B_AUG, LpvModel, scheduling_vector
 from quadrotor.vehicle import BRESCIANI
 from tests.control.helpers import default_design, fly_design_model, vehicle_state

@@ -1,6 +1,6 @@
 """What the three LPV schemes share: input sanitising, the reference, the prefilter and rho.
 
-`LpvLoop.step` runs, every control period k:
+`LpvController.step` runs, every control period k:
 
 1. the design state x[k] from the `VehicleState` (non-finite input: the last good x is held and
    `invalid_input_count` counts it; a non-finite setpoint holds the last good setpoint);
@@ -28,22 +28,21 @@ from autopilot.control.limits import ReferenceLimits
 from autopilot.control.motor_lag import MotorLagCompensator
 from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory, wrap_pi
-from autopilot.control.state import design_state_from_vehicle_state, design_state_values
-from autopilot.lpv.model import (IPHI, IPHI_DOT, IPSI, IPSI_DOT, ITHETA, ITHETA_DOT, N_AUG, N_X,
-                                 PREFILTER_POLE_RAD_S)
+from autopilot.control.state import design_state_from_vehicle_state, design_state_values, scheduling_values
+from autopilot.lpv.model import IPSI, N_AUG, N_X, PREFILTER_POLE_RAD_S
 from quadrotor.vehicle import VehicleParams
 
 W_ABS_MAX_FACTOR = 4.0  # |w| is bounded by this times OMEGA_MAX (keeps a wild gain finite)
 
 
-class LpvLoop:
+class LpvController:
     """Base of the three schemes (module docstring). Implements `AttitudeAltitudeController`.
 
     Parameters
     ----------
     schedule : gain schedule with `feedback(rho, e_aug) -> (4,)` = K(rho) e_aug (w = K x
         stabilises A_aug + B_AUG K)
-    polytope : the design box with `clip(rho) -> (rho_clipped, outside)`
+    polytope : the design box with `clip(rho) -> (rho_clipped, outside)` (`autopilot.lpv.polytope`)
     model : `LpvModel` of the design (used by the reference model of scheme 2)
     vehicle : the controller's vehicle parameters
     limits : reference generator limits
@@ -86,8 +85,6 @@ class LpvLoop:
         self.prefilter = DiscretePrefilter(PREFILTER_POLE_RAD_S, self.dt_s, vehicle.omega_max_rad_s)
         self.motor_lag = MotorLagCompensator(vehicle.motor_tau_s, self.dt_s, vehicle.omega_max_rad_s)
         self._w_abs_max = W_ABS_MAX_FACTOR * vehicle.omega_max_rad_s
-        self._rho_lo = [float(v) for v in polytope.lower]
-        self._rho_hi = [float(v) for v in polytope.upper]
         # buffers
         self.x = np.zeros(N_X)
         self.x_ref = np.zeros(N_X)
@@ -98,7 +95,6 @@ class LpvLoop:
         self.acc_ref = np.zeros(4)
         self.w_ref = np.zeros(4)
         self._e_aug = np.zeros(N_AUG)
-        self._w_buf = np.zeros(4)
         self._target = np.zeros((N_CH, N_ORDERS))
         self._or_ref = 0.0
         self._setpoint = AttitudeAltitudeSetpoint()
@@ -147,19 +143,17 @@ class LpvLoop:
         self._or_ref = un[1] + un[3] - un[0] - un[2]
         self.prefilter.input_for(u_next, self.u_ref, self.w_ref)
         # scheduling (plain floats: numpy's per-call overhead dominates on 4- and 8-vectors)
-        xl = x.tolist()
-        rho_l = self.prefilter.xu.tolist()
-        rho_l += (math.cos(xl[IPHI]) * math.cos(xl[ITHETA]), xl[IPHI_DOT], xl[ITHETA_DOT], xl[IPSI_DOT])
-        rho = np.array(rho_l)  # = scheduling_vector(x, xu) (3.28)
-        rho_c, outside = self._clip(rho_l)
+        rho_l = scheduling_values(x.tolist(), self.prefilter.xu.tolist())
+        rho = np.array(rho_l)
+        rho_c, outside = self.polytope.clip(rho_l)
         w, x_ref_aug = self._law(x, rho, rho_c)
         wl = w.tolist()
         if not math.isfinite(sum(wl)):
             wl = self.w_ref.tolist()
         lim = self._w_abs_max
         wl = [lim if v > lim else -lim if v < -lim else v for v in wl]
-        xu_next = self.prefilter.advance_values(wl)
-        cmd = self.motor_lag.command_values(xu_next, un, self.u_ref.tolist())
+        xu_next = self.prefilter.advance(wl)
+        cmd = self.motor_lag.command(xu_next, un, self.u_ref.tolist())
         out = ControlOutput(
             rotor_omega_cmd_rad_s=np.array(cmd),
             prefilter_input_rad_s=np.array(wl),
@@ -175,19 +169,6 @@ class LpvLoop:
         return out
 
     # -- helpers --------------------------------------------------------------------------------
-    def _clip(self, rho: list[float]) -> tuple[list[float] | np.ndarray, bool]:
-        """rho clipped into the box (same result as `Polytope.clip`, without its bookkeeping)."""
-        if not math.isfinite(sum(rho)):
-            return self.polytope.clip(np.array(rho))
-        out, outside = [], False
-        for v, lo, hi in zip(rho, self._rho_lo, self._rho_hi):
-            if v < lo:
-                v, outside = lo, True
-            elif v > hi:
-                v, outside = hi, True
-            out.append(v)
-        return out, outside
-
     def _measure(self, state: VehicleState) -> np.ndarray:
         try:
             x = design_state_values(state)
@@ -215,16 +196,9 @@ class LpvLoop:
         self._target[:] = self.setpoint_target.update(self._setpoint)
         return self.generator.clamp_target(self._target)
 
-    def aug_error(self, x: np.ndarray, xu: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray) -> np.ndarray:
-        """e_aug = [x - x_ref; xu - u_ref] with the yaw error wrapped (a shared buffer)."""
-        e = self._e_aug
-        np.subtract(x, x_ref, out=e[:N_X])
-        e[IPSI] = wrap_pi(e[IPSI])
-        np.subtract(xu, u_ref, out=e[N_X:])
-        return e
-
-    def aug_error_values(self, x: list[float], xu: list[float], x_ref: list[float], u_ref: list[float]) -> np.ndarray:
-        """`aug_error` from plain floats (the same arithmetic, one numpy call)."""
+    def aug_error(self, x: list[float], xu: list[float], x_ref: list[float], u_ref: list[float]) -> np.ndarray:
+        """e_aug = [x - x_ref; xu - u_ref] with the yaw error wrapped, from plain floats (a shared
+        buffer; the readable numpy form is `autopilot.control.readable.aug_error`)."""
         e = [a - b for a, b in zip(x, x_ref)]
         e[IPSI] = wrap_pi(e[IPSI])
         e += [a - b for a, b in zip(xu, u_ref)]

@@ -1,0 +1,119 @@
+"""Readable numpy forms of the control step's hot-path operations: the references the fast
+plain-float code is tested against (randomised equality tests in `tests/control/test_readable.py`).
+
+The control step runs 250–1000 times a second, where numpy's per-call overhead on 4- and
+8-vectors dominates; production code therefore works on lists of floats. Each function here states
+the same arithmetic the way the equations read, and `ReadableFeedbackFeedforward` composes them
+into a whole scheme-1 step. Nothing in production calls this module.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.control.feedback_feedforward import FeedbackFeedforward
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
+from autopilot.control.reference import wrap_pi
+from autopilot.lpv.model import IPSI, scheduling_vector
+from quadrotor.state import VehicleState
+
+
+def prefilter_advance(xu: np.ndarray, w: np.ndarray, a: float, omega_max_rad_s: float) -> np.ndarray:
+    """xu[k+1] = clip(a xu[k] + (1 - a) w[k], 0, omega_max) (Apkarian prefilter, ZOH;
+    `autopilot.control.prefilter.DiscretePrefilter.advance`)."""
+    return np.clip(a * np.asarray(xu, float) + (1.0 - a) * np.asarray(w, float), 0.0, omega_max_rad_s)
+
+
+def motor_lag_command(xu_next: np.ndarray, u_ref_next: np.ndarray, u_ref_now: np.ndarray, lead: float,
+                      omega_max_rad_s: float) -> np.ndarray:
+    """c[k] = clip(xu[k+1] + beta/(1-beta) (u_ref[k+1] - u_ref[k]), 0, omega_max)
+    (`autopilot.control.motor_lag.MotorLagCompensator.command`)."""
+    return np.clip(np.asarray(xu_next, float) + lead * (np.asarray(u_ref_next, float) - np.asarray(u_ref_now, float)),
+                   0.0, omega_max_rad_s)
+
+
+def clip_to_box(rho: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, bool]:
+    """rho clipped into [lower, upper]; non-finite entries take the box centre; whether it was
+    outside (`autopilot.lpv.polytope.Polytope.clip`)."""
+    rho = np.asarray(rho, dtype=float)
+    finite = np.isfinite(rho)
+    safe = np.where(finite, rho, 0.5 * (lower + upper))
+    clipped = np.minimum(np.maximum(safe, lower), upper)
+    return clipped, bool((not finite.all()) or np.any(clipped != safe))
+
+
+def aug_error(x: np.ndarray, xu: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray) -> np.ndarray:
+    """e_aug = [x - x_ref; xu - u_ref], the yaw error wrapped to [-pi, pi)
+    (`autopilot.control.lpv_controller.LpvController.aug_error`)."""
+    e = np.concatenate([np.asarray(x, float) - x_ref, np.asarray(xu, float) - u_ref])
+    e[IPSI] = wrap_pi(e[IPSI])
+    return e
+
+
+def integrate_period(a8: np.ndarray, b8: np.ndarray, c8: np.ndarray, x: np.ndarray, xu: np.ndarray,
+                     w: np.ndarray, decay: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One period of x' = A x + B xu(t) + c with the prefilter solved exactly for w held
+    (`autopilot.control.design_model_step.DesignModelStep.advance`).
+
+    xu(t) = w + (xu - w) e^{-100 t} (3.42–3.46, zero-order hold); x by RK4 with that xu(t).
+    `decay` = e^{-100 dt}. Linear in (x, xu, w, c), so two systems integrated with the same A, B
+    have a difference that obeys the same linear recursion exactly (the scheme-2 error model).
+    """
+    half = np.sqrt(decay)
+    d0 = xu - w
+    u0 = xu
+    uh = w + half * d0
+    u1 = w + decay * d0
+    bu0, buh, bu1 = b8 @ u0 + c8, b8 @ uh + c8, b8 @ u1 + c8
+    h = dt_s
+    k1 = a8 @ x + bu0
+    k2 = a8 @ (x + 0.5 * h * k1) + buh
+    k3 = a8 @ (x + 0.5 * h * k2) + buh
+    k4 = a8 @ (x + h * k3) + bu1
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u1
+
+
+class ReadableFeedbackFeedforward(FeedbackFeedforward):
+    """Scheme 1 (thesis 4.12) with every hot-path operation in its numpy form:
+
+        w_ref[k] = (u_ref[k+1] - a u_ref[k]) / (1 - a)
+        rho[k]   = scheduling_vector(x[k], xu[k]),  clipped into the box
+        w[k]     = sat(w_ref[k] + K(rho) e_aug[k]),  K(rho) = sum_i pi_i(rho) K_i
+        xu[k+1]  = clip(a xu[k] + (1 - a) w[k]),  command = motor-lag lead on the feed-forward
+
+    The reference generator, the design-model inverse and the measurement are the production ones
+    (they have no second form)."""
+
+    def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
+        x = self._measure(state).copy()
+        target = self._target_now(state, setpoint)
+        gen = self.generator
+        gen.step(target)
+        x_ref_next = np.array(gen.design_state_values())
+        acc_next = np.array(gen.a)
+        u_next = np.array(self.inverse(x_ref_next.tolist(), acc_next.tolist(), [0.0] * 4, self._or_ref))
+        self._or_ref = float(u_next[1] + u_next[3] - u_next[0] - u_next[2])
+        a = self.prefilter.a
+        w_ref = (u_next - a * self.u_ref) / (1.0 - a)
+        xu = self.prefilter.xu.copy()
+        rho = scheduling_vector(x, xu)
+        poly = self.polytope
+        rho_c, outside = clip_to_box(rho, poly.lower, poly.upper)
+        gain = np.tensordot(poly.weights(rho_c), self.schedule.vertex_gains, axes=1)
+        e = aug_error(x, xu, self.x_ref, self.u_ref)
+        w = w_ref + gain @ e
+        if not np.all(np.isfinite(w)):
+            w = w_ref.copy()
+        w = np.clip(w, -self._w_abs_max, self._w_abs_max)
+        xu_next = prefilter_advance(xu, w, a, self.prefilter.omega_max_rad_s)
+        self.prefilter.xu[:] = xu_next
+        cmd = motor_lag_command(xu_next, u_next, self.u_ref, self.motor_lag.lead, self.motor_lag.omega_max_rad_s)
+        out = ControlOutput(rotor_omega_cmd_rad_s=cmd, prefilter_input_rad_s=w, rho=rho, rho_outside_box=outside,
+                            x_ref=np.concatenate([self.x_ref, self.u_ref]))
+        self.w_ref[:] = w_ref
+        self.x_ref, self.acc_ref, self.u_ref = x_ref_next, acc_next, u_next
+        self.steps += 1
+        return out
+
+
+__all__ = ["ReadableFeedbackFeedforward", "aug_error", "clip_to_box", "integrate_period", "motor_lag_command",
+           "prefilter_advance"]

@@ -22,7 +22,7 @@ from autopilot.gains import DesignKey, DesignManager, region_problem
 from autopilot.params.store import ParamStore
 from autopilot.params.table import ParamGroup, ParamSpec
 from px4.wire import Severity
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 log = logging.getLogger(__name__)
 

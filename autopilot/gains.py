@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Mapping
 
 from autopilot.params.table import BOX_PRESETS
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 if TYPE_CHECKING:
     from autopilot.lpv.design import VerifiedDesign

@@ -23,7 +23,7 @@ from autopilot.timing import runner
 from autopilot.timing.meter import LoopMeter
 from autopilot.timing.stats import TimingWindow
 from autopilot.vehicle import Vehicle, VehicleConfig
-from quadrotor.vehicle import BRESCIANI, parse_param_overrides
+from quadrotor.airframe import BRESCIANI, parse_param_overrides
 
 log = logging.getLogger("lpv-autopilot")
 

@@ -36,7 +36,7 @@ from autopilot.timing.meter import LoopMeter
 from px4.wire import Severity
 from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat, quat_from_euler_zyx
 from quadrotor.state import VehicleState
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 # Default geodetic origin when the plant gives none (PX4 SITL's default home).
 DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)

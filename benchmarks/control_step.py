@@ -20,7 +20,7 @@ from quadrotor.state import VehicleState
 from autopilot.control.limits import ReferenceLimits
 from autopilot.lpv.design import load_or_synthesize
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from thesis.scenario import thesis_scenario
 
 

@@ -25,7 +25,7 @@ sys.path.insert(0, str(REPO))
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from quadrotor.vehicle import BRESCIANI  # noqa: E402
+from quadrotor.airframe import BRESCIANI  # noqa: E402
 from sitl.initial import InitialCondition  # noqa: E402
 from sitl.plant import Plant  # noqa: E402
 

@@ -56,7 +56,7 @@ def margin(rates_factor=(None, 2.0, 1.0, 0.7, 0.5, 0.35, 0.25)) -> dict:
     from autopilot.control.limits import ReferenceLimits
     from autopilot.lpv.design import load_or_synthesize
     from autopilot.lpv.verify import min_stable_loop_hz
-    from quadrotor.vehicle import BRESCIANI
+    from quadrotor.airframe import BRESCIANI
     from sitl.initial import InitialCondition
     from sitl.plant import Plant
     from sitl.simulate import simulate

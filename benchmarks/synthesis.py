@@ -22,7 +22,7 @@ from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.regions import Region
 from autopilot.lpv.schedule import GainSchedule
 from autopilot.lpv.synthesis import synthesize
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 
 
 def solve_times(model, poly, region, subset, repeat, **kw):

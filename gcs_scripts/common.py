@@ -11,11 +11,12 @@ heartbeat, arm, modes, parameters, and a context manager that flies (crazyflie's
 
 API (every wait is bounded by a wall-clock timeout and raises `VehicleError` on failure):
 
-- `connect(url, timeout_s=30) -> Vehicle`; `Vehicle.close()` (also a context manager).
-- `Vehicle.recv(types, timeout_s, condition=None)`: the next message of `types`, or None.
-- `Vehicle.mode` (`px4.modes.FlightMode`, None before a HEARTBEAT), `.mode_name`, `.armed`, `.vehicle_time_s` (last timestamp seen, vehicle time),
-  `.statustexts` (texts received so far), `.wait_heartbeat(condition, timeout_s)`.
-- `Vehicle.command(cmd, *params)` -> COMMAND_ACK (retries like MAVSDK: every 0.5 s, up to 4 times).
+- `connect(url, timeout_s=30) -> VehicleConnection`; `VehicleConnection.close()` (also a context manager).
+- `VehicleConnection.recv(types, timeout_s, condition=None)`: the next message of `types`, or None.
+- `VehicleConnection.mode` (`px4.modes.FlightMode`, None before a HEARTBEAT), `.mode_name`, `.armed`,
+  `.vehicle_time_s` (last timestamp seen, vehicle time), `.statustexts` (texts received so far),
+  `.wait_heartbeat(condition, timeout_s)`.
+- `VehicleConnection.command(cmd, *params)` -> COMMAND_ACK (retries like MAVSDK: every 0.5 s, up to 4 times).
 - `arm(force=False)`, `disarm(force=False)`, `set_mode(FlightMode)`, `takeoff(altitude_m)`, `land()`,
   `wait_mode(FlightMode)`, `wait_disarmed()`.
 - `get_param(name)`, `set_param(name, value)`, `list_params()` (PX4 bytewise INT32 encoding).
@@ -61,7 +62,7 @@ def _time_s(msg) -> float | None:
     return None
 
 
-class Vehicle:
+class VehicleConnection:
     """A pymavlink connection to one autopilot (the first system that sends a HEARTBEAT)."""
 
     def __init__(self, url: str, source_system: int = 255, source_component: int = 190):
@@ -283,16 +284,17 @@ class Vehicle:
     def close(self) -> None:
         self.conn.close()
 
-    def __enter__(self) -> "Vehicle":
+    def __enter__(self) -> "VehicleConnection":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
 
-def connect(url: str, timeout_s: float = 30.0, source_system: int = 255, source_component: int = 190) -> Vehicle:
+def connect(url: str, timeout_s: float = 30.0, source_system: int = 255,
+            source_component: int = 190) -> VehicleConnection:
     """Open `url`, wait for the autopilot's HEARTBEAT (which fixes the target system)."""
-    vehicle = Vehicle(url, source_system, source_component)
+    vehicle = VehicleConnection(url, source_system, source_component)
     try:
         vehicle.wait_heartbeat(timeout_s=timeout_s)
     except BaseException:
@@ -302,8 +304,8 @@ def connect(url: str, timeout_s: float = 30.0, source_system: int = 255, source_
 
 
 @contextlib.contextmanager
-def flying(vehicle: Vehicle, altitude_m: float | None = None, takeoff_timeout_s: float = 120.0,
-           land_timeout_s: float = 180.0) -> Iterator[Vehicle]:
+def flying(vehicle: VehicleConnection, altitude_m: float | None = None, takeoff_timeout_s: float = 120.0,
+           land_timeout_s: float = 180.0) -> Iterator[VehicleConnection]:
     """Arm and take off (to AUTO LOITER at `altitude_m` above home) on entry; on exit, however the
     block ends, land and wait until the vehicle has disarmed itself after touchdown."""
     vehicle.arm()

@@ -149,7 +149,7 @@ def fly(args, scenario) -> tuple:
 
 def evaluate(args, scenario, rec, t0, duration):
     """Metrics, report dict and figure inputs from the recording, via thesis/."""
-    from quadrotor.vehicle import BRESCIANI
+    from quadrotor.airframe import BRESCIANI
     from thesis.metrics import run_metrics
     from thesis.run import RunResult
     import numpy as np

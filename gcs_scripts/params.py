@@ -1,4 +1,4 @@
-"""Vehicle parameters over MAVLink: list, get, set, save.
+"""VehicleConnection parameters over MAVLink: list, get, set, save.
 
     python gcs_scripts/params.py [--url udpin:127.0.0.1:14550] list [--prefix LPV_]
     python gcs_scripts/params.py get NAME [NAME ...]

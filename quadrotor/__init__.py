@@ -3,6 +3,6 @@
 Both the plant (`sitl`) and the flight controller (`autopilot`) build their own instance of
 `VehicleParams`, so that a controller model can differ from the plant truth (model mismatch).
 """
-from quadrotor.vehicle import VehicleParams, BRESCIANI
+from quadrotor.airframe import VehicleParams, BRESCIANI
 
 __all__ = ["VehicleParams", "BRESCIANI"]

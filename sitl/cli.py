@@ -6,7 +6,7 @@ import math
 import signal
 import sys
 
-from quadrotor.vehicle import BRESCIANI, parse_param_overrides
+from quadrotor.airframe import BRESCIANI, parse_param_overrides
 from sitl.environment import Environment, Wind
 from sitl.hil_bridge import HilCodec
 from sitl.initial import parse_initial_condition

@@ -2,14 +2,14 @@
 
 The vector fields are pure-float Python for speed (a numpy call costs about a microsecond, a
 float multiply tens of nanoseconds); they read their constants from one tuple, `hot`, built
-once here from `quadrotor.vehicle.VehicleParams` and `sitl.environment.Environment`.
+once here from `quadrotor.airframe.VehicleParams` and `sitl.environment.Environment`.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 from sitl.environment import Environment
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI, VehicleParams
+from quadrotor.airframe import BRESCIANI, VehicleParams
 from sitl.coefficients import PlantCoefficients
 from sitl.environment import CALM, Environment
 from sitl.initial import InitialCondition

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from autopilot.control.feedforward import FEEDFORWARD_MODELS
-from quadrotor.vehicle import BRESCIANI, parse_param_overrides
+from quadrotor.airframe import BRESCIANI, parse_param_overrides
 from thesis.metrics import CHANNEL_NAMES
 from thesis.scenario import ScenarioError, load_scenario, thesis_scenario
 

@@ -8,7 +8,7 @@ import numpy as np
 from autopilot.control.factory import make_controller
 from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.control.limits import ReferenceLimits
-from quadrotor.vehicle import BRESCIANI, VehicleParams
+from quadrotor.airframe import BRESCIANI, VehicleParams
 from sitl.initial import InitialCondition
 from sitl.plant import Plant
 from sitl.simulate import SimulationLog, simulate

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from autopilot.lpv.model import DesignCoefficients
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 
 class DesignModelStep:

@@ -9,7 +9,7 @@ from autopilot.control.model_matching import ModelMatching
 from autopilot.control.model_reference import ModelReference
 from autopilot.control.reference import Trajectory
 from autopilot.lpv.model import LpvModel
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 SCHEMES: dict[int, type[LpvController]] = {1: FeedbackFeedforward, 2: ModelReference, 3: ModelMatching}
 

@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 MIN_CPHI_CTHETA = 0.05
 FEEDFORWARD_MODELS = ("rigid", "design")

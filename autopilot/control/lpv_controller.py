@@ -30,7 +30,7 @@ from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory, wrap_pi
 from autopilot.control.state import design_state_from_vehicle_state, design_state_values, scheduling_values
 from autopilot.lpv.model import IPSI, N_AUG, N_X, PREFILTER_POLE_RAD_S
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 W_ABS_MAX_FACTOR = 4.0  # |w| is bounded by this times OMEGA_MAX (keeps a wild gain finite)
 

@@ -11,7 +11,7 @@ from autopilot.lpv.design import DesignNotVerified, load_or_synthesize
 from autopilot.lpv.regions import Region
 from autopilot.lpv.synthesis import SynthesisInfeasible, progress_to_stderr
 from autopilot.lpv.verify import min_stable_loop_hz
-from quadrotor.vehicle import BRESCIANI, parse_param_overrides
+from quadrotor.airframe import BRESCIANI, parse_param_overrides
 
 EXIT_INFEASIBLE = 2
 EXIT_NOT_VERIFIED = 3

@@ -22,7 +22,7 @@ from autopilot.lpv.regions import Region
 from autopilot.lpv.schedule import GainSchedule
 from autopilot.lpv.synthesis import SynthesisInfeasible, synthesize
 from autopilot.lpv.verify import VerificationReport, verify
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 DEFAULT_MARGIN = 1e-3
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 IZ_DOT, IZ, IPHI_DOT, IPHI, ITHETA_DOT, ITHETA, IPSI_DOT, IPSI = range(8)
 N_X = 8

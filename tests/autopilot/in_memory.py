@@ -16,7 +16,7 @@ from autopilot.gains import DesignManager
 from autopilot.mavlink.link import Link, LinkMode, Transport
 from autopilot.params.store import ParamStore
 from autopilot.vehicle import Vehicle, VehicleConfig
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl.cli import build_parser, build_server
 
 

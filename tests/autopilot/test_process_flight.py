@@ -132,7 +132,7 @@ def replay(rows, scheme):
     from autopilot.params.store import ParamStore
     from autopilot.gains import DesignKey
     from autopilot.flight_config import reference_limits_from_params
-    from quadrotor.vehicle import BRESCIANI
+    from quadrotor.airframe import BRESCIANI
     from sitl.cli import build_parser, build_server
     from sitl.simulate import simulate
 

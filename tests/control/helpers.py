@@ -9,7 +9,7 @@ from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.model import design_vector_field
 from autopilot.lpv.polytope import Polytope
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI, VehicleParams
+from quadrotor.airframe import BRESCIANI, VehicleParams
 
 
 def default_design():

@@ -7,7 +7,7 @@ from autopilot.control.feedforward import DesignModelInverse
 from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.state import design_state_from_vehicle_state
 from autopilot.lpv.model import design_vector_field
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from tests.control.helpers import vehicle_state
 
 

@@ -18,7 +18,7 @@ from autopilot.lpv.model import scheduling_vector
 from autopilot.lpv.polytope import Polytope
 from quadrotor import frames
 from quadrotor.state import VehicleState
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 
 RNG = np.random.default_rng(20261215)
 SPECIALS = (math.nan, math.inf, -math.inf)

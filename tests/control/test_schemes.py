@@ -10,7 +10,7 @@ from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from autopilot.control.limits import ReferenceLimits
 from autopilot.control.readable import integrate_period
 from autopilot.lpv.model import B_AUG, LpvModel, scheduling_vector
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from tests.control.helpers import default_design, fly_design_model, vehicle_state
 
 DESIGN = default_design()

@@ -6,7 +6,7 @@ import pytest
 from autopilot.lpv import model as m
 from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.polytope import Polytope
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 
 
 def _random_points_in_box(box, n, rng):

@@ -13,7 +13,7 @@ from autopilot.lpv.regions import Region
 from autopilot.lpv.symmetry import find_symmetries, orbits
 from autopilot.lpv.synthesis import SynthesisInfeasible, synthesize
 from autopilot.lpv.verify import verify
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 
 pytestmark = pytest.mark.solver
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI, VehicleParams, parse_param_overrides
+from quadrotor.airframe import BRESCIANI, VehicleParams, parse_param_overrides
 
 
 def test_hover_speed_matches_design():

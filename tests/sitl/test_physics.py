@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl.environment import Environment, Wind
 from sitl.initial import InitialCondition, parse_initial_condition
 from sitl.plant import Plant

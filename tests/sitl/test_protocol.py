@@ -6,7 +6,7 @@ import signal
 
 import pytest
 
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl.hil_bridge import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG
 from sitl.sensors import Home, isa_pressure_pa
 

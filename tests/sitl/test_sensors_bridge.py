@@ -6,7 +6,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl.hil_bridge import (
     FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG, HilCodec, rotor_command_from_controls,
     vehicle_state_from_hil_state_quaternion,

@@ -7,7 +7,7 @@ import pytest
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from quadrotor.state import VehicleState
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl.initial import InitialCondition
 from sitl.plant import Plant
 from sitl.simulate import simulate, substeps_per_period

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from thesis.cli import main
 from thesis.run import run_scenario
 from thesis.scenario import thesis_scenario

@@ -1,4 +1,4 @@
-"""Vehicle parameters and the rotor mixer (DESIGN §2, §3).
+"""Vehicle parameters and the rotor mixer (docs/conventions.md §2).
 
 Rotors in the thesis' "+" layout: 1 front (+x), 2 right (+y), 3 rear, 4 left; 1 and 3 spin
 counter-clockwise seen from above, 2 and 4 clockwise. Forces and torques in body FRD:
@@ -86,7 +86,7 @@ class VehicleParams:
 
     @staticmethod
     def residual_omega_rad_s(omega_rad_s: np.ndarray) -> float:
-        """Or = O2 + O4 - O1 - O3 (DESIGN §2)."""
+        """Or = O2 + O4 - O1 - O3 (docs/conventions.md §2)."""
         o = omega_rad_s
         return float(o[1] + o[3] - o[0] - o[2])
 

@@ -1,4 +1,4 @@
-"""All frame and attitude conversions (DESIGN §2: world NED, body FRD, ZYX Euler, w-x-y-z quaternions).
+"""All frame and attitude conversions (docs/conventions.md §1: world NED, body FRD, ZYX Euler, w-x-y-z quaternions).
 
 A quaternion `q_ned_frd` is the attitude of the FRD body relative to NED: its rotation matrix
 `dcm_frd_to_ned(q)` maps body vectors to NED (v_ned = R v_frd), as in PX4 and MAVLink's
@@ -55,7 +55,7 @@ def dcm_frd_to_ned(q: np.ndarray) -> np.ndarray:
 
 
 def dcm_from_euler_zyx(phi_rad: float, theta_rad: float, psi_rad: float) -> np.ndarray:
-    """Standard ZYX rotation R = Rz(psi) Ry(theta) Rx(phi), v_ned = R v_frd (replaces seed 3.5)."""
+    """Standard ZYX rotation R = Rz(psi) Ry(theta) Rx(phi), v_ned = R v_frd (replaces the thesis text's garbled 3.5)."""
     cf, sf = math.cos(phi_rad), math.sin(phi_rad)
     ct, st = math.cos(theta_rad), math.sin(theta_rad)
     cp, sp = math.cos(psi_rad), math.sin(psi_rad)
@@ -71,7 +71,7 @@ def dcm_from_euler_zyx(phi_rad: float, theta_rad: float, psi_rad: float) -> np.n
 def euler_rates_from_body_rates(
     phi_rad: float, theta_rad: float, p_rad_s: float, q_rad_s: float, r_rad_s: float
 ) -> np.ndarray:
-    """[phi', theta', psi'] = T(phi, theta) [p, q, r] (standard ZYX; replaces seed 3.6)."""
+    """[phi', theta', psi'] = T(phi, theta) [p, q, r] (standard ZYX; replaces the thesis text's garbled 3.6)."""
     return np.array(euler_rates_from_body_rates_floats(phi_rad, theta_rad, p_rad_s, q_rad_s, r_rad_s))
 
 
@@ -131,7 +131,7 @@ def wrap_pi(angle_rad: float) -> float:
 
 
 def altitude_m_from_ned_z(z_ned_m: float) -> float:
-    """h = -z_ned (DESIGN §2)."""
+    """h = -z_ned (docs/conventions.md §1)."""
     return -z_ned_m
 
 

@@ -34,7 +34,7 @@ class Plant:
     ----------
     model : "rigid" (quaternion Newton-Euler, the truth) or "thesis" (Euler-angle eq. 3.23), or a
         `PlantModel`
-    vehicle : physical parameters of the plant (separate from the autopilot's, DESIGN §3)
+    vehicle : physical parameters of the plant (separate from the autopilot's, docs/conventions.md §2)
     environment : ground, drag, wind
     initial : initial condition; `reset()` returns to it
     physics_hz : integration rate [Hz]; 1e6 / physics_hz need not be an integer (time_us rounds down)

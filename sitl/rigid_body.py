@@ -9,7 +9,7 @@ State `x` (17 floats, a list):
     13..16 rotor_omega_rad_s  O1..O4
 
 Input `u`: rotor speed commands [rad/s], already saturated to [0, OMEGA_MAX] by the plant.
-Equations (DESIGN §2, §3):
+Equations (docs/conventions.md §2, §3):
 
     T = b sum O_i^2,  tau = [b l (O4^2 - O2^2), b l (O1^2 - O3^2), d (O1^2 + O3^2 - O2^2 - O4^2)]
     h = [0, 0, J_TP Or],  Or = O2 + O4 - O1 - O3                  (rotor momentum, body +z)

@@ -1,8 +1,8 @@
-"""The thesis' Euler-angle model (thesis eq. 3.23, corrected per DESIGN §3), in NED.
+"""The thesis' Euler-angle model (thesis eq. 3.23, corrected, docs/conventions.md §3), in NED.
 
 For reproducing the thesis' own simulation setting. Like the thesis' design model it identifies
 the body rates with the Euler-angle rates (p, q, r ≈ phi', theta', psi'), uses the standard ZYX
-rotation instead of the garbled seed 3.5, and the FRD torque signs of DESIGN §2.
+rotation instead of the garbled 3.5 of the thesis text, and the FRD torque signs of docs/conventions.md §2.
 
 State `x` (16 floats, a list):
 
@@ -12,7 +12,7 @@ State `x` (16 floats, a list):
     9..11  euler_rate_rad_s    phi', theta', psi'
     12..15 rotor_omega_rad_s   O1..O4
 
-Equations (z-up altitude h = -d; thesis 3.23a-c with the corrections of DESIGN §3):
+Equations (z-up altitude h = -d; thesis 3.23a-c with the corrections of docs/conventions.md §3):
 
     vn' = -(cos phi sin theta cos psi + sin phi sin psi) T / m - (c/m)(vn - wn)
     ve' = -(cos phi sin theta sin psi - sin phi cos psi) T / m - (c/m)(ve - we)

@@ -33,7 +33,7 @@ class PlantTruth:
 
     @property
     def altitude_m(self) -> float:
-        """h = -d (DESIGN §2)."""
+        """h = -d (docs/conventions.md §1)."""
         return -float(self.pos_ned_m[2])
 
 

@@ -26,7 +26,7 @@ from thesis.scenario import ScenarioError, load_scenario, thesis_scenario
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lpv-thesis", description=__doc__.split("\n\n")[0])
     which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--scenario", type=int, choices=(1, 2, 3), help="thesis scenario (DESIGN §7)")
+    which.add_argument("--scenario", type=int, choices=(1, 2, 3), help="thesis scenario (docs/results.md)")
     which.add_argument("--scenario-file", type=Path, help="a scenario TOML file (see thesis/scenario.py)")
     which.add_argument("--all", action="store_true", help="every thesis scenario x scheme; needs --out")
     p.add_argument("--scheme", type=int, choices=(1, 2, 3), default=1, help="control scheme (default 1)")

@@ -1,4 +1,4 @@
-"""Tracking metrics per channel (phi, theta, psi, z) and the worst case (thesis ch. 5, DESIGN §7).
+"""Tracking metrics per channel (phi, theta, psi, z) and the worst case (thesis ch. 5, docs/results.md).
 
 With e = y - r on samples t_0..t_N-1 and A the channel's reference amplitude, A = max |r - r(t_0)|
 (at least `amplitude_floor`, for constant references):

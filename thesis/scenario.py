@@ -274,7 +274,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def thesis_scenario(number: int) -> Scenario:
-    """The thesis' scenario 1, 2 or 3 (DESIGN §7), shipped in `thesis/scenarios/`."""
+    """The thesis' scenario 1, 2 or 3 (docs/results.md), shipped in `thesis/scenarios/`."""
     if number not in (1, 2, 3):
         raise ScenarioError(f"thesis scenarios are 1, 2 and 3, got {number!r}")
     res = resources.files("thesis") / "scenarios" / f"scenario{number}.toml"

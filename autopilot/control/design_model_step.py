@@ -3,7 +3,7 @@ reference model, thesis 3.42–3.47).
 
     x' = A(rho) x + B(rho) xu(t) + c,   xu(t) = w + (xu - w) e^{-100 t}   (w held, exact prefilter)
 
-Only a few entries of A_aug depend on rho (DESIGN §4): the rate couplings and the gyroscopic
+Only a few entries of A_aug depend on rho (docs/lpv_design.md §1): the rate couplings and the gyroscopic
 term of the three attitude-rate rows, and B(rho) = M(cc) diag(O1..O4) with the constant matrix
 
     M(cc) = [[cc b/m] * 4, [0, -b l/Ixx, 0, b l/Ixx], [b l/Iyy, 0, -b l/Iyy, 0], [d/Izz, -d/Izz, d/Izz, -d/Izz]]

@@ -3,14 +3,14 @@
 Given a design state x = [z', z, phi', phi, theta', theta, psi', psi] and wanted accelerations
 (z'', phi'', theta'', psi''), find the rotor speeds that produce them. Two models:
 
-* `DesignModelInverse` — the thesis' design model (3.23c–f corrected, DESIGN §3–§4), which takes
+* `DesignModelInverse` — the thesis' design model (3.23c–f corrected, docs/conventions.md §3), which takes
   the body rates p, q, r to be the Euler rates:
 
       tx = Ixx phi''   - (Iyy - Izz) theta' psi' + J_TP Or theta'
       ty = Iyy theta'' - (Izz - Ixx) phi' psi'   - J_TP Or phi'
       tz = Izz psi''   - (Ixx - Iyy) phi' theta'
 
-* `RigidBodyInverse` — the exact rigid-body inversion (Newton–Euler, DESIGN §3): body rates and
+* `RigidBodyInverse` — the exact rigid-body inversion (Newton–Euler, docs/conventions.md §3): body rates and
   their derivatives from the Euler kinematics, w = E(eta) eta', w' = E(eta) eta'' + E'(eta, eta') eta'
   (ZYX, E = T⁻¹), then
 

@@ -1,7 +1,7 @@
 """Rotor-lag compensation: the command that makes a first-order motor follow the planned speed.
 
 The design model takes the rotor speeds to be the prefilter state, u = xu (thesis 3.42–3.46);
-the vehicle's motors lag their command with a time constant tau (DESIGN §3, `motor_tau_s`):
+the vehicle's motors lag their command with a time constant tau (docs/conventions.md §2, `motor_tau_s`):
 O' = (c - O) / tau. Over one period with the command c held (zero-order hold),
 
     O[k+1] = beta O[k] + (1 - beta) c[k],     beta = exp(-dt / tau),

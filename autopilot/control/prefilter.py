@@ -1,6 +1,6 @@
 """The Apkarian prefilter (thesis 3.42–3.46) discretised exactly for the loop rate.
 
-Continuous: xu' = -p xu + p w, u = xu (p = 100 rad/s, unit DC gain, DESIGN §4). With w held over
+Continuous: xu' = -p xu + p w, u = xu (p = 100 rad/s, unit DC gain, docs/lpv_design.md §1). With w held over
 a period dt (zero-order hold), xu[k+1] = a xu[k] + (1 - a) w[k], a = exp(-p dt). Its exact
 inverse, the input that takes xu from xu[k] to a wanted xu[k+1] in one period, is
 w = (xu[k+1] - a xu[k]) / (1 - a).

@@ -1,4 +1,4 @@
-"""The design state of the LPV model from the controller's `VehicleState` (DESIGN §2, §4)."""
+"""The design state of the LPV model from the controller's `VehicleState` (docs/conventions.md §1, docs/lpv_design.md §1)."""
 from __future__ import annotations
 
 import math
@@ -51,7 +51,7 @@ def design_state_from_vehicle_state(state: VehicleState) -> np.ndarray:
     """x = [z', z, phi', phi, theta', theta, psi', psi] (thesis 3.29), z = altitude up.
 
     Euler rates from body rates, [phi', theta', psi'] = T(phi, theta) [p, q, r] (standard ZYX,
-    replacing the seed's garbled 3.6; `quadrotor.frames.euler_rates_from_body_rates`);
+    replacing the thesis text's garbled 3.6; `quadrotor.frames.euler_rates_from_body_rates`);
     z = -d_ned, z' = -v_d.
 
     Parameters

@@ -1,4 +1,4 @@
-"""The scheduling box: bounds on rho from the state and input bounds (thesis 3.51, DESIGN §4)."""
+"""The scheduling box: bounds on rho from the state and input bounds (thesis 3.51, docs/lpv_design.md §1)."""
 from __future__ import annotations
 
 import math

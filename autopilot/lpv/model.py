@@ -1,4 +1,4 @@
-"""Quasi-LPV design model of the quadrotor's attitude and altitude (thesis ch. 3, DESIGN §3–§4).
+"""Quasi-LPV design model of the quadrotor's attitude and altitude (thesis ch. 3, docs/lpv_design.md §1).
 
 State (thesis 3.29), altitude z up:  x = [z', z, phi', phi, theta', theta, psi', psi]
 Input: rotor speeds u = [O1, O2, O3, O4] [rad/s]
@@ -13,8 +13,8 @@ Nonlinear design model (3.23c–f corrected, Euler rates in place of p, q, r):
 
 Exact quasi-LPV embedding f(x, u) = A(rho) x + B(rho) u + c with the scheduling vector (3.28)
 rho = (O1, O2, O3, O4, cos(phi) cos(theta), phi', theta', psi'); the coupling products are split
-half on each rate as in the thesis (3.34–3.39), the gravity term stays affine in c (DESIGN §4: the
-seed's a23 = -g / (2 max(|x3|, eps)) is unbounded near hover and is not used).
+half on each rate as in the thesis (3.34–3.39), the gravity term stays affine in c (docs/lpv_design.md §2: the
+thesis' a23 = -g / (2 max(|x3|, eps)) is unbounded near hover and is not used).
 
 Apkarian prefilter (3.42–3.46): xu' = -100 xu + 100 w, u = xu, so that the augmented model
 [x; xu]' = A_aug(rho) [x; xu] + B_AUG w + c_aug has a constant input matrix.
@@ -43,7 +43,7 @@ B_AUG.setflags(write=False)
 
 
 def design_vector_field(x: np.ndarray, omega_rad_s: np.ndarray, vehicle: VehicleParams) -> np.ndarray:
-    """Nonlinear design model f(x, u) (module docstring; thesis 3.23c–f corrected, DESIGN §3).
+    """Nonlinear design model f(x, u) (module docstring; thesis 3.23c–f corrected, docs/conventions.md §3).
 
     Parameters
     ----------

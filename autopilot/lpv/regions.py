@@ -1,4 +1,4 @@
-"""LMI pole regions (Chilali & Gahinet 1996; thesis 2.3.1, DESIGN §5)."""
+"""LMI pole regions (Chilali & Gahinet 1996; thesis 2.3.1, docs/lpv_design.md §3)."""
 from __future__ import annotations
 
 import math
@@ -40,7 +40,7 @@ class Region:
         if not self.contains(-PREFILTER_POLE_RAD_S):
             raise ValueError(
                 f"{self.describe()} does not contain the prefilter pole -{PREFILTER_POLE_RAD_S:g}: "
-                "no gain can move it (DESIGN §5)"
+                "no gain can move it (docs/lpv_design.md §3)"
             )
 
     def contains(self, z: complex, tol: float = 0.0) -> bool:

@@ -1,4 +1,4 @@
-"""Independent verification of a synthesis result with numpy only (DESIGN §5).
+"""Independent verification of a synthesis result with numpy only (docs/lpv_design.md §4).
 
 Nothing from the solver is trusted: given X and the vertex gains K_i, this recomputes
   1. X > 0 (Lyapunov matrix positive definite);

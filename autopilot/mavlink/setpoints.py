@@ -1,5 +1,5 @@
 """Offboard setpoints: SET_ATTITUDE_TARGET and SET_POSITION_TARGET_LOCAL_NED into one typed
-`OffboardSetpoint` (DESIGN §8). Pure: message fields in, setpoint or rejection out.
+`OffboardSetpoint` (docs/mavlink.md). Pure: message fields in, setpoint or rejection out.
 
 SET_ATTITUDE_TARGET type_mask bits (ATTITUDE_TARGET_TYPEMASK): 1/2/4 ignore body roll/pitch/yaw
 rate, 64 ignore thrust, 128 ignore attitude. The LPV loop controls altitude, so `thrust` is read

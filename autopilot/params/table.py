@@ -1,4 +1,4 @@
-"""The parameter table: every parameter of the autopilot, declared once (STYLE 5).
+"""The parameter table: every parameter of the autopilot, declared once (docs/architecture.md).
 
 The parameter protocol (`autopilot.mavlink.params_protocol`), validation and persistence
 (`autopilot.params.store`) and the documentation (`autopilot.params.doc` -> docs/mavlink.md) all

@@ -103,10 +103,6 @@ class DesignManager:
         self.active_key, self.active_design = key, design
         return None
 
-    @property
-    def busy(self) -> bool:
-        return self._future is not None
-
     def verified_for(self, key: DesignKey) -> bool:
         return self.active_key == key and self.active_design is not None
 

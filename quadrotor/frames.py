@@ -130,11 +130,6 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def altitude_m_from_ned_z(z_ned_m: float) -> float:
-    """h = -z_ned (docs/conventions.md §1)."""
-    return -z_ned_m
-
-
 # --- geodetic <-> local NED --------------------------------------------------------------------
 EARTH_RADIUS_M = 6371000.0  # PX4 CONSTANTS_RADIUS_OF_EARTH
 

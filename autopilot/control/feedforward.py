@@ -63,7 +63,6 @@ class DesignModelInverse:
         self._m, self._g = v.mass_kg, v.gravity_m_s2
         self._ixx, self._iyy, self._izz, self._jtp = v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2, v.j_tp_n_m_s2
         self._minv = [[float(e) for e in row] for row in v.mixer_inv]
-        self._omax = v.omega_max_rad_s
         self._osq_max = v.omega_max_rad_s ** 2
         self.saturated = False
 

@@ -27,7 +27,8 @@ from quadrotor.state import VehicleState
 from autopilot.control.limits import ReferenceLimits
 from autopilot.control.motor_lag import MotorLagCompensator
 from autopilot.control.prefilter import DiscretePrefilter
-from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory, wrap_pi
+from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory
+from quadrotor.frames import wrap_pi
 from autopilot.control.state import design_state_from_vehicle_state, design_state_values, scheduling_values
 from autopilot.lpv.model import IPSI, N_AUG, N_X, PREFILTER_POLE_RAD_S
 from quadrotor.airframe import VehicleParams
@@ -104,11 +105,6 @@ class LpvController:
         self.steps = 0
 
     # -- protocol -------------------------------------------------------------------------------
-    def set_trajectory(self, trajectory: Trajectory | None, t0_us: int | None = None) -> None:
-        """Follow an analytic r(t) from now on (None: back to setpoints)."""
-        self.trajectory = trajectory
-        self.t0_us = t0_us
-
     def reset(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> None:
         x = design_state_from_vehicle_state(state)
         if not np.all(np.isfinite(x)):

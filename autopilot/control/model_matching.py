@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from autopilot.control.lpv_controller import LpvController, reference_model_acceleration, reference_model_pd_gains
-from autopilot.control.reference import wrap_pi
+from quadrotor.frames import wrap_pi
 from autopilot.lpv.model import N_X
 
 

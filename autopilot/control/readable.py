@@ -12,7 +12,7 @@ import numpy as np
 
 from autopilot.control.feedback_feedforward import FeedbackFeedforward
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
-from autopilot.control.reference import wrap_pi
+from quadrotor.frames import wrap_pi
 from autopilot.lpv.model import IPSI, scheduling_vector
 from quadrotor.state import VehicleState
 

@@ -25,11 +25,11 @@ import numpy as np
 from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.control.limits import ReferenceLimits
 from quadrotor import frames
+from quadrotor.frames import wrap_pi
 
 CH_Z, CH_PHI, CH_THETA, CH_PSI = range(4)
 N_CH = 4
 N_ORDERS = 5
-TWO_PI = 2.0 * math.pi
 
 
 class Trajectory(Protocol):
@@ -37,10 +37,6 @@ class Trajectory(Protocol):
 
     def derivatives(self, t_s: float) -> np.ndarray:
         """(4, 5) array: row = channel (z, phi, theta, psi), column = derivative order 0..4."""
-
-
-def wrap_pi(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % TWO_PI - math.pi
 
 
 class ReferenceGenerator:

@@ -36,7 +36,6 @@ N_RHO = 8
 PREFILTER_POLE_RAD_S = 100.0
 
 RHO_NAMES = ("omega1", "omega2", "omega3", "omega4", "cphi_ctheta", "phi_dot", "theta_dot", "psi_dot")
-STATE_NAMES = ("z_dot", "z", "phi_dot", "phi", "theta_dot", "theta", "psi_dot", "psi")
 
 B_AUG = np.vstack([np.zeros((N_X, N_U)), PREFILTER_POLE_RAD_S * np.eye(N_U)])
 B_AUG.setflags(write=False)

@@ -31,7 +31,6 @@ class LinkCounters:
     bytes_in: int = 0
     bad_frames: int = 0  # CRC errors, bad prefixes, truncated frames, unknown ids
     send_errors: int = 0
-    datagrams_dropped: int = 0  # left in the socket because of the per-poll bound (estimate)
 
 
 class Transport:

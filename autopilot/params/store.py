@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
-from autopilot.params.table import BY_NAME, PARAMS, ParamGroup, ParamSpec
+from autopilot.params.table import BY_NAME, PARAMS, ParamSpec
 from px4.wire import ParamType
 
 log = logging.getLogger(__name__)
@@ -68,9 +68,6 @@ class ParamStore:
 
     def __getitem__(self, name: str) -> float:
         return self._values[name]
-
-    def get_int(self, name: str) -> int:
-        return int(self._values[name])
 
     def as_dict(self) -> dict[str, float]:
         return dict(self._values)
@@ -155,10 +152,6 @@ class ParamStore:
             self._values[name] = value
         for w in self.load_warnings:
             log.warning(w)
-
-
-def design_groups() -> frozenset[str]:
-    return frozenset(p.name for p in PARAMS if p.group is ParamGroup.DESIGN)
 
 
 __all__ = ["ParamStore", "SetOutcome", "SetResult", "BY_NAME"]

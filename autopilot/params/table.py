@@ -107,8 +107,3 @@ PARAMS: tuple[ParamSpec, ...] = (
 BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
 if len(BY_NAME) != len(PARAMS):  # pragma: no cover - a table error, caught at import
     raise ValueError("duplicate parameter names in PARAMS")
-INDEX: dict[str, int] = {p.name: i for i, p in enumerate(PARAMS)}
-
-
-def spec(name: str) -> ParamSpec:
-    return BY_NAME[name]

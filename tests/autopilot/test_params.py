@@ -49,7 +49,7 @@ def test_values_persist_atomically_and_reload(tmp_path):
     assert json.loads(path.read_text())["MIS_TAKEOFF_ALT"] == 4.0
     assert [p.name for p in path.parent.iterdir()] == ["p.json"]  # no temp file left behind
     again = ParamStore(path)
-    assert again["MIS_TAKEOFF_ALT"] == 4.0 and again.get_int("LPV_SCHEME") == 3
+    assert again["MIS_TAKEOFF_ALT"] == 4.0 and again["LPV_SCHEME"] == 3
 
 
 def test_bad_file_contents_fall_back_to_defaults(tmp_path):

@@ -186,6 +186,7 @@ LPV_DEBUG_LAYOUT: tuple[str, ...] = (
     "rotor 1 command [rad/s]", "rotor 2 command [rad/s]", "rotor 3 command [rad/s]", "rotor 4 command [rad/s]",
     *(f"x_ref[{i}]" for i in range(12)),
     "bad frames received", "rejected or sanitised inputs",
+    "deadline slots skipped by overruns (real time)",
 )
 
 
@@ -193,7 +194,7 @@ def debug_float_array(f: TelemetryFrame) -> list:
     L = f.loop
     data = [*f.rho, float(f.rho_outside_box), f.rho_outside_fraction, L.rate_hz, L.period_jitter_max_us,
             float(L.overruns), L.compute_mean_us, L.compute_max_us, float(L.steps), *f.rotor_cmd_rad_s,
-            *f.x_ref, float(f.bad_frames), float(f.rejected_inputs)]
+            *f.x_ref, float(f.bad_frames), float(f.rejected_inputs), float(L.missed_slots)]
     assert len(data) == len(LPV_DEBUG_LAYOUT)
     data = [float(x) if math.isfinite(x) else 0.0 for x in data] + [0.0] * (58 - len(data))
     return [mavlink.MAVLink_debug_float_array_message(f.time_us, b"LPV", LPV_DEBUG_ARRAY_ID, data)]

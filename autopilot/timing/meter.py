@@ -23,7 +23,7 @@ class LoopStats:
     steps: int = 0
     rate_hz: float = 0.0  # measured over the last window, vehicle time
     period_jitter_max_us: float = 0.0
-    overruns: int = 0
+    overruns: int = 0  # deadline overrun events (real time; one per overrun however long)
     compute_mean_us: float = 0.0
     compute_max_us: float = 0.0
     load_permille: int = 0
@@ -31,6 +31,7 @@ class LoopStats:
     period_p50_us: float = 0.0
     jitter_p99_us: float = 0.0
     compute_p99_us: float = 0.0
+    missed_slots: int = 0  # slots skipped by overruns (real time): steps + missed_slots = slots elapsed
 
 
 class LoopMeter:
@@ -55,6 +56,7 @@ class LoopMeter:
         self.compute_max_us = 0.0
         self.compute_n = 0
         self._overruns = 0
+        self._missed_slots = 0
         self._published: TimingSummary | None = None
 
     def set_period_us(self, period_us: float) -> None:
@@ -79,18 +81,21 @@ class LoopMeter:
             t_ns = t_us * 1000
             self.window.record(t_ns, t_ns, t_ns + int(compute_us * 1000), False)
 
-    def publish(self, overruns: int, summary: TimingSummary | None = None) -> None:
-        """The scheduler's figures: deadline overruns so far and (when refreshed) its window summary."""
+    def publish(self, overruns: int, missed_slots: int, summary: TimingSummary | None = None) -> None:
+        """The scheduler's figures: deadline overruns and skipped slots so far, and (when refreshed)
+        its window summary."""
         self._overruns = int(overruns)
+        self._missed_slots = int(missed_slots)
         if summary is not None:
             self._published = summary
 
     def stats(self) -> LoopStats:
         mean = self.compute_sum_us / self.compute_n if self.compute_n else 0.0
         load = int(1000 * mean / self.period_us) if self.period_us > 0 else 0
-        s = LoopStats(self.steps, self.rate_hz, self.jitter_max_us, self._overruns, mean, self.compute_max_us, load)
+        s = LoopStats(self.steps, self.rate_hz, self.jitter_max_us, self._overruns, mean, self.compute_max_us, load,
+                      missed_slots=self._missed_slots)
         t = self._published
         if t is None:
             return s
         return LoopStats(s.steps, s.rate_hz, t.jitter_max_us, s.overruns, s.compute_mean_us, s.compute_max_us,
-                         s.load_permille, t.period_p50_us, t.jitter_p99_us, t.compute_p99_us)
+                         s.load_permille, t.period_p50_us, t.jitter_p99_us, t.compute_p99_us, s.missed_slots)

@@ -145,7 +145,7 @@ def run_realtime(vehicle, meter: LoopMeter, args: argparse.Namespace, max_wall_s
         t1 = now()
         service_cost.update(t1 - t)
         t = t1
-        meter.publish(loop.plan.overruns)
+        meter.publish(loop.plan.overruns, loop.plan.missed_slots)
         rate = params["LPV_RATE_HZ"]
         loop.set_period(int(round(1e9 / rate)))
         if gc_cost.fits(t, guard_ns) and gc_policy.collect_if_due():
@@ -153,7 +153,7 @@ def run_realtime(vehicle, meter: LoopMeter, args: argparse.Namespace, max_wall_s
             gc_cost.update(t1 - t)
             t = t1
         if t >= next_stats[0] and stats_cost.fits(t, guard_ns):
-            meter.publish(loop.plan.overruns, loop.summary())
+            meter.publish(loop.plan.overruns, loop.plan.missed_slots, loop.summary())
             t1 = now()
             stats_cost.update(t1 - t)
             next_stats[0] = t1 + STATS_REFRESH_NS

@@ -12,7 +12,7 @@ from tests.autopilot.conftest import Autopilot, Gcs
 pytestmark = pytest.mark.process
 
 STEPS = LPV_DEBUG_LAYOUT.index("control steps")
-OVERRUNS = LPV_DEBUG_LAYOUT.index("deadline overruns (real time)")
+MISSED = LPV_DEBUG_LAYOUT.index("deadline slots skipped by overruns (real time)")
 
 
 def test_realtime_loop_keeps_absolute_deadlines(tmp_path, gcs_port):
@@ -25,9 +25,12 @@ def test_realtime_loop_keeps_absolute_deadlines(tmp_path, gcs_port):
         msgs = gcs.collect(2.5, "DEBUG_FLOAT_ARRAY")
         assert len(msgs) >= 10
         a, b = msgs[0], msgs[-1]
-        ticks = (b.data[STEPS] - a.data[STEPS]) + (b.data[OVERRUNS] - a.data[OVERRUNS])
+        slots = (b.data[STEPS] - a.data[STEPS]) + (b.data[MISSED] - a.data[MISSED])
         expected = (b.time_usec - a.time_usec) * 250e-6
-        assert abs(ticks - expected) <= 2  # every deadline either served or counted as overrun
+        # every slot either served or skipped by an overrun (one overrun may skip many slots on a
+        # loaded machine; the skipped ones are counted); the figures are published once per slack,
+        # so the two ends may be a slot or two apart
+        assert abs(slots - expected) <= 3, (slots, expected)
     finally:
         gcs.close()
         ap.stop()

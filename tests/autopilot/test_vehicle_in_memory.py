@@ -64,3 +64,21 @@ def test_corrupt_and_non_finite_plant_data_is_counted_and_still_answered():
     in_flight = sum(m.get_type() == "HIL_SENSOR" for d in f.plant_transport.inbox for m in parser.parse_buffer(d))
     assert n == 5 and len(f.actuators) == f.sensors_sent + 1 - in_flight  # the injected sample was answered too
     assert f.vehicle.faults.counts[InputFault.BAD_FRAME] >= 1
+
+
+def _scripted_flight(sitl_args):
+    f = InMemoryFlight(sitl_args, params={"MIS_TAKEOFF_ALT": 4.0})
+    f.step(20)
+    f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    f.command(mavlink.MAV_CMD_NAV_TAKEOFF, *NAN7)
+    f.step(250 * 5)
+    return [bytes(m.get_payload()) for m in f.actuators], f.plant.truth().pos_ned_m.tolist()
+
+
+def test_lockstep_is_deterministic_to_the_bit():
+    """Vehicle time is sensor time and nothing reads the wall clock on the control path: the same
+    flight twice gives the same rotor commands, byte for byte (with noise and wind: seeded)."""
+    args = ["--noise", "realistic", "--wind", "3,1,0", "--gust-std", "1"]
+    first, second = _scripted_flight(args), _scripted_flight(args)
+    assert len(first[0]) > 1000 and first == second
+    assert _scripted_flight(args + ["--seed", "1"])[0] != first[0]  # and the seed matters

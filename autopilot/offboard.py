@@ -3,6 +3,8 @@
 Parses with the limits of the moment (LPV_TILT_MAX, LPV_YAWR_MAX, MPC_Z_VEL_MAX_UP/DN,
 LPV_ALT_MAX), counts rejected and sanitised setpoints, and tells the commander that a setpoint
 arrived (the offboard timeout). The parsing itself is pure (`autopilot.mavlink.setpoints`).
+With LPV_OFB_TRAJ = 1 every accepted setpoint is also a sample of a smooth trajectory at the
+vehicle time its `time_boot_ms` gives (`autopilot.offboard_trajectory`).
 Implements `autopilot.mavlink.context.OffboardInput`.
 """
 from __future__ import annotations
@@ -12,8 +14,9 @@ from typing import Callable, Mapping
 
 from autopilot.commander.commander import Commander
 from autopilot.mavlink.faults import FaultCounter, InputFault
-from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, ParseResult, parse_attitude_target,
-                                         parse_position_target)
+from autopilot.mavlink.setpoints import (POS_IGNORE_Z, OffboardLimits, OffboardSetpoint, ParseResult,
+                                         parse_attitude_target, parse_position_target)
+from autopilot.offboard_trajectory import OffboardTrajectory
 
 
 def offboard_limits(p: Mapping[str, float]) -> OffboardLimits:
@@ -30,17 +33,43 @@ class OffboardIntake:
         self._now_us = now_us
         self.setpoint = OffboardSetpoint()
         self.attitude_mask = 0  # the type_mask of the last SET_ATTITUDE_TARGET (echoed in ATTITUDE_TARGET)
+        self.trajectory = OffboardTrajectory()
+        self._last_sample_us: int | None = None
+
+    def trajectory_mode(self) -> bool:
+        return int(self._params["LPV_OFB_TRAJ"]) == 1
 
     def attitude_target(self, q: tuple[float, ...], body_rates: tuple[float, float, float], thrust: float,
-                        type_mask: int) -> None:
+                        type_mask: int, time_boot_ms: int = 0) -> None:
         res = parse_attitude_target(self.setpoint, q, body_rates, thrust, type_mask, offboard_limits(self._params))
         if self._take(res):
             self.attitude_mask = type_mask
+            if self.trajectory_mode() and not type_mask & 128:
+                sp = self.setpoint
+                self.trajectory.add_attitude(self._sample_time_us(time_boot_ms), sp.phi_rad, sp.theta_rad,
+                                             sp.psi_rad, sp.body_rate_ff_rad_s)
 
-    def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float) -> None:
+    def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float,
+                        time_boot_ms: int = 0) -> None:
         res = parse_position_target(self.setpoint, self._now_us(), frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad,
                                     offboard_limits(self._params))
-        self._take(res)
+        if self._take(res) and self.trajectory_mode() and not type_mask & POS_IGNORE_Z:
+            sp = self.setpoint
+            self.trajectory.add_altitude(self._sample_time_us(time_boot_ms), sp.altitude_m, sp.altitude_rate_ff_m_s)
+
+    def _sample_time_us(self, time_boot_ms: int) -> int:
+        """The vehicle time a trajectory sample is for: its `time_boot_ms` when that is within
+        COM_OF_LOSS_T of vehicle time, else its arrival. A gap longer than COM_OF_LOSS_T since the
+        previous sample starts a new trajectory (the old samples are dropped)."""
+        now = self._now_us()
+        window = int(self._params["COM_OF_LOSS_T"] * 1e6)
+        t = int(time_boot_ms) * 1000
+        if abs(t - now) > window:
+            t = now
+        if self._last_sample_us is not None and abs(t - self._last_sample_us) > window:
+            self.trajectory.clear()
+        self._last_sample_us = t
+        return t
 
     def _take(self, res: ParseResult) -> bool:
         if res.setpoint is None:

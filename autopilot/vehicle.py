@@ -166,9 +166,10 @@ class Vehicle:
         self.observe(now)
         t0 = time.perf_counter_ns()
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
+        trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
         self.control.run(now, self.state(), self.commander.armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
-                                                  offboard_timeout_us),
+                                                  offboard_timeout_us, trajectory),
                          self.commander.mode.name)
         self.meter.record(now, (time.perf_counter_ns() - t0) / 1000.0)
         if self.plant is not None:

@@ -10,7 +10,9 @@ Euler-rate feed-forward) for its duration, lands and waits for the disarm. Setpo
 on vehicle time from the telemetry timestamps, so the flight is the same at any lockstep speed.
 Metrics (thesis.metrics), the table and `--json` (same keys as `lpv-thesis --json`) and, with
 `--out`, a PNG (thesis.figures) and the telemetry CSV. Parameters the flight changes
-(LPV_SCHEME, LPV_TILT_MAX) are restored afterwards.
+(LPV_SCHEME, LPV_TILT_MAX, LPV_OFB_TRAJ) are restored afterwards. By default the scenario goes out as
+trajectory samples stamped with the vehicle time they are for (`--lookahead` ahead; the vehicle
+interpolates them, docs/mavlink.md "Offboard trajectories"); `--hold` streams PX4-style setpoints.
 """
 from __future__ import annotations
 
@@ -49,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--settle", type=float, default=5.0, help="seconds at the initial attitude before t = 0")
     p.add_argument("--rate-hz", type=float, default=50.0, help="setpoint rate [Hz of vehicle time]")
     p.add_argument("--no-feedforward", action="store_true", help="send attitude only (no body-rate feed-forward)")
+    p.add_argument("--hold", action="store_true",
+                   help="PX4 semantics: each setpoint holds until the next (default: stream the scenario as "
+                        "trajectory samples stamped with their vehicle time, LPV_OFB_TRAJ = 1)")
+    p.add_argument("--lookahead", type=float, default=0.1,
+                   help="trajectory samples are sent this long before their time [s of vehicle time]")
     p.add_argument("--model", default="rigid", help="plant model the stack runs (label in the report)")
     p.add_argument("--json", action="store_true", help="print one JSON object (keys of lpv-thesis --json)")
     p.add_argument("--out", type=Path, help="write the figure (PNG) and the telemetry CSV here")
@@ -96,8 +103,9 @@ def fly(args, scenario) -> tuple:
             [i * 0.01 for i in range(int(scenario.duration_s * 100))])[:, :2].ravel()))
         need_tilt = max(need_tilt, abs(math.degrees(scenario.initial.phi_rad)),
                         abs(math.degrees(scenario.initial.theta_rad)))
-        restore = {"LPV_SCHEME": vehicle.get_param("LPV_SCHEME"), "LPV_TILT_MAX": vehicle.get_param("LPV_TILT_MAX")}
+        restore = {name: vehicle.get_param(name) for name in ("LPV_SCHEME", "LPV_TILT_MAX", "LPV_OFB_TRAJ")}
         vehicle.set_param("LPV_SCHEME", args.scheme)
+        vehicle.set_param("LPV_OFB_TRAJ", 0 if args.hold else 1)
         tilt = min(TILT_MAX_PARAM_DEG, max(restore["LPV_TILT_MAX"], math.ceil(need_tilt + 5.0)))
         vehicle.set_param("LPV_TILT_MAX", tilt)
         for name, hz in STREAMS_HZ.items():
@@ -108,8 +116,9 @@ def fly(args, scenario) -> tuple:
             with flying(vehicle, altitude_m=scenario.initial.altitude_m):
                 _log(f"took off to {scenario.initial.altitude_m:g} m at vehicle time {vehicle.vehicle_time_s:.2f} s")
                 t0 = [math.inf]
-                streamer = SetpointStreamer(vehicle, scenario_setpoints(scenario, t0),
-                                            rate_hz=args.rate_hz, feedforward=not args.no_feedforward)
+                streamer = SetpointStreamer(vehicle, scenario_setpoints(scenario, t0), rate_hz=args.rate_hz,
+                                            lookahead_s=0.0 if args.hold else args.lookahead,
+                                            feedforward=not args.no_feedforward)
 
                 def hooks(msg):
                     streamer.on_message(msg)

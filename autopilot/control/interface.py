@@ -21,6 +21,12 @@ class AttitudeAltitudeSetpoint:
     feed-forward, 0 for a fixed altitude); when `altitude_m` is None, `climb_rate_m_s` (up) is
     integrated into an altitude target by the reference generator. `body_rate_ff_rad_s` is an optional
     feed-forward of body rates (SET_ATTITUDE_TARGET), None when masked.
+
+    `attitude_reference` (rows phi, theta, psi) and `altitude_reference` (altitude up), when given,
+    are the reference's value and its first four time derivatives at this instant (a sample of a
+    smooth trajectory, e.g. an offboard trajectory stream, `autopilot.offboard_trajectory`): the
+    reference generator then follows them as it follows an analytic r(t), and the plain fields of
+    that channel are only for display.
     """
 
     phi_rad: float = 0.0
@@ -29,6 +35,8 @@ class AttitudeAltitudeSetpoint:
     altitude_m: float | None = None
     climb_rate_m_s: float = 0.0
     body_rate_ff_rad_s: tuple[float, float, float] | None = None
+    attitude_reference: tuple[tuple[float, ...], ...] | None = None
+    altitude_reference: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True, slots=True)

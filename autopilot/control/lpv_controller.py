@@ -236,6 +236,10 @@ def _setpoint_finite(sp: AttitudeAltitudeSetpoint) -> bool:
         vals.append(sp.altitude_m)
     if sp.body_rate_ff_rad_s is not None:
         vals.extend(sp.body_rate_ff_rad_s)
+    if sp.attitude_reference is not None:
+        vals.extend(v for row in sp.attitude_reference for v in row)
+    if sp.altitude_reference is not None:
+        vals.extend(sp.altitude_reference)
     try:
         return all(math.isfinite(float(v)) for v in vals)
     except (TypeError, ValueError):

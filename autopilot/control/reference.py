@@ -153,7 +153,10 @@ class SetpointTarget:
         t = self.target
         t[:] = 0.0
         vmax = self.limits.max_climb_rate_m_s
-        if sp.altitude_m is not None:
+        if sp.altitude_reference is not None:
+            t[CH_Z] = sp.altitude_reference
+            self.altitude_m = float(sp.altitude_reference[0])
+        elif sp.altitude_m is not None:
             self.altitude_m = float(sp.altitude_m)
             rate = float(sp.climb_rate_m_s)  # the altitude's own rate (feed-forward), 0 if fixed
             t[CH_Z, 1] = max(-vmax, min(vmax, rate)) if math.isfinite(rate) else 0.0
@@ -162,6 +165,10 @@ class SetpointTarget:
             self.altitude_m += climb * self.dt_s
             t[CH_Z, 1] = climb
         t[CH_Z, 0] = self.altitude_m
+        if sp.attitude_reference is not None:
+            t[CH_PHI:] = sp.attitude_reference
+            t[CH_PSI, 0] = wrap_pi(t[CH_PSI, 0])
+            return t
         t[CH_PHI, 0] = sp.phi_rad
         t[CH_THETA, 0] = sp.theta_rad
         t[CH_PSI, 0] = wrap_pi(sp.psi_rad)

@@ -52,10 +52,11 @@ class OffboardInput(Protocol):
     """Where offboard setpoints go (implemented by `autopilot.offboard.OffboardIntake`)."""
 
     def attitude_target(self, q: tuple[float, ...], body_rates: tuple[float, float, float], thrust: float,
-                        type_mask: int) -> None:
+                        type_mask: int, time_boot_ms: int = 0) -> None:
         """SET_ATTITUDE_TARGET fields."""
 
-    def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float) -> None:
+    def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float,
+                        time_boot_ms: int = 0) -> None:
         """SET_POSITION_TARGET_LOCAL_NED fields (the vertical ones and yaw)."""
 
 

@@ -39,12 +39,12 @@ def on_set_mode(ctx: HandlerContext, link: "Link", msg) -> None:
 
 def on_set_attitude_target(ctx: HandlerContext, link: "Link", msg) -> None:
     ctx.offboard.attitude_target(tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
-                                 float(msg.thrust), int(msg.type_mask))
+                                 float(msg.thrust), int(msg.type_mask), int(msg.time_boot_ms))
 
 
 def on_set_position_target_local_ned(ctx: HandlerContext, link: "Link", msg) -> None:
     ctx.offboard.position_target(int(msg.coordinate_frame), int(msg.type_mask), float(msg.z), float(msg.vz),
-                                 float(msg.yaw))
+                                 float(msg.yaw), int(msg.time_boot_ms))
 
 
 def on_timesync(ctx: HandlerContext, link: "Link", msg) -> None:

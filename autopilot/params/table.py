@@ -95,6 +95,10 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MIS_TAKEOFF_ALT", _F, 2.5, 0.3, 100.0, "m", "Takeoff altitude above home"),
     ParamSpec("COM_OF_LOSS_T", _F, 1.0, 0.1, 60.0, "s", "Offboard setpoint timeout (entry and loss)"),
     ParamSpec("COM_OBL_ACT", _I, 0, 0, 1, "", "Action on offboard loss", _R, ((0, "land"), (1, "hold"))),
+    ParamSpec("LPV_OFB_TRAJ", _I, 0, 0, 1, "",
+              "Offboard setpoints are samples of a smooth trajectory: time_boot_ms is the vehicle time each "
+              "is for; the vehicle interpolates value, rate and their derivatives (docs/mavlink.md)", _R,
+              ((0, "hold each setpoint (PX4)"), (1, "trajectory samples"))),
     ParamSpec("COM_DISARM_LAND", _F, 2.0, 0.0, 20.0, "s", "Disarm this long after touchdown (0: at once)"),
     ParamSpec("COM_DISARM_PRFLT", _F, 10.0, 0.0, 60.0, "s",
               "Disarm when armed this long without taking off (0: never)"),

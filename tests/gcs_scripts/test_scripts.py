@@ -117,3 +117,23 @@ def test_fly_scenario_flies_the_same_at_real_time_and_full_speed(tmp_path, speed
     assert res.returncode == 0, res.stderr[-3000:]
     report = json.loads(res.stdout.strip().splitlines()[-1])
     assert report["rms_err"]["worst"] < 2.0 and report["max_abs_err"]["worst"] < 15.0
+
+
+def test_fly_scenario_as_a_trajectory_stream_is_as_accurate_as_the_in_process_run(stack):
+    """Scenario 1 streamed as trajectory samples stamped with their vehicle time (the default;
+    LPV_OFB_TRAJ = 1): the vehicle reconstructs r(t) and its derivatives between samples, so over
+    MAVLink it tracks within 2x of the in-process run with the analytic reference (docs/mavlink.md,
+    "Offboard trajectories"). The PX4-style hold stream is ~10x worse on the same flight."""
+    from autopilot.lpv.design import load_or_synthesize
+    from quadrotor.airframe import BRESCIANI
+    from thesis.run import run_scenario
+    from thesis.scenario import thesis_scenario
+
+    res = run_script("fly_scenario.py", "--url", stack.offboard_url, "--scenario", "1", "--json", timeout_s=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    sitl = json.loads(res.stdout.strip().splitlines()[-1])
+    local = run_scenario(thesis_scenario(1), 1, load_or_synthesize(BRESCIANI)).metrics
+    angle_local = max(local.channels[c].rms_err for c in ("phi", "theta", "psi"))
+    angle_sitl = max(sitl["rms_err"][c] for c in ("phi", "theta", "psi"))
+    assert angle_sitl <= 2.0 * math.degrees(angle_local), (angle_sitl, math.degrees(angle_local))
+    assert sitl["rms_err"]["z"] <= 2.0 * local.channels["z"].rms_err, (sitl["rms_err"]["z"], local.channels["z"].rms_err)

@@ -71,11 +71,11 @@ class FakeOffboard:
     def __init__(self) -> None:
         self.calls: list[tuple] = []
 
-    def attitude_target(self, q, body_rates, thrust, type_mask) -> None:
-        self.calls.append(("attitude", tuple(q), tuple(body_rates), thrust, type_mask))
+    def attitude_target(self, q, body_rates, thrust, type_mask, time_boot_ms=0) -> None:
+        self.calls.append(("attitude", tuple(q), tuple(body_rates), thrust, type_mask, time_boot_ms))
 
-    def position_target(self, frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad) -> None:
-        self.calls.append(("position", frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad))
+    def position_target(self, frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad, time_boot_ms=0) -> None:
+        self.calls.append(("position", frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad, time_boot_ms))
 
 
 class Clock:

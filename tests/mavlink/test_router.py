@@ -58,7 +58,7 @@ def test_setpoint_messages_reach_the_offboard_input_as_typed_fields():
     router.route(env.ctx, link, wire(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 7, q, 0.1, 0.2, 0.3, 0.6)))
     router.route(env.ctx, link, wire(mavlink.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, 1, 1499, 0, 0, -3.0, 0, 0, -0.5, 0, 0, 0, 0.7, 0)))
-    (kind, q_got, rates, thrust, mask), pos = env.offboard.calls
+    (kind, q_got, rates, thrust, mask, _), pos = env.offboard.calls
     assert kind == "attitude" and mask == 7 and abs(thrust - 0.6) < 1e-6 and rates == pytest.approx((0.1, 0.2, 0.3))
     assert q_got == tuple(float(v) for v in wire(mavlink.MAVLink_set_attitude_target_message(
         0, 1, 1, 7, q, 0, 0, 0, 0)).q)

@@ -86,6 +86,7 @@ class Vehicle:
         self.plant = (PlantLink(plant_link, config.lockstep, self.clock, wall_us, self.flight.estimator, self.faults)
                       if plant_link is not None else None)
         self._plant_heartbeat = StreamScheduler(LinkMode.PLANT)
+        self._step_time_us = 0
         self.handler_context = HandlerContext(config.sysid, config.compid, self.now_us, self.commander, params,
                                               self.faults, self.gcs, self.offboard, self.origin)
         self.gcs.add_notice_source(lambda: ((n.severity, n.text) for n in self.commander.drain_notices()))
@@ -162,7 +163,14 @@ class Vehicle:
 
     def control_step(self) -> None:
         """One control period: commander, setpoint, controller, HIL_ACTUATOR_CONTROLS."""
+        self.compute_step()
+        self.send_step()
+
+    def compute_step(self) -> None:
+        """The control period's work up to the rotor commands (the real-time loop sends them at a
+        fixed offset after the release, `send_step`)."""
         now = self.now_us()
+        self._step_time_us = now
         self.observe(now)
         t0 = time.perf_counter_ns()
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
@@ -172,8 +180,11 @@ class Vehicle:
                                                   offboard_timeout_us, trajectory),
                          self.commander.mode.name)
         self.meter.record(now, (time.perf_counter_ns() - t0) / 1000.0)
+
+    def send_step(self) -> None:
+        """HIL_ACTUATOR_CONTROLS with the commands of the last `compute_step`."""
         if self.plant is not None:
-            self.plant.send_actuators(self.control.controls, self.commander.armed, now)
+            self.plant.send_actuators(self.control.controls, self.commander.armed, self._step_time_us)
 
     def service(self) -> None:
         """Streams, queued parameters, design jobs, notices; bounded work per call."""

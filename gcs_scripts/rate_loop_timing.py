@@ -1,7 +1,7 @@
 """Measure the autopilot's control-loop cadence from outside and compare it with its own stats.
 
     python -m gcs_scripts.rate_loop_timing [--rate 250] [--duration 10] [--lockstep] [--json]
-                                           [--rt-priority 50] [--cpu -1] [--no-fly]
+                                           [--rt-priority 50] [--cpu -1] [--no-fly] [--baseline]
 
 Starts the stack itself (`lpv-sitl` + `lpv-autopilot`, two processes on loopback, random ports),
 arms and takes off through the GCS link (`gcs_scripts.common`), measures for `--duration`
@@ -15,8 +15,14 @@ come from those arrival times. The inside figures are the autopilot's `TIMING` e
 real-time factor is vehicle time over wall time of the GCS telemetry (ATTITUDE.time_boot_ms
 against arrival), and the loop period is exact in vehicle time by construction.
 
+With `--baseline` (real time), a bare deadline loop (`python -m autopilot.timing.baseline`: the same
+scheduler sending one datagram per slot, same rate, duration and real-time requests) runs first and
+is measured the same way: the machine's floor, reported as baseline_jitter_p99_us,
+baseline_jitter_max_us and baseline_overruns beside the autopilot's figures (docs/timing.md).
+
 JSON keys: rate_hz, period_p50_us, jitter_p99_us, jitter_max_us (outside, |period - nominal|),
-overruns, compute_p99_us (inside), realtime_factor (lockstep), plus "inside"/"outside" details.
+overruns, compute_p99_us (inside), realtime_factor (lockstep), plus "inside"/"outside" details, and
+with --baseline the baseline_* keys and "baseline" details.
 """
 from __future__ import annotations
 
@@ -161,6 +167,60 @@ class WireTap:
         self.back.close()
 
 
+class Receiver:
+    """A UDP socket that records the kernel arrival time [ns] of every datagram (the baseline's)."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        self.port = self.sock.getsockname()[1]
+        self.arrivals_ns: list[int] = []
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        anc = socket.CMSG_SPACE(16)
+        end = time.monotonic() + 24 * 3600
+        while not self._stop and time.monotonic() < end:
+            r, _, _ = select.select([self.sock], [], [], 0.1)
+            for _ in range(64 if r else 0):
+                try:
+                    _, ancdata, _, _ = self.sock.recvmsg(256, anc, socket.MSG_DONTWAIT)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    continue
+                for level, kind, blob in ancdata:
+                    if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(blob) >= 16:
+                        sec, nsec = struct.unpack("qq", blob[:16])
+                        self.arrivals_ns.append(sec * 1_000_000_000 + nsec)
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=2)
+        self.sock.close()
+
+
+def measure_baseline(args) -> dict:
+    """The bare deadline loop at the same rate, duration and real-time requests, measured on the wire."""
+    nominal_us = 1e6 / args.rate
+    rx = Receiver()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "autopilot.timing.baseline", "--rate", str(args.rate),
+                               "--duration", str(args.duration), "--to", f"127.0.0.1:{rx.port}",
+                               "--rt-priority", str(args.rt_priority), "--cpu", str(args.cpu)],
+                              cwd=REPO, capture_output=True, text=True, timeout=args.duration + 60)
+        time.sleep(0.2)
+    finally:
+        rx.close()
+    inside = parse_timing(proc.stdout.splitlines())
+    outside = cadence(np.array(rx.arrivals_ns, dtype=np.int64), nominal_us)
+    return {"outside": outside, "inside": inside, "jitter_p99_us": outside.get("jitter_p99_us", 0.0),
+            "jitter_max_us": outside.get("jitter_max_us", 0.0), "overruns": inside.get("overruns", -1)}
+
+
 def cadence(times_ns: np.ndarray, nominal_us: float) -> dict:
     if len(times_ns) < 3:
         return {"samples": int(len(times_ns))}
@@ -269,6 +329,10 @@ def table(r: dict) -> str:
              ("missed_slots", "-", f(i, "missed_slots")), ("samples/steps", f(o, "samples"), f(i, "steps"))]
     if r["mode"] == "lockstep":
         rows.append(("realtime_factor", f(o, "realtime_factor"), "-"))
+    if "baseline" in r:
+        rows += [("baseline_jitter_p99_us", f(r, "baseline_jitter_p99_us"), "-"),
+                 ("baseline_jitter_max_us", f(r, "baseline_jitter_max_us"), "-"),
+                 ("baseline_overruns", "-", f(r, "baseline_overruns"))]
     w = [max(len(row[c]) for row in rows) for c in range(3)]
     head = f"{r['mode']} {r['nominal_rate_hz']} Hz, {r['duration_s']} s, armed={r['armed']}; {r['machine']}"
     return head + "\n" + "\n".join(f"{a:<{w[0]}}  {b:>{w[1]}}  {c:>{w[2]}}" for a, b, c in rows)
@@ -285,6 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cpu", type=int, default=-1, help="pin the autopilot to this CPU (-1: no)")
     p.add_argument("--altitude", type=float, default=2.0, help="takeoff altitude [m]")
     p.add_argument("--fly", action=argparse.BooleanOptionalAction, default=True, help="arm and hover while measuring")
+    p.add_argument("--baseline", action="store_true",
+                   help="first measure a bare deadline loop at the same rate and duration (real time only)")
     return p
 
 
@@ -293,7 +359,11 @@ def main(argv: list[str] | None = None) -> int:
     if not (50 <= args.rate <= 1000) or not (0 < args.duration <= 3600):
         print("rate must be 50..1000 Hz and duration 0..3600 s", file=sys.stderr)
         return 2
+    base = measure_baseline(args) if args.baseline and not args.lockstep else None
     r = measure(args)
+    if base is not None:
+        r.update(baseline=base, baseline_jitter_p99_us=base["jitter_p99_us"], baseline_jitter_max_us=base["jitter_max_us"],
+                 baseline_overruns=base["overruns"])
     print(json.dumps(r) if args.json else table(r))
     return 0
 

@@ -5,7 +5,9 @@ deterministically.
 Per slot: `slack(guard_ns)` runs the shell's background work (input, telemetry, GC) and must
 return by `guard_ns = deadline - spin_ns`; between slack calls the loop blocks in
 `clock.wait_ns` (the shell's select on its sockets) until the guard; then it spins to the
-deadline, calls `step()`, and records the timing. Overruns: see `deadline.DeadlinePlan`.
+deadline, calls `step()`, and records the timing. A step may return the time [ns] its work ended
+(before a deliberate wait, e.g. to send at a fixed offset): compute time is measured to it, while
+overruns are judged on when the step returned. Overruns: see `deadline.DeadlinePlan`.
 """
 from __future__ import annotations
 
@@ -76,10 +78,11 @@ class RateLoop:
                     break
             deadline = plan.next_deadline_ns  # slack may have changed the rate
             start = spin_until(deadline)
-            step()
+            work_end = step()
             finish = now()
             missed_before = plan.missed_slots
             overrun = complete(deadline, start, finish)
-            record(deadline, start, finish, overrun, plan.missed_slots - missed_before)
+            record(deadline, start, work_end if isinstance(work_end, int) else finish, overrun,
+                   plan.missed_slots - missed_before)
             served += 1
         return self.summary()

@@ -34,6 +34,7 @@ STATS_REFRESH_NS = 1_000_000_000
 COST_DECAY = 0.999  # per run: a cost estimate forgets a one-off spike within a few seconds
 SKIP_DECAY = 0.9  # per slot in which a task did not fit: it is tried again soon
 MAX_SERVICE_GAP_NS = 20_000_000  # GCS input and streams run at least every 20 ms, fitting or not
+SEND_MARGIN_NS = 50_000  # the send offset: the decaying maximum of the compute time plus this
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--spin-us", type=float, default=None,
                    help="busy-wait before each deadline [us] (default: min(500, period/8))")
     g.add_argument("--timing-window", type=int, default=8192, help="steps in the stats window")
+    g.add_argument("--send-offset-us", type=float, default=None,
+                   help="send HIL_ACTUATOR_CONTROLS this long after each release [us] (default: the decaying "
+                        "maximum compute time + 50 us, at most half a period)")
 
 
 def default_spin_ns(period_ns: int) -> int:
@@ -158,11 +162,27 @@ def run_realtime(vehicle, meter: LoopMeter, args: argparse.Namespace, max_wall_s
             stats_cost.update(t1 - t)
             next_stats[0] = t1 + STATS_REFRESH_NS
 
-    control_step = vehicle.control_step
+    compute_step, send_step, spin_until = vehicle.compute_step, vehicle.send_step, clock.spin_until
+    fixed_offset_us = getattr(args, "send_offset_us", None)
+    compute_cost = _Cost(200_000)
+    max_offset_ns = period_ns // 2
 
-    def step() -> None:
+    def step() -> int:
+        """Compute, then send at a fixed offset after the release: the wire sees the release
+        cadence, not the compute time's variation (docs/timing.md). Returns when the compute ended."""
         pending[0] = True
-        control_step()
+        release = loop.plan.next_deadline_ns  # this slot's release (advanced after the step)
+        compute_step()
+        t = now()
+        compute_cost.update(t - release)
+        if fixed_offset_us is not None:
+            offset = int(fixed_offset_us * 1000)
+        else:
+            offset = min(int(compute_cost.ns) + SEND_MARGIN_NS, max_offset_ns)
+        if t < release + offset:
+            spin_until(release + offset)
+        send_step()
+        return t
 
     end_ns = now() + int(max_wall_s * 1e9) if max_wall_s != float("inf") else None
     with gc_policy:

@@ -46,3 +46,14 @@ def test_bad_arguments_are_refused():
     out = subprocess.run([sys.executable, "-m", "gcs_scripts.rate_loop_timing", "--rate", "5"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
+
+
+def test_baseline_runs_a_bare_deadline_loop_first_and_reports_it_beside_the_autopilot():
+    r = run_script("--duration", "2", "--no-fly", "--rate", "250", "--rt-priority", "0", "--baseline")
+    assert {"baseline_jitter_p99_us", "baseline_jitter_max_us", "baseline_overruns"} <= r.keys()
+    base = r["baseline"]
+    assert base["inside"]["mode"] == "baseline" and base["inside"]["nominal_period_us"] == 4000.0
+    # every slot of the 2 s was either served (one datagram each, all seen on the wire) or skipped
+    assert base["outside"]["samples"] == base["inside"]["steps"]
+    assert abs(base["inside"]["steps"] + base["inside"]["missed_slots"] - 500) <= 3
+    assert r["baseline_overruns"] == base["inside"]["overruns"] >= 0

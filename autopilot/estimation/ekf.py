@@ -1,0 +1,463 @@
+"""The EKF2-like estimator (`LPV_EST = 1`): IMU prediction at a delayed fusion horizon, baro height,
+GPS position and velocity, magnetic heading; an output predictor brings the estimate to the newest
+IMU sample (docs/estimation.md).
+
+This module is the filter's logic around the arithmetic of `ekf_fast` (or its readable twin
+`ekf_core`): sample sanity checks, the IMU ring and the observation queues of the delayed
+horizon, initial alignment, the GPS start checks and the origin, innovation gates, resets,
+constant-position fusion without GPS, and `health()`. It stays one module because those pieces
+share the filter's clocks and flags; the measurement models are in `ekf_models`.
+
+Timing: an observation's time is its arrival minus its delay parameter (EKF2_GPS_DELAY, ...).
+The filter state lives at the horizon t_now - max(delays); every IMU sample older than that is
+predicted and every observation with a time at or before the horizon is fused there. The output
+(`state`) is the horizon state propagated through the IMU samples still buffered.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from autopilot.estimation import ekf_core, ekf_fast
+from autopilot.estimation.ekf_config import EkfConfig
+from autopilot.estimation.ekf_models import (I_POS, I_VEL, heading_model, quat_from_euler, test_ratio,
+                                             tilt_from_accel, yaw_from_mag)
+from autopilot.estimation.interface import EstimatorHealth
+from autopilot.estimation.samples import GpsSample, ImuSample, SampleRejection, TruthSample
+from quadrotor.frames import GeodeticOrigin, ned_from_geodetic
+from quadrotor.state import VehicleState
+
+G = ekf_core.G_M_S2
+# sensor plausibility (a wider range than the ICM-42688-P's ±16 g / ±2000 °/s is not a real reading)
+ACCEL_MAX_M_S2 = 16.0 * G
+GYRO_MAX_RAD_S = math.radians(2000.0)
+MAG_NORM_RANGE_GAUSS = (0.05, 2.0)
+BARO_RANGE_M = (-500.0, 12000.0)
+DT_NOMINAL_S, DT_MAX_S = 0.004, 0.05  # first sample's dt; larger gaps are predicted over DT_MAX_S
+ALIGN_TIME_S = 1.0  # IMU time averaged at rest for the tilt alignment
+GPS_LOST_S = 1.0  # no GPS fused for this long: horizontal aiding lost (flags drop)
+GPS_RESET_S = 1.0  # GPS refused by its gates for this long while good: reset to it
+BARO_RESET_S = 5.0  # baro refused for this long: height reset to it
+FAKE_POS_PERIOD_S = 0.2  # constant-position fusion rate without GPS
+FAKE_POS_AT_REST_M = 0.5  # its noise before the first GPS use (vehicle on the ground)
+STUCK_S = 1.0  # identical mag/baro readings for this long while moving: stuck
+RATIO_MEMORY_S = 1.0  # `converged` needs no failed gate within this time
+# initial standard deviations (PX4's switch-on values where it has them)
+INIT_TILT_RAD, INIT_YAW_RAD = 0.05, 0.1
+INIT_VEL_M_S, INIT_POS_M = 0.5, 0.5
+INIT_GYRO_BIAS_RAD_S, INIT_ACCEL_BIAS_M_S2 = 0.1, 0.2
+# converged when the standard deviations are below these
+CONV_TILT_RAD, CONV_YAW_RAD, CONV_VEL_M_S, CONV_HGT_M = math.radians(1.0), math.radians(5.0), 0.5, 1.0
+
+
+def _var_bounds() -> np.ndarray:
+    lo = np.array([1e-12] * 3 + [1e-8] * 3 + [1e-8] * 3 + [1e-14] * 3 + [1e-12] * 3)
+    hi = np.array([1.0] * 3 + [1e6] * 3 + [1e6] * 3 + [INIT_GYRO_BIAS_RAD_S ** 2] * 3 + [INIT_ACCEL_BIAS_M_S2 ** 2] * 3)
+    return np.vstack([lo, hi])
+
+
+class Ekf:
+    """Implements `autopilot.estimation.interface.Estimator`.
+
+    Parameters
+    ----------
+    config : the EKF2 settings (`EkfConfig.from_params(...)` from parameters)
+    fast : use the numba kernels (`ekf_fast`); False runs the readable `ekf_core` (same results)
+
+    `on_imu` returns None when the IMU part of the sample was used (a refused mag or baro reading
+    in it is counted in `health().rejected_samples` only); `on_gps` returns None when the sample
+    was queued for fusion: its gate decision comes at the horizon and is counted the same way.
+    """
+
+    def __init__(self, config: EkfConfig = EkfConfig(), *, fast: bool = True) -> None:
+        self.config = c = config
+        self._k = ekf_fast if fast else ekf_core
+        if fast:
+            ekf_fast.warm_up()
+        self._gps_delay_us = int(round(c.gps_delay_s * 1e6))
+        self._baro_delay_us = int(round(c.baro_delay_s * 1e6))
+        self._mag_delay_us = int(round(c.mag_delay_s * 1e6))
+        self._horizon_us = max(self._gps_delay_us, self._baro_delay_us, self._mag_delay_us)
+        cap = self._horizon_us // 1000 + 8  # up to 1 kHz IMU over the horizon
+        self._buf = np.zeros((cap, 8))
+        self._head = 0
+        self._count = 0
+        self._noise = np.array([c.gyro_noise_rad_s, c.accel_noise_m_s2, c.gyro_bias_noise_rad_s2, c.accel_bias_noise_m_s3])
+        self._bounds = _var_bounds()
+        self._x = np.zeros(16)
+        self._x[0] = 1.0
+        self._xo = self._x.copy()
+        self._p = np.zeros((15, 15))
+        self._idx = np.zeros(3, dtype=np.int64)
+        self._h = np.zeros(3)
+        self._baro_q: deque = deque()
+        self._mag_q: deque = deque()
+        self._gps_q: deque = deque()
+        self._aligned = False
+        self._align_acc = [0.0, 0.0, 0.0]
+        self._align_t_s = 0.0
+        self._align_baro: list[float] = []
+        self._align_mag: tuple[float, float, float] | None = None
+        self._baro_ref_m = 0.0
+        self._origin: GeodeticOrigin | None = None
+        self._t_last_us: int | None = None
+        self._t_ekf_us = 0
+        self._gyro_last = (0.0, 0.0, 0.0)
+        self._state = None
+        self._rejected = 0
+        # aiding clocks [µs] (None: never)
+        self._t_gps_fused: int | None = None
+        self._t_gps_good_since: int | None = None
+        self._t_gps_refused_since: int | None = None
+        self._t_baro_fused: int | None = None
+        self._t_baro_refused_since: int | None = None
+        self._t_fake_pos = 0
+        self._fake_pos = (0.0, 0.0)
+        self._const_pos = False
+        self._gps_glitch = False
+        self._stuck = {"mag": [None, 0], "baro": [None, 0]}  # last value, time it first read so
+        self._ratios = {"vel": 0.0, "pos": 0.0, "hgt": 0.0, "mag": 0.0}
+        self._t_ratio_fail: int | None = None
+        self._innov: dict[str, float] = {}
+
+    # -- Estimator protocol -----------------------------------------------------------------
+    @property
+    def state(self):
+        return self._state
+
+    @property
+    def origin(self) -> GeodeticOrigin | None:
+        return self._origin
+
+    def on_truth(self, sample: TruthSample) -> SampleRejection | None:  # noqa: ARG002 - flies on sensors
+        return None
+
+    def on_imu(self, s: ImuSample) -> SampleRejection | None:
+        t = s.time_us
+        try:
+            ax, ay, az = s.accel_frd_m_s2
+            gx, gy, gz = s.gyro_frd_rad_s
+            ax, ay, az, gx, gy, gz = float(ax), float(ay), float(az), float(gx), float(gy), float(gz)
+        except (TypeError, ValueError):
+            return self._refuse(SampleRejection.IMPLAUSIBLE)
+        if not math.isfinite(ax + ay + az + gx + gy + gz):
+            return self._refuse(SampleRejection.NON_FINITE)
+        if max(abs(ax), abs(ay), abs(az)) > ACCEL_MAX_M_S2 or max(abs(gx), abs(gy), abs(gz)) > GYRO_MAX_RAD_S:
+            return self._refuse(SampleRejection.IMPLAUSIBLE)
+        last = self._t_last_us
+        if last is not None and t <= last:
+            return self._refuse(SampleRejection.OUT_OF_ORDER)
+        dt = DT_NOMINAL_S if last is None else min((t - last) * 1e-6, DT_MAX_S)
+        self._t_last_us = t
+        self._gyro_last = (gx, gy, gz)
+        if self._count == self._buf.shape[0]:  # IMU faster than the ring was sized for: shorten the horizon
+            self._advance()
+        i = (self._head + self._count) % self._buf.shape[0]
+        self._buf[i] = (t, dt, gx, gy, gz, ax, ay, az)
+        self._count += 1
+        if s.mag_frd_gauss is not None:
+            self._queue_mag(t, s.mag_frd_gauss)
+        if s.baro_alt_amsl_m is not None:
+            self._queue_baro(t, s.baro_alt_amsl_m)
+        horizon = t - self._horizon_us
+        buf = self._buf
+        while self._count and buf[self._head, 0] <= horizon:
+            self._advance()
+        if self._aligned:
+            xo = self._xo
+            self._k.propagate(xo, self._x, buf, self._head, self._count)
+            x = self._x
+            self._state = _vehicle_state(t, xo, gx - x[10], gy - x[11], gz - x[12])
+        return None
+
+    def on_gps(self, s: GpsSample) -> SampleRejection | None:
+        vel = s.vel_ned_m_s
+        try:
+            vals = [float(s.lat_deg), float(s.lon_deg), float(s.alt_amsl_m), float(s.eph_m), float(s.epv_m)]
+            if vel is not None:
+                vel = tuple(float(v) for v in vel)
+                vals.extend(vel)
+        except (TypeError, ValueError):
+            return self._refuse(SampleRejection.IMPLAUSIBLE)
+        if not math.isfinite(sum(vals[:3]) + (sum(vel) if vel is not None else 0.0)) or math.isnan(vals[3] + vals[4]):
+            return self._refuse(SampleRejection.NON_FINITE)
+        if int(s.fix_type) < 3:
+            self._gps_q.append((s.time_us - self._gps_delay_us, None))
+            return SampleRejection.NO_FIX
+        if abs(vals[0]) > 90.0 or abs(vals[1]) > 180.0 or not -1000.0 < vals[2] < 20000.0 or \
+                (vel is not None and max(abs(v) for v in vel) > 100.0):
+            return self._refuse(SampleRejection.IMPLAUSIBLE)
+        if self._gps_q and s.time_us - self._gps_delay_us <= self._gps_q[-1][0]:
+            return self._refuse(SampleRejection.OUT_OF_ORDER)
+        c = self.config
+        good = s.eph_m <= c.req_eph_m and s.epv_m <= c.req_epv_m and s.satellites >= c.req_nsats
+        self._gps_q.append((s.time_us - self._gps_delay_us, (vals[0], vals[1], vals[2], vel, vals[3], good)))
+        return None
+
+    def health(self) -> EstimatorHealth:
+        if not self._aligned:
+            return EstimatorHealth(last_update_us=self._t_last_us, rejected_samples=self._rejected)
+        p = self._p
+        t = self._t_ekf_us
+        gps = self._gps_in_use()
+        baro = self._t_baro_fused is not None and t - self._t_baro_fused < GPS_LOST_S * 1e6
+        tilt_sd = math.sqrt(max(p[0, 0], p[1, 1]))
+        vel_sd = math.sqrt(max(p[3, 3], p[4, 4]))
+        hgt_sd = math.sqrt(p[8, 8])
+        recent_fail = self._t_ratio_fail is not None and t - self._t_ratio_fail < RATIO_MEMORY_S * 1e6
+        converged = (tilt_sd < CONV_TILT_RAD and math.sqrt(p[2, 2]) < CONV_YAW_RAD and hgt_sd < CONV_HGT_M
+                     and (vel_sd < CONV_VEL_M_S or not gps) and not recent_fail)
+        r = self._ratios
+        return EstimatorHealth(
+            last_update_us=self._t_last_us, attitude_ok=tilt_sd < 10 * CONV_TILT_RAD, velocity_horiz_ok=gps,
+            velocity_vert_ok=baro or gps, position_horiz_ok=gps, position_vert_ok=baro,
+            global_position_ok=gps and self._origin is not None, converged=converged,
+            vel_ratio=r["vel"], pos_horiz_ratio=r["pos"], pos_vert_ratio=r["hgt"], mag_ratio=r["mag"],
+            pos_horiz_accuracy_m=math.sqrt(max(p[6, 6], p[7, 7])), pos_vert_accuracy_m=hgt_sd,
+            innovations=tuple(sorted(self._innov.items())), rejected_samples=self._rejected,
+            gps_glitch=self._gps_glitch, const_pos_mode=self._const_pos,
+        )
+
+    # -- internals --------------------------------------------------------------------------
+    def _refuse(self, why: SampleRejection) -> SampleRejection:
+        self._rejected += 1
+        return why
+
+    def _is_stuck(self, kind: str, t: int, value, moving: bool) -> bool:
+        rec = self._stuck[kind]
+        if value != rec[0]:
+            rec[0], rec[1] = value, t
+            return False
+        return moving and t - rec[1] > STUCK_S * 1e6
+
+    def _queue_mag(self, t: int, m) -> None:
+        try:
+            mx, my, mz = (float(v) for v in m)
+        except (TypeError, ValueError):
+            self._rejected += 1
+            return
+        n = math.sqrt(mx * mx + my * my + mz * mz)
+        if not (MAG_NORM_RANGE_GAUSS[0] <= n <= MAG_NORM_RANGE_GAUSS[1]):  # NaN fails too
+            self._rejected += 1
+            return
+        gx, gy, gz = self._gyro_last
+        if self._is_stuck("mag", t, (mx, my, mz), gx * gx + gy * gy + gz * gz > 0.04):
+            self._rejected += 1
+            return
+        self._mag_q.append((t - self._mag_delay_us, (mx, my, mz)))
+
+    def _queue_baro(self, t: int, alt) -> None:
+        try:
+            alt = float(alt)
+        except (TypeError, ValueError):
+            self._rejected += 1
+            return
+        if not (BARO_RANGE_M[0] <= alt <= BARO_RANGE_M[1]):
+            self._rejected += 1
+            return
+        if self._is_stuck("baro", t, alt, self._aligned and abs(self._xo[6]) > 0.5):
+            self._rejected += 1
+            return
+        self._baro_q.append((t - self._baro_delay_us, alt))
+
+    def _advance(self) -> None:
+        """Move the horizon over the oldest buffered IMU sample and fuse what is due there."""
+        row = self._buf[self._head]
+        self._head = (self._head + 1) % self._buf.shape[0]
+        self._count -= 1
+        self._t_ekf_us = t = int(row[0])
+        if not self._aligned:
+            self._align(row)
+            return
+        self._k.predict(self._x, self._p, row, self._noise, self._bounds)
+        bq, mq, gq = self._baro_q, self._mag_q, self._gps_q
+        while bq and bq[0][0] <= t:
+            self._fuse_baro(t, bq.popleft()[1])
+        while mq and mq[0][0] <= t:
+            self._fuse_mag(t, mq.popleft()[1])
+        while gq and gq[0][0] <= t:
+            self._fuse_gps(t, gq.popleft()[1])
+        if not self._gps_in_use() and t - self._t_fake_pos >= FAKE_POS_PERIOD_S * 1e6:
+            self._fuse_fake_pos(t)
+
+    # alignment -----------------------------------------------------------------------------
+    def _align(self, row) -> None:
+        t = int(row[0])
+        acc = self._align_acc
+        acc[0] += row[5] * row[1]
+        acc[1] += row[6] * row[1]
+        acc[2] += row[7] * row[1]
+        self._align_t_s += row[1]
+        while self._baro_q and self._baro_q[0][0] <= t:
+            self._align_baro.append(self._baro_q.popleft()[1])
+        while self._mag_q and self._mag_q[0][0] <= t:
+            self._align_mag = self._mag_q.popleft()[1]
+        while self._gps_q and self._gps_q[0][0] <= t:
+            self._gps_q.popleft()
+        if self._align_t_s < ALIGN_TIME_S or self._align_mag is None or not self._align_baro:
+            return
+        fx, fy, fz = (a / self._align_t_s for a in acc)
+        if abs(math.sqrt(fx * fx + fy * fy + fz * fz) - G) > 0.1 * G:  # not at rest: start the average again
+            self._align_acc, self._align_t_s, self._align_baro = [0.0, 0.0, 0.0], 0.0, []
+            return
+        phi, theta = tilt_from_accel(fx, fy, fz)
+        psi = yaw_from_mag(quat_from_euler(phi, theta, 0.0), self._align_mag, self.config.mag_declination_rad)
+        self._x[:] = 0.0
+        self._x[0:4] = quat_from_euler(phi, theta, psi)
+        self._baro_ref_m = sum(self._align_baro) / len(self._align_baro)
+        d = [INIT_TILT_RAD ** 2] * 2 + [INIT_YAW_RAD ** 2] + [INIT_VEL_M_S ** 2] * 3 + [INIT_POS_M ** 2] * 2 + \
+            [self.config.baro_noise_m ** 2] + [INIT_GYRO_BIAS_RAD_S ** 2] * 3 + [INIT_ACCEL_BIAS_M_S2 ** 2] * 3
+        self._p[:] = np.diag(d)
+        self._aligned = True
+        self._t_fake_pos = t
+        self._fake_pos = (0.0, 0.0)
+        self._t_baro_fused = t
+
+    # fusion ---------------------------------------------------------------------------------
+    def _fuse_scalar(self, i: int, innov: float, s: float) -> bool:
+        """Fuse a direct observation of error state i (H = e_i) with innovation variance s."""
+        self._idx[0] = i
+        self._h[0], self._h[1], self._h[2] = 1.0, 0.0, 0.0
+        return bool(self._k.fuse(self._x, self._p, self._idx, self._h, innov, s, self._bounds))
+
+    def _ratio_seen(self, kind: str, t: int, ratio: float) -> bool:
+        self._ratios[kind] = ratio
+        if ratio > 1.0:
+            self._t_ratio_fail = t
+            self._rejected += 1
+            return False
+        return True
+
+    def _fuse_baro(self, t: int, alt_m: float) -> None:
+        z = alt_m - self._baro_ref_m
+        r = self.config.baro_noise_m ** 2
+        innov = z + self._x[9]  # z - h(x), h = -p_d
+        s = self._p[8, 8] + r
+        self._innov["baro_hgt"] = innov
+        if self._ratio_seen("hgt", t, test_ratio(innov, s, self.config.baro_gate)):
+            self._idx[0] = I_POS + 2
+            self._h[0], self._h[1], self._h[2] = -1.0, 0.0, 0.0
+            if self._k.fuse(self._x, self._p, self._idx, self._h, innov, s, self._bounds):
+                self._t_baro_fused = t
+                self._t_baro_refused_since = None
+            return
+        if self._t_baro_refused_since is None:
+            self._t_baro_refused_since = t
+        elif t - self._t_baro_refused_since > BARO_RESET_S * 1e6:
+            self._x[9] = -z
+            self._reset_block(I_POS + 2, 1, r)
+            self._t_baro_fused, self._t_baro_refused_since = t, None
+
+    def _fuse_mag(self, t: int, m) -> None:
+        c = self.config
+        model = heading_model(self._x[0:4].tolist(), m, c.mag_declination_rad, c.mag_noise_gauss)
+        if model is None:
+            return
+        innov, idx, h, r = model
+        self._idx[0], self._idx[1], self._idx[2] = idx
+        self._h[0], self._h[1], self._h[2] = h
+        s = self._k.innovation_variance(self._p, self._idx, self._h, r)
+        self._innov["heading"] = innov
+        if self._ratio_seen("mag", t, test_ratio(innov, s, c.mag_gate)):
+            self._k.fuse(self._x, self._p, self._idx, self._h, innov, s, self._bounds)
+
+    def _gps_in_use(self) -> bool:
+        return self._t_gps_fused is not None and self._t_ekf_us - self._t_gps_fused < GPS_LOST_S * 1e6
+
+    def _fuse_gps(self, t: int, g) -> None:
+        if g is None or not g[5]:  # no fix, or below the start checks
+            self._t_gps_good_since = None
+            return
+        lat, lon, alt, vel, eph, good = g
+        if self._t_gps_good_since is None:
+            self._t_gps_good_since = t
+        c = self.config
+        if self._origin is None:
+            if t - self._t_gps_good_since < c.req_gps_healthy_s * 1e6:
+                return
+            self._origin = GeodeticOrigin(lat, lon, alt + float(self._x[9]))  # keep the baro-relative height
+            self._reset_to_gps(t, 0.0, 0.0, vel, eph)
+            return
+        n, e, _ = ned_from_geodetic(lat, lon, alt, self._origin.lat_deg, self._origin.lon_deg, self._origin.alt_amsl_m)
+        if self._t_gps_fused is None or t - self._t_gps_fused > c.noaid_timeout_s * 1e6:
+            self._reset_to_gps(t, n, e, vel, eph)
+            return
+        x, p = self._x, self._p
+        fused = False
+        ok_vel = ok_pos = True
+        if vel is not None:
+            rv = c.gps_vel_noise_m_s ** 2
+            ratio = max(test_ratio(vel[i] - x[4 + i], p[3 + i, 3 + i] + rv, c.gps_vel_gate) for i in range(3))
+            for i, name in enumerate(("vel_n", "vel_e", "vel_d")):
+                self._innov[name] = vel[i] - x[4 + i]
+            ok_vel = self._ratio_seen("vel", t, ratio)
+            if ok_vel:
+                for i in range(3):
+                    fused |= self._fuse_scalar(I_VEL + i, vel[i] - x[4 + i], p[3 + i, 3 + i] + rv)
+        rp = max(eph, c.gps_pos_noise_m) ** 2
+        z = (n, e)
+        ratio = max(test_ratio(z[i] - x[7 + i], p[6 + i, 6 + i] + rp, c.gps_pos_gate) for i in range(2))
+        self._innov["pos_n"], self._innov["pos_e"] = z[0] - x[7], z[1] - x[8]
+        ok_pos = self._ratio_seen("pos", t, ratio)
+        if ok_pos:
+            for i in range(2):
+                fused |= self._fuse_scalar(I_POS + i, z[i] - x[7 + i], p[6 + i, 6 + i] + rp)
+        self._gps_glitch = not ok_pos
+        if fused and ok_vel and ok_pos:
+            self._t_gps_fused, self._t_gps_refused_since = t, None
+            return
+        if self._t_gps_refused_since is None:
+            self._t_gps_refused_since = t
+        elif t - self._t_gps_refused_since > GPS_RESET_S * 1e6:
+            self._reset_to_gps(t, n, e, vel, eph)
+
+    def _reset_to_gps(self, t: int, n: float, e: float, vel, eph: float) -> None:
+        """PX4's reset on starting (or resuming) GPS aiding: horizontal position (and velocity) set
+        to the measurement, their covariance rows cleared and set to its noise."""
+        c = self.config
+        self._x[7], self._x[8] = n, e
+        self._reset_block(I_POS, 2, max(eph, c.gps_pos_noise_m) ** 2)
+        if vel is not None:
+            self._x[4:7] = vel
+            self._reset_block(I_VEL, 3, c.gps_vel_noise_m_s ** 2)
+        self._t_gps_fused, self._t_gps_refused_since = t, None
+        self._const_pos = False
+        self._gps_glitch = False
+
+    def _reset_block(self, i0: int, n: int, var: float) -> None:
+        p = self._p
+        p[i0:i0 + n, :] = 0.0
+        p[:, i0:i0 + n] = 0.0
+        for i in range(i0, i0 + n):
+            p[i, i] = var
+
+    def _fuse_fake_pos(self, t: int) -> None:
+        """Constant-position fusion while nothing aids the horizontal states (PX4's fake position):
+        keeps velocity and tilt bounded; noise 0.5 m before the first GPS, EKF2_NOAID_NOISE after."""
+        if not self._const_pos:
+            self._const_pos = True
+            self._fake_pos = (float(self._x[7]), float(self._x[8]))
+        if self._origin is not None and self._t_gps_fused is not None and \
+                t - self._t_gps_fused < self.config.noaid_timeout_s * 1e6:
+            return  # dead reckoning: the fake position starts at the timeout
+        self._t_fake_pos = t
+        r = (FAKE_POS_AT_REST_M if self._origin is None else self.config.noaid_noise_m) ** 2
+        for i in range(2):
+            self._fuse_scalar(I_POS + i, self._fake_pos[i] - self._x[7 + i], self._p[6 + i, 6 + i] + r)
+
+    # introspection for tests and the benchmark ----------------------------------------------
+    @property
+    def covariance(self) -> np.ndarray:
+        """A copy of the error-state covariance P (15, 15) at the fusion horizon."""
+        return self._p.copy()
+
+    @property
+    def biases(self) -> tuple[np.ndarray, np.ndarray]:
+        """(gyro bias [rad/s], accel bias [m/s²]) estimates (FRD)."""
+        return self._x[10:13].copy(), self._x[13:16].copy()
+
+
+def _vehicle_state(t_us: int, xo: np.ndarray, p: float, q: float, r: float) -> VehicleState:
+    return VehicleState(t_us, xo[0:4].copy(), np.array((p, q, r)), xo[7:10].copy(), xo[4:7].copy())

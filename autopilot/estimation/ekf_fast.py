@@ -1,0 +1,207 @@
+"""The EKF's arithmetic compiled with numba (the hot path of `ekf.Ekf`).
+
+The same four functions as the readable reference `ekf_core` (same arguments, same in-place
+effect; see its docstring for the array layouts and docs/estimation.md for the equations), written
+for speed: the covariance prediction applies the block-sparse transition matrix by rows,
+F P Fᵀ = F (F P)ᵀ for symmetric P, instead of two dense 15×15 products, and a scalar fusion
+touches only the non-zero columns of its Jacobian row. `tests/estimation/test_fast_reference.py`
+holds the two modules equal on random inputs.
+
+Compiled on first call and cached on disk (`cache=True`, next to this file in __pycache__);
+`warm_up()` compiles or loads everything at once (the cold-start cost is in docs/estimation.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+G_M_S2 = 9.80665
+N_ERR = 15
+
+
+@njit(cache=True)
+def _nominal_step(y, row, rm, acc):
+    """In place y ← strapdown step of y over `row`; fills rm (mean DCM) and acc (bias-corrected
+    specific force). Same arithmetic as `ekf_core._nominal_step`."""
+    dt = row[1]
+    wx, wy, wz = (row[2] - y[10]) * dt, (row[3] - y[11]) * dt, (row[4] - y[12]) * dt
+    acc[0], acc[1], acc[2] = row[5] - y[13], row[6] - y[14], row[7] - y[15]
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-12:
+        dw, dx, dy, dz = 1.0, 0.5 * wx, 0.5 * wy, 0.5 * wz
+        n = math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz)
+        dw, dx, dy, dz = dw / n, dx / n, dy / n, dz / n
+    else:
+        s = math.sin(0.5 * angle) / angle
+        dw, dx, dy, dz = math.cos(0.5 * angle), s * wx, s * wy, s * wz
+    aw, ax, ay, az = y[0], y[1], y[2], y[3]
+    bw = aw * dw - ax * dx - ay * dy - az * dz
+    bx = aw * dx + ax * dw + ay * dz - az * dy
+    by = aw * dy - ax * dz + ay * dw + az * dx
+    bz = aw * dz + ax * dy - ay * dx + az * dw
+    n = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+    bw, bx, by, bz = bw / n, bx / n, by / n, bz / n
+    for (w, x, yy, z, sgn) in ((aw, ax, ay, az, 0), (bw, bx, by, bz, 1)):
+        r00, r01, r02 = 1 - 2 * (yy * yy + z * z), 2 * (x * yy - w * z), 2 * (x * z + w * yy)
+        r10, r11, r12 = 2 * (x * yy + w * z), 1 - 2 * (x * x + z * z), 2 * (yy * z - w * x)
+        r20, r21, r22 = 2 * (x * z - w * yy), 2 * (yy * z + w * x), 1 - 2 * (x * x + yy * yy)
+        if sgn == 0:
+            rm[0, 0], rm[0, 1], rm[0, 2] = 0.5 * r00, 0.5 * r01, 0.5 * r02
+            rm[1, 0], rm[1, 1], rm[1, 2] = 0.5 * r10, 0.5 * r11, 0.5 * r12
+            rm[2, 0], rm[2, 1], rm[2, 2] = 0.5 * r20, 0.5 * r21, 0.5 * r22
+        else:
+            rm[0, 0] += 0.5 * r00
+            rm[0, 1] += 0.5 * r01
+            rm[0, 2] += 0.5 * r02
+            rm[1, 0] += 0.5 * r10
+            rm[1, 1] += 0.5 * r11
+            rm[1, 2] += 0.5 * r12
+            rm[2, 0] += 0.5 * r20
+            rm[2, 1] += 0.5 * r21
+            rm[2, 2] += 0.5 * r22
+    an = rm[0, 0] * acc[0] + rm[0, 1] * acc[1] + rm[0, 2] * acc[2]
+    ae = rm[1, 0] * acc[0] + rm[1, 1] * acc[1] + rm[1, 2] * acc[2]
+    ad = rm[2, 0] * acc[0] + rm[2, 1] * acc[1] + rm[2, 2] * acc[2] + G_M_S2
+    y[0], y[1], y[2], y[3] = bw, bx, by, bz
+    vn, ve, vd = y[4], y[5], y[6]
+    y[4], y[5], y[6] = vn + an * dt, ve + ae * dt, vd + ad * dt
+    y[7] += 0.5 * (vn + y[4]) * dt
+    y[8] += 0.5 * (ve + y[5]) * dt
+    y[9] += 0.5 * (vd + y[6]) * dt
+
+
+@njit(cache=True)
+def _apply_f_rows(src, dst, rm, sx, dt):
+    """dst = F src for the block-sparse F of `ekf_core.transition_matrix` (src may be a view)."""
+    for c in range(N_ERR):
+        for i in range(3):
+            acc_t = 0.0
+            acc_v = 0.0
+            for j in range(3):
+                acc_t += rm[i, j] * src[9 + j, c]
+                acc_v += sx[i, j] * src[j, c] + rm[i, j] * src[12 + j, c]
+            dst[i, c] = src[i, c] - dt * acc_t
+            dst[3 + i, c] = src[3 + i, c] - dt * acc_v
+            dst[6 + i, c] = src[6 + i, c] + dt * src[3 + i, c]
+        for i in range(9, N_ERR):
+            dst[i, c] = src[i, c]
+
+
+@njit(cache=True)
+def _constrain(p, var_bounds):
+    for i in range(N_ERR):
+        for j in range(i + 1, N_ERR):
+            m = 0.5 * (p[i, j] + p[j, i])
+            p[i, j] = m
+            p[j, i] = m
+        d = p[i, i]
+        if d < var_bounds[0, i]:
+            d = var_bounds[0, i]
+        elif d > var_bounds[1, i]:
+            d = var_bounds[1, i]
+        p[i, i] = d
+
+
+@njit(cache=True)
+def predict(x, p, row, noise, var_bounds):
+    """In place: x ← strapdown step, P ← F P Fᵀ + Q, symmetrised and bounded."""
+    rm = np.empty((3, 3))
+    acc = np.empty(3)
+    _nominal_step(x, row, rm, acc)
+    dt = row[1]
+    a0 = rm[0, 0] * acc[0] + rm[0, 1] * acc[1] + rm[0, 2] * acc[2]
+    a1 = rm[1, 0] * acc[0] + rm[1, 1] * acc[1] + rm[1, 2] * acc[2]
+    a2 = rm[2, 0] * acc[0] + rm[2, 1] * acc[1] + rm[2, 2] * acc[2]
+    sx = np.empty((3, 3))  # [R a]×
+    sx[0, 0], sx[0, 1], sx[0, 2] = 0.0, -a2, a1
+    sx[1, 0], sx[1, 1], sx[1, 2] = a2, 0.0, -a0
+    sx[2, 0], sx[2, 1], sx[2, 2] = -a1, a0, 0.0
+    m = np.empty((N_ERR, N_ERR))
+    _apply_f_rows(p, m, rm, sx, dt)
+    _apply_f_rows(m.T, p, rm, sx, dt)
+    qg, qa = (noise[0] * dt) ** 2, (noise[1] * dt) ** 2
+    qbg, qba = (noise[2] * dt) ** 2, (noise[3] * dt) ** 2
+    for i in range(3):
+        p[i, i] += qg
+        p[3 + i, 3 + i] += qa
+        p[9 + i, 9 + i] += qbg
+        p[12 + i, 12 + i] += qba
+    _constrain(p, var_bounds)
+
+
+@njit(cache=True)
+def propagate(x_out, x, buf, start, count):
+    """x_out = x propagated through `count` rows of the ring `buf` from `start`."""
+    rm = np.empty((3, 3))
+    acc = np.empty(3)
+    for i in range(x.shape[0]):
+        x_out[i] = x[i]
+    cap = buf.shape[0]
+    for k in range(count):
+        _nominal_step(x_out, buf[(start + k) % cap], rm, acc)
+
+
+@njit(cache=True)
+def innovation_variance(p, idx, h, r_var):
+    """S = H P Hᵀ + R for the sparse Jacobian row (idx, h)."""
+    s = r_var
+    for a in range(idx.shape[0]):
+        for b in range(idx.shape[0]):
+            s += h[a] * h[b] * p[idx[a], idx[b]]
+    return s
+
+
+@njit(cache=True)
+def fuse(x, p, idx, h, innov, s, var_bounds):
+    """Scalar update (see `ekf_core.fuse`); False and nothing changed if a variance would go < 0."""
+    ph = np.zeros(N_ERR)
+    for r in range(N_ERR):
+        acc = 0.0
+        for a in range(idx.shape[0]):
+            acc += p[r, idx[a]] * h[a]
+        ph[r] = acc
+    for r in range(N_ERR):
+        if p[r, r] - ph[r] * ph[r] / s < 0.0:
+            return False
+    for r in range(N_ERR):
+        kr = ph[r] / s
+        for c in range(N_ERR):
+            p[r, c] -= kr * ph[c]
+    _constrain(p, var_bounds)
+    # x ⊕ K innov
+    tx, ty, tz = ph[0] / s * innov, ph[1] / s * innov, ph[2] / s * innov
+    angle = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if angle < 1e-12:
+        dw, dx, dy, dz = 1.0, 0.5 * tx, 0.5 * ty, 0.5 * tz
+        n = math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz)
+        dw, dx, dy, dz = dw / n, dx / n, dy / n, dz / n
+    else:
+        sn = math.sin(0.5 * angle) / angle
+        dw, dx, dy, dz = math.cos(0.5 * angle), sn * tx, sn * ty, sn * tz
+    bw, bx, by, bz = x[0], x[1], x[2], x[3]
+    qw = dw * bw - dx * bx - dy * by - dz * bz
+    qx = dw * bx + dx * bw + dy * bz - dz * by
+    qy = dw * by - dx * bz + dy * bw + dz * bx
+    qz = dw * bz + dx * by - dy * bx + dz * bw
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    x[0], x[1], x[2], x[3] = qw / n, qx / n, qy / n, qz / n
+    for r in range(3, N_ERR):
+        x[r + 1] += ph[r] / s * innov
+    return True
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel, so that the first flight step is not slow."""
+    x = np.zeros(16)
+    x[0] = 1.0
+    p = np.eye(N_ERR)
+    bounds = np.vstack([np.zeros(N_ERR), np.full(N_ERR, 1e6)])
+    row = np.array([0.0, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2])
+    predict(x, p, row, np.full(4, 1e-3), bounds)
+    propagate(np.empty(16), x, row.reshape(1, 8), 0, 1)
+    idx = np.array([6, 0, 0], dtype=np.int64)
+    h = np.array([1.0, 0.0, 0.0])
+    s = innovation_variance(p, idx, h, 1.0)
+    fuse(x, p, idx, h, 0.0, s, bounds)

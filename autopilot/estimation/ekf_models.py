@@ -1,0 +1,80 @@
+"""Measurement models and the initial alignment of the EKF (pure functions, plain floats).
+
+Each model returns what a scalar fusion needs: the innovation `z - h(x)`, the sparse Jacobian row
+with respect to the error state (indices into δx = [δθ, δv, δp, δb_g, δb_a], see `ekf_core`) and
+the observation variance. Equations: docs/estimation.md ("Fusion", "Alignment").
+"""
+from __future__ import annotations
+
+import math
+
+# error-state indices
+I_THETA, I_VEL, I_POS, I_BG, I_BA = 0, 3, 6, 9, 12
+
+
+def wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def tilt_from_accel(ax: float, ay: float, az: float) -> tuple[float, float]:
+    """(roll, pitch) [rad] of a vehicle at rest from its specific force f = Rᵀ(-g e3) (docs eq. A1):
+    φ = atan2(-f_y, -f_z), θ = atan2(f_x, √(f_y² + f_z²))."""
+    return math.atan2(-ay, -az), math.atan2(ax, math.hypot(ay, az))
+
+
+def quat_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """q = q_z(ψ) q_y(θ) q_x(φ), w first."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def rotate_to_ned(q, v) -> tuple[float, float, float]:
+    """R(q) v for v in FRD."""
+    w, x, y, z = q
+    a, b, c = v
+    return ((1 - 2 * (y * y + z * z)) * a + 2 * (x * y - w * z) * b + 2 * (x * z + w * y) * c,
+            2 * (x * y + w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z - w * x) * c,
+            2 * (x * z - w * y) * a + 2 * (y * z + w * x) * b + (1 - 2 * (x * x + y * y)) * c)
+
+
+def yaw_from_mag(q_tilt, mag_frd, declination_rad: float) -> float:
+    """Heading ψ [rad] of a vehicle with roll/pitch `q_tilt` (yaw 0) measuring `mag_frd` (docs A2):
+    the field de-tilted to the level frame points at D - ψ, so ψ = D - atan2(m_e, m_n)."""
+    mn, me, _ = rotate_to_ned(q_tilt, mag_frd)
+    return wrap_pi(declination_rad - math.atan2(me, mn))
+
+
+def heading_model(q, mag_frd, declination_rad: float, mag_noise_gauss: float):
+    """Magnetic heading fusion (docs eq. F6-F8).
+
+    The measured field rotated to NED with the estimated attitude, m̂ = R(q) m, has the declination
+    D̂ = atan2(m̂_e, m̂_n); the tilt-compensated heading measurement is ψ_m = ψ̂ + D - D̂, so the
+    innovation is D - D̂. Its Jacobian is that of the ZYX yaw ψ = atan2(R10, R00) with respect to
+    the NED attitude error: ∂ψ/∂δθ = (-R00 R20, -R10 R20, R00² + R10²) / (R00² + R10²).
+    Variance (σ_m / |m̂_h|)², σ_m = EKF2_MAG_NOISE.
+
+    Returns (innovation, (i0, i1, i2), (h0, h1, h2), variance), or None where heading is not
+    defined (pitch beyond ±71°, or a horizontal field under 0.05 gauss).
+    """
+    w, x, y, z = q
+    r00 = 1 - 2 * (y * y + z * z)
+    r10 = 2 * (x * y + w * z)
+    r20 = 2 * (x * z - w * y)
+    d = r00 * r00 + r10 * r10
+    if d < 0.1:
+        return None
+    mn, me, _ = rotate_to_ned(q, mag_frd)
+    horiz = math.hypot(mn, me)
+    if horiz < 0.05:
+        return None
+    innov = wrap_pi(declination_rad - math.atan2(me, mn))
+    h = (-r00 * r20 / d, -r10 * r20 / d, 1.0)
+    return innov, (I_THETA, I_THETA + 1, I_THETA + 2), h, (mag_noise_gauss / horiz) ** 2
+
+
+def test_ratio(innov: float, s: float, gate: float) -> float:
+    """EKF2's innovation test ratio innov² / (gate² S); > 1 fails the gate."""
+    return innov * innov / (gate * gate * s)

@@ -12,7 +12,7 @@ from sitl.hil_bridge import HilCodec
 from sitl.initial import parse_initial_condition
 from sitl.model import MODELS
 from sitl.plant import Plant
-from sitl.sampler import SampleRates, Sampler
+from sitl.sampler import SampleRates, Sampler, parse_outages
 from sitl.sensors import NOISE_PRESETS, SensorSuite
 from sitl.server import ServerOptions, SitlServer
 
@@ -40,6 +40,13 @@ def _vector3(text: str) -> tuple[float, float, float]:
     return vals  # type: ignore[return-value]
 
 
+def _outages(text: str) -> tuple[tuple[float, float], ...]:
+    try:
+        return parse_outages(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lpv-sitl", description="Quadrotor SITL plant (MAVLink 2 HIL over UDP).")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
@@ -57,6 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--init", default="", help="initial state, e.g. alt=10,phi=0.1 (keys: alt n e d vn ve vd phi theta psi p q r omega)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="plant parameter override, e.g. m=1.2 (repeatable)")
     p.add_argument("--noise", choices=sorted(NOISE_PRESETS), default="none")
+    p.add_argument("--no-ground-truth", action="store_true",
+                   help="send no HIL_STATE_QUATERNION (the autopilot flies on HIL_SENSOR and HIL_GPS)")
+    p.add_argument("--gps-outage", type=_outages, default=(), metavar="START,END",
+                   help="no HIL_GPS in [START, END) s of sim time (';' separates several)")
     p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and gusts")
     p.add_argument("--wind", type=_vector3, default=(0.0, 0.0, 0.0), metavar="N,E,D", help="steady wind [m/s]")
     p.add_argument("--gust-std", type=float, default=0.0, help="gust standard deviation per axis [m/s]")
@@ -85,7 +96,8 @@ def build_server(args: argparse.Namespace) -> SitlServer:
     sensors = SensorSuite(config, seed=args.seed)
     codec = HilCodec(config.home, vehicle.omega_max_rad_s, args.sysid, args.compid)
     rates = SampleRates(args.imu_hz, args.mag_hz, args.baro_hz, args.gps_hz, args.state_hz)
-    sampler = Sampler(plant, sensors, codec, rates, imu_every_sample=args.mode == "lockstep")
+    sampler = Sampler(plant, sensors, codec, rates, imu_every_sample=args.mode == "lockstep",
+                      ground_truth=not args.no_ground_truth, gps_outages=args.gps_outage)
     options = ServerOptions(
         mode=args.mode, host=args.host, port=args.port, control_hz=args.control_hz, speed=args.speed,
         peer_timeout_s=args.peer_timeout, reset_on_reconnect=args.reset_on_reconnect,

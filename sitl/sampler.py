@@ -2,18 +2,25 @@
 
 A `RateGate` fires at multiples of its period in simulated time (integer µs, no drift). The
 `Sampler` reads the plant truth once per sample and packs, in this order, HIL_STATE_QUATERNION
-(when due), HIL_GPS (when due) and HIL_SENSOR last: the autopilot steps on HIL_SENSOR, so
-everything it needs has arrived before it.
+(when due, and unless `ground_truth=False`), HIL_GPS (when one is delivered) and HIL_SENSOR last:
+the autopilot steps on HIL_SENSOR, so everything it needs has arrived before it.
+
+GPS latency: a solution is computed at each GPS instant t_k from the truth at t_k and delivered
+with the first sample at or after t_k + `GpsNoise.latency_s`, stamped with its delivery time (so
+the HIL_GPS at time t carries the solution of t - latency, as a real receiver's). GPS outages
+(`gps_outages`, sim-time intervals [start, end) in s) drop the solutions due for delivery then.
+`samples()` gives the typed bundle (for in-process flights); `messages()` packs it.
 """
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant
-from sitl.sensors import SensorSuite
-from sitl.truth import vehicle_state_from_truth
+from sitl.sensors import BaroSample, GpsSample, ImuSample, MagSample, SensorSuite
+from sitl.truth import PlantTruth, vehicle_state_from_truth
 
 
 @dataclass(frozen=True)
@@ -57,39 +64,109 @@ class RateGate:
         return True
 
 
-class Sampler:
-    """Turns the plant's current truth into the datagrams of one sample."""
+@dataclass(frozen=True, slots=True)
+class SampleBundle:
+    """What one sample instant sends: the truth (when HIL_STATE_QUATERNION is due), a delivered
+    GPS solution, and the IMU with the mag/baro readings that are new in it (None otherwise)."""
 
-    def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, rates: SampleRates, imu_every_sample: bool) -> None:
+    truth: PlantTruth
+    state_due: bool
+    gps: GpsSample | None
+    imu: ImuSample | None
+    mag: MagSample | None
+    baro: BaroSample | None
+
+
+def parse_outages(text: str) -> tuple[tuple[float, float], ...]:
+    """'START,END[;START,END...]' in seconds of sim time -> ((start, end), ...)."""
+    out = []
+    for part in text.split(";"):
+        if not part.strip():
+            continue
+        try:
+            start, end = (float(v) for v in part.split(","))
+        except ValueError:
+            raise ValueError(f"GPS outage must be START,END in seconds, got {part!r}") from None
+        if not (math.isfinite(start) and math.isfinite(end) and 0.0 <= start < end):
+            raise ValueError(f"GPS outage needs 0 <= START < END, got {part!r}")
+        out.append((start, end))
+    return tuple(out)
+
+
+class Sampler:
+    """Turns the plant's current truth into the samples (and datagrams) of one sample instant.
+
+    Parameters
+    ----------
+    plant, sensors, codec, rates : the plant, its sensors, the HIL codec, the sensor rates
+    imu_every_sample : lockstep: an IMU sample (HIL_SENSOR) at every call
+    ground_truth : send HIL_STATE_QUATERNION (False: the autopilot must fly on its sensors)
+    gps_outages : sim-time intervals [start, end) [s] in which no GPS solution is delivered
+    """
+
+    def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, rates: SampleRates, imu_every_sample: bool,
+                 *, ground_truth: bool = True, gps_outages: tuple[tuple[float, float], ...] = ()) -> None:
         self.plant, self.sensors, self.codec, self.rates = plant, sensors, codec, rates
+        self.ground_truth = ground_truth
+        self.gps_outages_us = tuple((int(round(a * 1e6)), int(round(b * 1e6))) for a, b in gps_outages)
+        self.gps_latency_us = int(round(sensors.config.gps.latency_s * 1e6))
         self.imu = RateGate(None if imu_every_sample else rates.imu_hz)
         self.state = RateGate(rates.state_hz if rates.state_hz is not None else (None if imu_every_sample else rates.imu_hz))
         self.gps = RateGate(rates.gps_hz)
         self.mag = RateGate(rates.mag_hz)
         self.baro = RateGate(rates.baro_hz)
+        self._gps_pending: deque = deque()  # (delivery time_us, solution)
         self.counts = {"state": 0, "gps": 0, "sensor": 0}
 
     def reset(self) -> None:
         for g in (self.imu, self.state, self.gps, self.mag, self.baro):
             g.reset()
+        self._gps_pending.clear()
 
-    def messages(self) -> list[bytes]:
-        """Datagrams due now (state, gps, sensor order); empty when nothing is due."""
+    def _gps_delivered(self, t_us: int, truth: PlantTruth, gps_due: bool) -> GpsSample | None:
+        if gps_due:
+            self._gps_pending.append((truth.time_us + self.gps_latency_us, self.sensors.gps(truth)))
+        pending = self._gps_pending
+        out = None
+        while pending and pending[0][0] <= t_us:
+            _, sol = pending.popleft()
+            out = sol  # more than one due (a GPS faster than the samples): the newest wins
+        if out is None or any(a <= t_us < b for a, b in self.gps_outages_us):
+            return None
+        if out.time_us != t_us:
+            out = GpsSample(t_us, out.lat_deg, out.lon_deg, out.alt_msl_m, out.vel_ned_m_s, out.eph_m, out.epv_m,
+                            out.fix_type, out.satellites_visible)
+        return out
+
+    def samples(self) -> SampleBundle | None:
+        """The samples due now (None when nothing is due)."""
         t_us = self.plant.time_us
         state_due, gps_due, imu_due = self.state.due(t_us), self.gps.due(t_us), self.imu.due(t_us)
-        if not (state_due or gps_due or imu_due):
-            return []
+        release_due = bool(self._gps_pending) and self._gps_pending[0][0] <= t_us
+        if not (state_due or gps_due or imu_due or release_due):
+            return None
         truth = self.plant.truth()
-        out = []
-        if state_due:
-            out.append(self.codec.hil_state_quaternion(vehicle_state_from_truth(truth), truth.specific_force_frd_m_s2))
-            self.counts["state"] += 1
-        if gps_due:
-            out.append(self.codec.hil_gps(self.sensors.gps(truth)))
-            self.counts["gps"] += 1
+        gps = self._gps_delivered(t_us, truth, gps_due) if (gps_due or release_due) else None
+        imu = mag = baro = None
         if imu_due:
             mag = self.sensors.mag(truth) if self.mag.due(t_us) else None
             baro = self.sensors.baro(truth) if self.baro.due(t_us) else None
-            out.append(self.codec.hil_sensor(self.sensors.imu(truth), mag, baro))
+            imu = self.sensors.imu(truth)
+        return SampleBundle(truth, state_due and self.ground_truth, gps, imu, mag, baro)
+
+    def messages(self) -> list[bytes]:
+        """Datagrams due now (state, gps, sensor order); empty when nothing is due."""
+        b = self.samples()
+        if b is None:
+            return []
+        out = []
+        if b.state_due:
+            out.append(self.codec.hil_state_quaternion(vehicle_state_from_truth(b.truth), b.truth.specific_force_frd_m_s2))
+            self.counts["state"] += 1
+        if b.gps is not None:
+            out.append(self.codec.hil_gps(b.gps))
+            self.counts["gps"] += 1
+        if b.imu is not None:
+            out.append(self.codec.hil_sensor(b.imu, b.mag, b.baro))
             self.counts["sensor"] += 1
         return out

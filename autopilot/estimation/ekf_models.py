@@ -50,29 +50,26 @@ def yaw_from_mag(q_tilt, mag_frd, declination_rad: float) -> float:
 def heading_model(q, mag_frd, declination_rad: float, mag_noise_gauss: float):
     """Magnetic heading fusion (docs eq. F6-F8).
 
-    The measured field rotated to NED with the estimated attitude, m̂ = R(q) m, has the declination
-    D̂ = atan2(m̂_e, m̂_n); the tilt-compensated heading measurement is ψ_m = ψ̂ + D - D̂, so the
-    innovation is D - D̂. Its Jacobian is that of the ZYX yaw ψ = atan2(R10, R00) with respect to
-    the NED attitude error: ∂ψ/∂δθ = (-R00 R20, -R10 R20, R00² + R10²) / (R00² + R10²).
-    Variance (σ_m / |m̂_h|)², σ_m = EKF2_MAG_NOISE.
+    The measured field rotated to NED with the estimated attitude, m̂ = R(q) m, points at the
+    declination D̂ = atan2(m̂_e, m̂_n); the observation is the known declination D, so the
+    innovation is D - D̂ (the tilt-compensated heading error). Its Jacobian with respect to the NED
+    attitude error (R ← (I + [δθ]×) R moves m̂ by δθ × m̂) is
+    ∂D̂/∂δθ = (-m̂_n m̂_d, -m̂_e m̂_d, m̂_n² + m̂_e²) / (m̂_n² + m̂_e²): mostly yaw, plus the tilt
+    sensitivity that the field's inclination gives a tilt-compensated heading. (Taking the yaw
+    Jacobian alone, as if the heading were measured directly, makes tilt errors feed back through
+    the heading innovation; in aggressive flight that loop diverged.) Variance (σ_m / |m̂_h|)²,
+    σ_m = EKF2_MAG_NOISE.
 
-    Returns (innovation, (i0, i1, i2), (h0, h1, h2), variance), or None where heading is not
-    defined (pitch beyond ±71°, or a horizontal field under 0.05 gauss).
+    Returns (innovation, (i0, i1, i2), (h0, h1, h2), variance), or None where the horizontal field
+    is under 0.05 gauss (no heading information).
     """
-    w, x, y, z = q
-    r00 = 1 - 2 * (y * y + z * z)
-    r10 = 2 * (x * y + w * z)
-    r20 = 2 * (x * z - w * y)
-    d = r00 * r00 + r10 * r10
-    if d < 0.1:
-        return None
-    mn, me, _ = rotate_to_ned(q, mag_frd)
-    horiz = math.hypot(mn, me)
-    if horiz < 0.05:
+    mn, me, md = rotate_to_ned(q, mag_frd)
+    h2 = mn * mn + me * me
+    if h2 < 0.05 * 0.05:
         return None
     innov = wrap_pi(declination_rad - math.atan2(me, mn))
-    h = (-r00 * r20 / d, -r10 * r20 / d, 1.0)
-    return innov, (I_THETA, I_THETA + 1, I_THETA + 2), h, (mag_noise_gauss / horiz) ** 2
+    h = (0.0, 0.0, 1.0)
+    return innov, (I_THETA, I_THETA + 1, I_THETA + 2), h, mag_noise_gauss * mag_noise_gauss / h2
 
 
 def test_ratio(innov: float, s: float, gate: float) -> float:

@@ -88,6 +88,28 @@ class TruthSample:
     vel_ned_m_s: tuple[float, float, float]
 
 
+# HIL_SENSOR `fields_updated` groups (PX4's HIL meaning)
+HIL_SENSOR_MAG = 0x1C0
+HIL_SENSOR_BARO_ALT = 0x1000
+
+
+def imu_sample_from_hil_sensor(msg) -> ImuSample:
+    """A decoded MAVLink HIL_SENSOR as an `ImuSample` (mag / baro altitude only when flagged new)."""
+    fields = int(msg.fields_updated)
+    mag = (float(msg.xmag), float(msg.ymag), float(msg.zmag)) if fields & HIL_SENSOR_MAG == HIL_SENSOR_MAG else None
+    baro = float(msg.pressure_alt) if fields & HIL_SENSOR_BARO_ALT else None
+    return ImuSample(int(msg.time_usec), (float(msg.xacc), float(msg.yacc), float(msg.zacc)),
+                     (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro)), mag, baro)
+
+
+def gps_sample_from_hil_gps(msg) -> GpsSample:
+    """A decoded MAVLink HIL_GPS as a `GpsSample` (degE7, mm, cm/s, cm; 65535 = unknown)."""
+    eph = math.inf if msg.eph == 65535 else msg.eph * 0.01
+    epv = math.inf if msg.epv == 65535 else msg.epv * 0.01
+    return GpsSample(int(msg.time_usec), int(msg.fix_type), msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
+                     (msg.vn * 0.01, msg.ve * 0.01, msg.vd * 0.01), eph, epv, int(msg.satellites_visible))
+
+
 def normalised_quaternion(q) -> tuple[np.ndarray | None, SampleRejection | None, bool]:
     """(q / |q|, rejection, was_normalised): non-finite or |q| outside [0.5, 1.5] is rejected;
     a norm more than 1e-3 away from 1 is normalised and reported."""

@@ -165,7 +165,7 @@ MAG_RESIDUAL_HARD_IRON_GAUSS = 0.002  # hard-iron offset left after calibration 
 UBLOX_M8_VEL_ACC_M_S = 0.05  # velocity accuracy [m/s] (u-blox NEO-M8 DS, 50 % at 30 m/s)
 UBLOX_M8_CEP_M = 2.5  # horizontal position accuracy, CEP [m] (u-blox NEO-M8 DS, autonomous)
 UBLOX_M8_RATE_HZ = 10.0  # navigation update rate, single GNSS (NEO-M8N DS: up to 10 Hz)
-UBLOX_LATENCY_S = 0.11  # solution-to-output latency [s] (u-blox: ~100 ms; PX4's EKF2_GPS_DELAY 110 ms)
+UBLOX_LATENCY_S = 0.12  # solution-to-output latency [s] (u-blox M8 at 10 Hz: 100-150 ms; PX4's EKF2_GPS_DELAY default 110 ms)
 GPS_JITTER_M = 0.1  # white solution-to-solution position noise [m] (assumed)
 
 

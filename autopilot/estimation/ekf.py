@@ -35,6 +35,7 @@ ACCEL_MAX_M_S2 = 16.0 * G
 GYRO_MAX_RAD_S = math.radians(2000.0)
 MAG_NORM_RANGE_GAUSS = (0.05, 2.0)
 BARO_RANGE_M = (-500.0, 12000.0)
+GPS_SPEED_MAX_M_S = 300.0  # HIL_GPS carries int16 cm/s (327 m/s)
 DT_NOMINAL_S, DT_MAX_S = 0.004, 0.05  # first sample's dt; larger gaps are predicted over DT_MAX_S
 ALIGN_TIME_S = 1.0  # IMU time averaged at rest for the tilt alignment
 GPS_LOST_S = 1.0  # no GPS fused for this long: horizontal aiding lost (flags drop)
@@ -89,6 +90,8 @@ class Ekf:
         self._x = np.zeros(16)
         self._x[0] = 1.0
         self._xo = self._x.copy()
+        self._prev_vp = np.zeros(6)  # velocity and position one IMU sample before the horizon
+        self._prev_dt_us = DT_NOMINAL_S * 1e6
         self._p = np.zeros((15, 15))
         self._idx = np.zeros(3, dtype=np.int64)
         self._h = np.zeros(3)
@@ -105,6 +108,7 @@ class Ekf:
         self._t_last_us: int | None = None
         self._t_ekf_us = 0
         self._gyro_last = (0.0, 0.0, 0.0)
+        self._accel_last = (0.0, 0.0, 0.0)
         self._state = None
         self._rejected = 0
         # aiding clocks [µs] (None: never)
@@ -151,11 +155,16 @@ class Ekf:
             return self._refuse(SampleRejection.OUT_OF_ORDER)
         dt = DT_NOMINAL_S if last is None else min((t - last) * 1e-6, DT_MAX_S)
         self._t_last_us = t
-        self._gyro_last = (gx, gy, gz)
+        pg, pa = self._gyro_last, self._accel_last
+        self._gyro_last, self._accel_last = (gx, gy, gz), (ax, ay, az)
+        if last is None or t - last > DT_MAX_S * 1e6:
+            pg, pa = self._gyro_last, self._accel_last
         if self._count == self._buf.shape[0]:  # IMU faster than the ring was sized for: shorten the horizon
             self._advance()
         i = (self._head + self._count) % self._buf.shape[0]
-        self._buf[i] = (t, dt, gx, gy, gz, ax, ay, az)
+        # HIL_SENSOR carries point samples: the increment over (t_prev, t] is their trapezoid
+        self._buf[i] = (t, dt, 0.5 * (gx + pg[0]), 0.5 * (gy + pg[1]), 0.5 * (gz + pg[2]),
+                        0.5 * (ax + pa[0]), 0.5 * (ay + pa[1]), 0.5 * (az + pa[2]))
         self._count += 1
         if s.mag_frd_gauss is not None:
             self._queue_mag(t, s.mag_frd_gauss)
@@ -187,7 +196,7 @@ class Ekf:
             self._gps_q.append((s.time_us - self._gps_delay_us, None))
             return SampleRejection.NO_FIX
         if abs(vals[0]) > 90.0 or abs(vals[1]) > 180.0 or not -1000.0 < vals[2] < 20000.0 or \
-                (vel is not None and max(abs(v) for v in vel) > 100.0):
+                (vel is not None and max(abs(v) for v in vel) > GPS_SPEED_MAX_M_S):
             return self._refuse(SampleRejection.IMPLAUSIBLE)
         if self._gps_q and s.time_us - self._gps_delay_us <= self._gps_q[-1][0]:
             return self._refuse(SampleRejection.OUT_OF_ORDER)
@@ -271,6 +280,8 @@ class Ekf:
         if not self._aligned:
             self._align(row)
             return
+        self._prev_vp[:] = self._x[4:10]
+        self._prev_dt_us = row[1] * 1e6
         self._k.predict(self._x, self._p, row, self._noise, self._bounds)
         bq, mq, gq = self._baro_q, self._mag_q, self._gps_q
         while bq and bq[0][0] <= t:
@@ -278,7 +289,8 @@ class Ekf:
         while mq and mq[0][0] <= t:
             self._fuse_mag(t, mq.popleft()[1])
         while gq and gq[0][0] <= t:
-            self._fuse_gps(t, gq.popleft()[1])
+            t_obs, g = gq.popleft()
+            self._fuse_gps(t, t_obs, g)
         if not self._gps_in_use() and t - self._t_fake_pos >= FAKE_POS_PERIOD_S * 1e6:
             self._fuse_fake_pos(t)
 
@@ -366,7 +378,15 @@ class Ekf:
     def _gps_in_use(self) -> bool:
         return self._t_gps_fused is not None and self._t_ekf_us - self._t_gps_fused < GPS_LOST_S * 1e6
 
-    def _fuse_gps(self, t: int, g) -> None:
+    def _at_obs_time(self, i: int, lag_us: float) -> float:
+        """State component x[4 + i] (velocity 0-2, position 3-5) interpolated back to the
+        observation time, `lag_us` before the horizon (< one IMU period): the horizon only moves in
+        IMU steps, and at 17 m/s² a 4 ms step is 7 cm/s (docs, "Delayed fusion")."""
+        frac = min(1.0, lag_us / self._prev_dt_us)
+        cur = self._x[4 + i]
+        return cur - (cur - self._prev_vp[i]) * frac
+
+    def _fuse_gps(self, t: int, t_obs: int, g) -> None:
         if g is None or not g[5]:  # no fix, or below the start checks
             self._t_gps_good_since = None
             return
@@ -384,26 +404,29 @@ class Ekf:
         if self._t_gps_fused is None or t - self._t_gps_fused > c.noaid_timeout_s * 1e6:
             self._reset_to_gps(t, n, e, vel, eph)
             return
-        x, p = self._x, self._p
+        p = self._p
+        lag = t - t_obs
+        at = self._at_obs_time
         fused = False
         ok_vel = ok_pos = True
         if vel is not None:
             rv = c.gps_vel_noise_m_s ** 2
-            ratio = max(test_ratio(vel[i] - x[4 + i], p[3 + i, 3 + i] + rv, c.gps_vel_gate) for i in range(3))
-            for i, name in enumerate(("vel_n", "vel_e", "vel_d")):
-                self._innov[name] = vel[i] - x[4 + i]
+            innov = [vel[i] - at(i, lag) for i in range(3)]
+            ratio = max(test_ratio(innov[i], p[3 + i, 3 + i] + rv, c.gps_vel_gate) for i in range(3))
+            self._innov["vel_n"], self._innov["vel_e"], self._innov["vel_d"] = innov
             ok_vel = self._ratio_seen("vel", t, ratio)
             if ok_vel:
                 for i in range(3):
-                    fused |= self._fuse_scalar(I_VEL + i, vel[i] - x[4 + i], p[3 + i, 3 + i] + rv)
+                    fused |= self._fuse_scalar(I_VEL + i, vel[i] - at(i, lag), p[3 + i, 3 + i] + rv)
         rp = max(eph, c.gps_pos_noise_m) ** 2
         z = (n, e)
-        ratio = max(test_ratio(z[i] - x[7 + i], p[6 + i, 6 + i] + rp, c.gps_pos_gate) for i in range(2))
-        self._innov["pos_n"], self._innov["pos_e"] = z[0] - x[7], z[1] - x[8]
+        innov = [z[i] - at(3 + i, lag) for i in range(2)]
+        ratio = max(test_ratio(innov[i], p[6 + i, 6 + i] + rp, c.gps_pos_gate) for i in range(2))
+        self._innov["pos_n"], self._innov["pos_e"] = innov
         ok_pos = self._ratio_seen("pos", t, ratio)
         if ok_pos:
             for i in range(2):
-                fused |= self._fuse_scalar(I_POS + i, z[i] - x[7 + i], p[6 + i, 6 + i] + rp)
+                fused |= self._fuse_scalar(I_POS + i, z[i] - at(3 + i, lag), p[6 + i, 6 + i] + rp)
         self._gps_glitch = not ok_pos
         if fused and ok_vel and ok_pos:
             self._t_gps_fused, self._t_gps_refused_since = t, None

@@ -14,7 +14,7 @@ from typing import Mapping
 
 # name -> (EkfConfig field, default in display units, factor display -> SI, description, unit, min, max)
 EKF2_PARAMS: dict[str, tuple[str, float, float, str, str, float, float]] = {
-    "EKF2_GPS_DELAY": ("gps_delay_s", 110.0, 1e-3, "GPS measurement delay relative to IMU (PX4 default 110)", "ms", 0.0, 300.0),
+    "EKF2_GPS_DELAY": ("gps_delay_s", 120.0, 1e-3, "GPS measurement delay relative to IMU (PX4 default 110)", "ms", 0.0, 300.0),
     "EKF2_BARO_DELAY": ("baro_delay_s", 0.0, 1e-3, "Barometer measurement delay relative to IMU", "ms", 0.0, 300.0),
     "EKF2_MAG_DELAY": ("mag_delay_s", 0.0, 1e-3, "Magnetometer measurement delay relative to IMU", "ms", 0.0, 300.0),
     "EKF2_GYR_NOISE": ("gyro_noise_rad_s", 0.005, 1.0, "Rate gyro noise for covariance prediction (PX4 0.015)", "rad/s", 1e-4, 1.0),
@@ -24,8 +24,8 @@ EKF2_PARAMS: dict[str, tuple[str, float, float, str, str, float, float]] = {
     "EKF2_GPS_P_NOISE": ("gps_pos_noise_m", 0.5, 1.0, "GPS horizontal position noise floor (used: max(this, eph))", "m", 0.01, 10.0),
     "EKF2_GPS_V_NOISE": ("gps_vel_noise_m_s", 0.1, 1.0, "GPS velocity noise (PX4 0.3)", "m/s", 0.01, 5.0),
     "EKF2_BARO_NOISE": ("baro_noise_m", 0.1, 1.0, "Barometric height noise (PX4 3.5, covers propwash)", "m", 0.01, 15.0),
-    "EKF2_MAG_NOISE": ("mag_noise_gauss", 0.01, 1.0,
-                       "Magnetometer noise; heading noise = this / horizontal field (PX4 0.05)", "gauss", 1e-4, 1.0),
+    "EKF2_MAG_NOISE": ("mag_noise_gauss", 0.05, 1.0,
+                       "Magnetometer noise; heading noise = this / horizontal field", "gauss", 1e-4, 1.0),
     "EKF2_GPS_P_GATE": ("gps_pos_gate", 5.0, 1.0, "GPS position innovation gate", "SD", 1.0, 20.0),
     "EKF2_GPS_V_GATE": ("gps_vel_gate", 5.0, 1.0, "GPS velocity innovation gate", "SD", 1.0, 20.0),
     "EKF2_BARO_GATE": ("baro_gate", 5.0, 1.0, "Barometric height innovation gate", "SD", 1.0, 20.0),
@@ -54,7 +54,7 @@ class EkfConfig:
     names take their defaults) or directly with SI values.
     """
 
-    gps_delay_s: float = 0.110
+    gps_delay_s: float = 0.120
     baro_delay_s: float = 0.0
     mag_delay_s: float = 0.0
     gyro_noise_rad_s: float = 0.005
@@ -64,7 +64,7 @@ class EkfConfig:
     gps_pos_noise_m: float = 0.5
     gps_vel_noise_m_s: float = 0.1
     baro_noise_m: float = 0.1
-    mag_noise_gauss: float = 0.01
+    mag_noise_gauss: float = 0.05
     gps_pos_gate: float = 5.0
     gps_vel_gate: float = 5.0
     baro_gate: float = 5.0

@@ -1,0 +1,140 @@
+"""The EKF flying the thesis scenarios: estimate-vs-truth RMS and the estimator's step time.
+
+    python benchmarks/estimation.py [--json] [--seed 0] [--figures DIR] [--no-compile-time]
+
+Per thesis scenario 1-3 (thesis/scenarios), flown in process (lockstep by construction) with the
+`realistic` sensor preset, wind 3,1,0 m/s with 1 m/s gusts, scheme 1 with the default gains
+flying on the EKF estimate (thesis.sensor_flight.fly_on_ekf, samples through the HIL codec):
+
+- att_rms_deg: roll/pitch error (angle between estimated and true body z axes), RMS
+- yaw_rms_deg, alt_rms_m, vz_rms_m_s: RMS of the yaw, height and vertical-velocity errors
+- step_us_median: median wall time of one estimator step (`Ekf.on_imu`, output predictor included)
+- alt_true_min_m / alt_true_max_m: the flown altitude (the flight stayed stable)
+
+and, in fresh processes, the numba start-up: `numba_cold_s` (compiling with an empty cache) and
+`numba_cached_s` (loading the cache; what a process pays after the first). Figures, not assertions.
+`--figures DIR` writes one PNG per scenario of the estimate against the truth.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.lpv.design import load_or_synthesize
+from quadrotor import frames
+from quadrotor.vehicle import BRESCIANI
+from thesis.scenario import thesis_scenario
+from thesis.sensor_flight import SensorFlightOptions, SensorRunResult, fly_on_ekf
+
+TARGETS = {"att_rms_deg": 0.3, "yaw_rms_deg": 1.0, "alt_rms_m": 0.05, "vz_rms_m_s": 0.05, "step_us_median": 40.0}
+_WARM = "import time; t = time.perf_counter(); from autopilot.estimation import ekf_fast; ekf_fast.warm_up(); print(time.perf_counter() - t)"
+
+
+def _start_up_s(cache_dir: str | None) -> float:
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", _WARM], env=env, capture_output=True, text=True, timeout=300, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def numba_start_up() -> dict[str, float]:
+    """Cold compile (empty cache dir) and cached load of the EKF kernels, each in a new process."""
+    with tempfile.TemporaryDirectory() as d:
+        cold = _start_up_s(d)
+        cached = _start_up_s(d)
+    return {"numba_cold_s": round(cold, 3), "numba_cached_s": round(cached, 3)}
+
+
+def plot(result: SensorRunResult, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    e = result.estimate
+    t = e.time_s - e.time_s[0]
+    eul_t = np.degrees([frames.euler_zyx_from_quat(q) for q in e.q_true])
+    eul_e = np.degrees([frames.euler_zyx_from_quat(q) for q in e.q_est])
+    err = (eul_e - eul_t + 180.0) % 360.0 - 180.0
+    fig, axes = plt.subplots(5, 2, figsize=(11, 11), dpi=80, sharex=True)
+    rows = [("roll [deg]", eul_t[:, 0], eul_e[:, 0], err[:, 0]), ("pitch [deg]", eul_t[:, 1], eul_e[:, 1], err[:, 1]),
+            ("yaw [deg]", eul_t[:, 2], eul_e[:, 2], err[:, 2]),
+            ("altitude [m]", -e.pos_true_ned_m[:, 2], -e.pos_est_ned_m[:, 2], e.pos_true_ned_m[:, 2] - e.pos_est_ned_m[:, 2]),
+            ("vz [m/s]", e.vel_true_ned_m_s[:, 2], e.vel_est_ned_m_s[:, 2], e.vel_est_ned_m_s[:, 2] - e.vel_true_ned_m_s[:, 2])]
+    for i, (name, truth, est, d) in enumerate(rows):
+        axes[i, 0].plot(t, truth, "k", lw=1.0, label="truth")
+        axes[i, 0].plot(t, est, "C1--", lw=1.0, label="EKF")
+        axes[i, 0].set_ylabel(name)
+        axes[i, 1].plot(t, d, "C3", lw=0.8)
+        axes[i, 1].set_ylabel("error")
+        axes[i, 0].grid(True, alpha=0.3)
+        axes[i, 1].grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right")
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 1].set_xlabel("t [s]")
+    m = result.metrics
+    fig.suptitle(f"{result.scenario.name}: EKF estimate vs truth (realistic sensors, wind 3,1,0 m/s, gusts 1 m/s); "
+                 f"tilt {m.att_rms_deg:.2f}°, yaw {m.yaw_rms_deg:.2f}°, alt {100 * m.alt_rms_m:.1f} cm RMS", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def run(seed: int, figures: Path | None) -> dict:
+    design = load_or_synthesize(BRESCIANI)
+    options = SensorFlightOptions(noise="realistic", seed=seed, wind_ned_m_s=(3.0, 1.0, 0.0), gust_std_m_s=1.0)
+    out = {}
+    for n in (1, 2, 3):
+        r = fly_on_ekf(thesis_scenario(n), 1, design, options)
+        m = r.metrics
+        alt = r.log.altitude_m
+        out[f"scenario{n}"] = {
+            "att_rms_deg": round(m.att_rms_deg, 4), "yaw_rms_deg": round(m.yaw_rms_deg, 4),
+            "alt_rms_m": round(m.alt_rms_m, 4), "vz_rms_m_s": round(m.vz_rms_m_s, 4),
+            "step_us_median": round(m.step_us_median, 2), "rejected_samples": int(r.estimate.rejected),
+            "alt_true_min_m": round(float(alt.min()), 3), "alt_true_max_m": round(float(alt.max()), 3),
+        }
+        if figures is not None:
+            plot(r, figures / f"estimation_scenario{n}.png")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and gusts")
+    p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="write estimate-vs-truth PNGs here")
+    p.add_argument("--no-compile-time", action="store_true", help="skip the numba start-up measurement")
+    args = p.parse_args(argv)
+    result = {"seed": args.seed, "targets": TARGETS, **run(args.seed, args.figures)}
+    if not args.no_compile_time:
+        result.update(numba_start_up())
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    cols = list(TARGETS)
+    print(f"{'':11}" + "".join(f"{c:>16}" for c in cols) + f"{'rejected':>10}{'alt range [m]':>18}")
+    print(f"{'target':11}" + "".join(f"{TARGETS[c]:>16g}" for c in cols))
+    for n in (1, 2, 3):
+        s = result[f"scenario{n}"]
+        print(f"{'scenario ' + str(n):11}" + "".join(f"{s[c]:>16.3f}" for c in cols) + f"{s['rejected_samples']:>10d}"
+              f"{s['alt_true_min_m']:>9.2f}..{s['alt_true_max_m']:<7.2f}")
+    if "numba_cold_s" in result:
+        print(f"numba start-up: {result['numba_cold_s']:.2f} s compiling (empty cache), "
+              f"{result['numba_cached_s']:.2f} s from the cache")
+    return 0 if all(math.isfinite(v) for s in (1, 2, 3) for v in result[f"scenario{s}"].values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

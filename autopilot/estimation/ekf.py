@@ -43,14 +43,14 @@ GPS_RESET_S = 1.0  # GPS refused by its gates for this long while good: reset to
 BARO_RESET_S = 5.0  # baro refused for this long: height reset to it
 FAKE_POS_PERIOD_S = 0.2  # constant-position fusion rate without GPS
 FAKE_POS_AT_REST_M = 0.5  # its noise before the first GPS use (vehicle on the ground)
-STUCK_S = 1.0  # identical mag/baro readings for this long while moving: stuck
+STUCK_S = 0.05  # identical mag/baro readings for this long while moving: stuck
 RATIO_MEMORY_S = 1.0  # `converged` needs no failed gate within this time
 # initial standard deviations (PX4's switch-on values where it has them)
 INIT_TILT_RAD, INIT_YAW_RAD = 0.05, 0.1
 INIT_VEL_M_S, INIT_POS_M = 0.5, 0.5
 INIT_GYRO_BIAS_RAD_S, INIT_ACCEL_BIAS_M_S2 = 0.1, 0.2
 # converged when the standard deviations are below these
-CONV_TILT_RAD, CONV_YAW_RAD, CONV_VEL_M_S, CONV_HGT_M = math.radians(1.0), math.radians(5.0), 0.5, 1.0
+CONV_TILT_RAD, CONV_YAW_RAD, CONV_VEL_M_S, CONV_HGT_M = math.radians(3.0), math.radians(5.0), 0.5, 1.0  # tilt: PX4 tilt_align
 
 
 def _var_bounds() -> np.ndarray:
@@ -220,7 +220,7 @@ class Ekf:
                      and (vel_sd < CONV_VEL_M_S or not gps) and not recent_fail)
         r = self._ratios
         return EstimatorHealth(
-            last_update_us=self._t_last_us, attitude_ok=tilt_sd < 10 * CONV_TILT_RAD, velocity_horiz_ok=gps,
+            last_update_us=self._t_last_us, attitude_ok=tilt_sd < 3 * CONV_TILT_RAD, velocity_horiz_ok=gps,
             velocity_vert_ok=baro or gps, position_horiz_ok=gps, position_vert_ok=baro,
             global_position_ok=gps and self._origin is not None, converged=converged,
             vel_ratio=r["vel"], pos_horiz_ratio=r["pos"], pos_vert_ratio=r["hgt"], mag_ratio=r["mag"],
@@ -364,7 +364,9 @@ class Ekf:
 
     def _fuse_mag(self, t: int, m) -> None:
         c = self.config
-        model = heading_model(self._x[0:4].tolist(), m, c.mag_declination_rad, c.mag_noise_gauss)
+        p = self._p
+        model = heading_model(self._x[0:4].tolist(), m, c.mag_declination_rad, c.mag_noise_gauss,
+                              ((p[0, 0], p[0, 1]), (p[1, 0], p[1, 1])))
         if model is None:
             return
         innov, idx, h, r = model

@@ -47,18 +47,20 @@ def yaw_from_mag(q_tilt, mag_frd, declination_rad: float) -> float:
     return wrap_pi(declination_rad - math.atan2(me, mn))
 
 
-def heading_model(q, mag_frd, declination_rad: float, mag_noise_gauss: float):
-    """Magnetic heading fusion (docs eq. F6-F8).
+def heading_model(q, mag_frd, declination_rad: float, mag_noise_gauss: float, p_tilt=None):
+    """Magnetic heading fusion (docs eq. F6-F9).
 
     The measured field rotated to NED with the estimated attitude, m̂ = R(q) m, points at the
     declination D̂ = atan2(m̂_e, m̂_n); the observation is the known declination D, so the
-    innovation is D - D̂ (the tilt-compensated heading error). Its Jacobian with respect to the NED
-    attitude error (R ← (I + [δθ]×) R moves m̂ by δθ × m̂) is
-    ∂D̂/∂δθ = (-m̂_n m̂_d, -m̂_e m̂_d, m̂_n² + m̂_e²) / (m̂_n² + m̂_e²): mostly yaw, plus the tilt
-    sensitivity that the field's inclination gives a tilt-compensated heading. (Taking the yaw
-    Jacobian alone, as if the heading were measured directly, makes tilt errors feed back through
-    the heading innovation; in aggressive flight that loop diverged.) Variance (σ_m / |m̂_h|)²,
-    σ_m = EKF2_MAG_NOISE.
+    innovation is D - D̂ (the tilt-compensated heading error). It is fused as a measurement of the
+    heading alone, H = (0, 0, 1) on the NED attitude error (a rotation about down), as PX4's
+    heading fusion does: the exact Jacobian,
+    ∂D̂/∂δθ = (-m̂_n m̂_d, -m̂_e m̂_d, m̂_n² + m̂_e²) / (m̂_n² + m̂_e²), also has the tilt sensitivity
+    that the field's inclination (~63° here: a factor ~2) gives a tilt-compensated heading; used as
+    it is, magnetometer noise walked the tilt off along the direction that nothing else observes at
+    rest. That sensitivity is instead counted as noise (a "consider" term): the heading variance
+    is (σ_m / |m̂_h|)² + h_t P_tilt h_tᵀ with h_t the tilt part of the exact Jacobian and P_tilt
+    (2, 2) the tilt covariance, σ_m = EKF2_MAG_NOISE.
 
     Returns (innovation, (i0, i1, i2), (h0, h1, h2), variance), or None where the horizontal field
     is under 0.05 gauss (no heading information).
@@ -68,8 +70,11 @@ def heading_model(q, mag_frd, declination_rad: float, mag_noise_gauss: float):
     if h2 < 0.05 * 0.05:
         return None
     innov = wrap_pi(declination_rad - math.atan2(me, mn))
-    h = (0.0, 0.0, 1.0)
-    return innov, (I_THETA, I_THETA + 1, I_THETA + 2), h, mag_noise_gauss * mag_noise_gauss / h2
+    var = mag_noise_gauss * mag_noise_gauss / h2
+    if p_tilt is not None:
+        tx, ty = -mn * md / h2, -me * md / h2
+        var += tx * tx * p_tilt[0][0] + 2.0 * tx * ty * p_tilt[0][1] + ty * ty * p_tilt[1][1]
+    return innov, (I_THETA, I_THETA + 1, I_THETA + 2), (0.0, 0.0, 1.0), var
 
 
 def test_ratio(innov: float, s: float, gate: float) -> float:

@@ -11,6 +11,7 @@ import enum
 import math
 from dataclasses import dataclass
 
+from autopilot.estimation.ekf_config import EKF2_PARAMS
 from autopilot.lpv.regions import Region
 from px4.wire import ParamType
 
@@ -102,6 +103,9 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("LNDMC_ALT_MAX", _F, 0.3, 0.05, 5.0, "m", "Land detector: altitude above home counted as ground"),
     ParamSpec("LNDMC_Z_VEL_MAX", _F, 0.15, 0.01, 2.0, "m/s", "Land detector: vertical speed counted as still"),
     ParamSpec("MIS_TKO_ACC_RAD", _F, 0.15, 0.01, 2.0, "m", "Takeoff done when this close to the takeoff altitude"),
+    # --- the EKF (LPV_EST = 1): PX4 EKF2 names, read when the estimator is (re)built ------------
+    *(ParamSpec(name, _I if name == "EKF2_REQ_NSATS" else _F, default, lo, hi, unit, description, _C)
+      for name, (_, default, _, description, unit, lo, hi) in EKF2_PARAMS.items()),
 )
 
 BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

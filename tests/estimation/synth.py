@@ -131,7 +131,7 @@ class Flight:
 
 
 def fly(estimator, motion: Motion, duration_s: float, *, noise: Noise = QUIET, seed: int = 0, imu_hz: float = 250.0,
-        mag_hz: float = 100.0, baro_hz: float = 50.0, gps_hz: float = 10.0, gps_latency_s: float = 0.11,
+        mag_hz: float = 100.0, baro_hz: float = 50.0, gps_hz: float = 10.0, gps_latency_s: float = 0.12,
         gps_outage: tuple[float, float] | None = None, hook: Callable | None = None) -> Flight:
     """Feed `estimator` the samples of `motion` for `duration_s`. `hook(k, t, imu, gps)` may return
     replacement (imu, gps) samples (to inject faults)."""

@@ -106,6 +106,7 @@ class Ekf:
         self._baro_ref_m = 0.0
         self._origin: GeodeticOrigin | None = None
         self._t_last_us: int | None = None
+        self._t_gps_last_us: int | None = None
         self._t_ekf_us = 0
         self._gyro_last = (0.0, 0.0, 0.0)
         self._accel_last = (0.0, 0.0, 0.0)
@@ -193,13 +194,16 @@ class Ekf:
         if not math.isfinite(sum(vals[:3]) + (sum(vel) if vel is not None else 0.0)) or math.isnan(vals[3] + vals[4]):
             return self._refuse(SampleRejection.NON_FINITE)
         if int(s.fix_type) < 3:
-            self._gps_q.append((s.time_us - self._gps_delay_us, None))
+            if self._t_gps_last_us is None or s.time_us > self._t_gps_last_us:
+                self._t_gps_last_us = s.time_us
+                self._gps_q.append((s.time_us - self._gps_delay_us, None))
             return SampleRejection.NO_FIX
         if abs(vals[0]) > 90.0 or abs(vals[1]) > 180.0 or not -1000.0 < vals[2] < 20000.0 or \
                 (vel is not None and max(abs(v) for v in vel) > GPS_SPEED_MAX_M_S):
             return self._refuse(SampleRejection.IMPLAUSIBLE)
-        if self._gps_q and s.time_us - self._gps_delay_us <= self._gps_q[-1][0]:
+        if self._t_gps_last_us is not None and s.time_us <= self._t_gps_last_us:
             return self._refuse(SampleRejection.OUT_OF_ORDER)
+        self._t_gps_last_us = s.time_us
         c = self.config
         good = s.eph_m <= c.req_eph_m and s.epv_m <= c.req_epv_m and s.satellites >= c.req_nsats
         self._gps_q.append((s.time_us - self._gps_delay_us, (vals[0], vals[1], vals[2], vel, vals[3], good)))

@@ -114,3 +114,20 @@ def test_a_stuck_magnetometer_is_refused_while_rotating():
     assert ekf.health().rejected_samples > 300  # 100 Hz for ~5 s after the first second stuck
     err = [synth.attitude_error_rad(e.q_ned_frd, t.q_ned_frd) for e, t in zip(f.estimate[-50:], f.truth[-50:])]
     assert math.degrees(max(err)) < 1.0  # the heading did not follow the frozen field
+
+
+def test_an_imu_gap_and_a_repeated_gps_sample_do_not_break_the_filter():
+    ekf = Ekf(FAST_START)
+
+    def gap(k, t, imu, gps):
+        if 8.0 <= t < 8.5:  # half a second without IMU samples (and so without anything fused)
+            return None, None
+        if gps is not None and 9.0 <= t < 9.5:
+            assert ekf.on_gps(gps) is None
+        return imu, gps  # the same GPS sample again: out of order
+
+    f = synth.fly(ekf, synth.rest(), 12.0, hook=gap)
+    assert SampleRejection.OUT_OF_ORDER in {r for rej in f.rejections for r in rej}
+    e = f.estimate[-1]
+    assert np.linalg.norm(e.vel_ned_m_s) < 0.1 and math.degrees(synth.attitude_error_rad(e.q_ned_frd, f.truth[-1].q_ned_frd)) < 1.0
+    assert ekf.health().converged

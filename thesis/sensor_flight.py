@@ -20,8 +20,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -31,14 +31,19 @@ from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.control.limits import ReferenceLimits
 from autopilot.estimation.ekf import Ekf
 from autopilot.estimation.ekf_config import EkfConfig
-from autopilot.estimation.samples import GpsSample, ImuSample, gps_sample_from_hil_gps, imu_sample_from_hil_sensor
+from autopilot.estimation.samples import (
+    GpsSample,
+    ImuSample,
+    gps_sample_from_hil_gps,
+    imu_sample_from_hil_sensor,
+)
 from quadrotor import frames
 from quadrotor.state import VehicleState
 from quadrotor.vehicle import BRESCIANI, VehicleParams
 from sitl.environment import Environment, Wind
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant
-from sitl.sampler import SampleBundle, SampleRates, Sampler
+from sitl.sampler import SampleBundle, Sampler, SampleRates
 from sitl.sensors import NOISE_PRESETS, SensorSuite
 from sitl.simulate import SimulationLog, simulate
 from sitl.truth import PlantTruth

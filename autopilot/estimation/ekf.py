@@ -22,10 +22,22 @@ import numpy as np
 
 from autopilot.estimation import ekf_core, ekf_fast
 from autopilot.estimation.ekf_config import EkfConfig
-from autopilot.estimation.ekf_models import (I_POS, I_VEL, heading_model, quat_from_euler, test_ratio,
-                                             tilt_from_accel, yaw_from_mag)
+from autopilot.estimation.ekf_models import (
+    I_POS,
+    I_VEL,
+    heading_model,
+    quat_from_euler,
+    test_ratio,
+    tilt_from_accel,
+    yaw_from_mag,
+)
 from autopilot.estimation.interface import EstimatorHealth
-from autopilot.estimation.samples import GpsSample, ImuSample, SampleRejection, TruthSample
+from autopilot.estimation.samples import (
+    GpsSample,
+    ImuSample,
+    SampleRejection,
+    TruthSample,
+)
 from quadrotor.frames import GeodeticOrigin, ned_from_geodetic
 from quadrotor.state import VehicleState
 
@@ -136,7 +148,7 @@ class Ekf:
     def origin(self) -> GeodeticOrigin | None:
         return self._origin
 
-    def on_truth(self, sample: TruthSample) -> SampleRejection | None:  # noqa: ARG002 - flies on sensors
+    def on_truth(self, sample: TruthSample) -> SampleRejection | None:
         return None
 
     def on_imu(self, s: ImuSample) -> SampleRejection | None:
@@ -396,7 +408,7 @@ class Ekf:
         if g is None or not g[5]:  # no fix, or below the start checks
             self._t_gps_good_since = None
             return
-        lat, lon, alt, vel, eph, good = g
+        lat, lon, alt, vel, eph, _ = g
         if self._t_gps_good_since is None:
             self._t_gps_good_since = t
         c = self.config

@@ -9,8 +9,8 @@ converts them to SI once. Defaults are tuned for the plant's `realistic` sensor 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Mapping
 
 # name -> (EkfConfig field, default in display units, factor display -> SI, description, unit, min, max)
 EKF2_PARAMS: dict[str, tuple[str, float, float, str, str, float, float]] = {
@@ -86,7 +86,7 @@ class EkfConfig:
             raise EkfConfigError(f"EkfConfig.mag_declination_rad must be finite, got {self.mag_declination_rad!r}")
 
     @classmethod
-    def from_params(cls, params: Mapping[str, float]) -> "EkfConfig":
+    def from_params(cls, params: Mapping[str, float]) -> EkfConfig:
         """Config from EKF2 parameters in display units (names not starting EKF2_ are ignored)."""
         kwargs = {}
         for name, value in params.items():

@@ -9,13 +9,18 @@ noise and constant biases, and calls the estimator sample by sample.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from autopilot.estimation.samples import GpsSample, ImuSample
-from quadrotor.frames import dcm_frd_to_ned, geodetic_from_ned, quat_from_euler_zyx, quat_multiply
+from quadrotor.frames import (
+    dcm_frd_to_ned,
+    geodetic_from_ned,
+    quat_from_euler_zyx,
+    quat_multiply,
+)
 
 G = 9.80665
 HOME = (47.397742, 8.545594, 488.0)

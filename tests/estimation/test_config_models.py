@@ -6,7 +6,12 @@ import pytest
 
 from autopilot.estimation import ekf_core
 from autopilot.estimation.ekf_config import EKF2_PARAMS, EkfConfig, EkfConfigError
-from autopilot.estimation.ekf_models import heading_model, quat_from_euler, tilt_from_accel, yaw_from_mag
+from autopilot.estimation.ekf_models import (
+    heading_model,
+    quat_from_euler,
+    tilt_from_accel,
+    yaw_from_mag,
+)
 from autopilot.params.table import BY_NAME, ParamGroup
 from tests.estimation import synth
 

@@ -3,7 +3,6 @@ import dataclasses
 import math
 
 import numpy as np
-import pytest
 
 from autopilot.estimation.ekf import Ekf
 from autopilot.estimation.ekf_config import EkfConfig

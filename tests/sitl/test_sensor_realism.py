@@ -13,7 +13,7 @@ from sitl.environment import Environment
 from sitl.hil_bridge import HilCodec
 from sitl.initial import InitialCondition
 from sitl.plant import Plant
-from sitl.sampler import SampleRates, Sampler, parse_outages
+from sitl.sampler import Sampler, SampleRates, parse_outages
 from sitl.sensors import NOISELESS, SensorSuite, realistic_config
 
 

@@ -11,6 +11,7 @@ flying on the EKF estimate (thesis.sensor_flight.fly_on_ekf, samples through the
 - step_us_median: median wall time of one estimator step (`Ekf.on_imu`, output predictor included)
 - alt_true_min_m / alt_true_max_m: the flown altitude (the flight stayed stable)
 
+plus scenario 1 again with no GPS from 5 to 15 s (`scenario1_gps_outage_5_15s`),
 and, in fresh processes, the numba start-up: `numba_cold_s` (compiling with an empty cache) and
 `numba_cached_s` (loading the cache; what a process pays after the first). Figures, not assertions.
 `--figures DIR` writes one PNG per scenario of the estimate against the truth.
@@ -18,6 +19,7 @@ and, in fresh processes, the numba start-up: `numba_cold_s` (compiling with an e
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -95,18 +97,20 @@ def run(seed: int, figures: Path | None) -> dict:
     design = load_or_synthesize(BRESCIANI)
     options = SensorFlightOptions(noise="realistic", seed=seed, wind_ned_m_s=(3.0, 1.0, 0.0), gust_std_m_s=1.0)
     out = {}
-    for n in (1, 2, 3):
-        r = fly_on_ekf(thesis_scenario(n), 1, design, options)
+    runs = [(f"scenario{n}", n, options) for n in (1, 2, 3)]
+    runs.append(("scenario1_gps_outage_5_15s", 1, dataclasses.replace(options, gps_outages=((5.0, 15.0),))))
+    for key, n, opts in runs:
+        r = fly_on_ekf(thesis_scenario(n), 1, design, opts)
         m = r.metrics
         alt = r.log.altitude_m
-        out[f"scenario{n}"] = {
+        out[key] = {
             "att_rms_deg": round(m.att_rms_deg, 4), "yaw_rms_deg": round(m.yaw_rms_deg, 4),
             "alt_rms_m": round(m.alt_rms_m, 4), "vz_rms_m_s": round(m.vz_rms_m_s, 4),
             "step_us_median": round(m.step_us_median, 2), "rejected_samples": int(r.estimate.rejected),
             "alt_true_min_m": round(float(alt.min()), 3), "alt_true_max_m": round(float(alt.max()), 3),
         }
         if figures is not None:
-            plot(r, figures / f"estimation_scenario{n}.png")
+            plot(r, figures / f"estimation_{key}.png")
     return out
 
 
@@ -126,14 +130,15 @@ def main(argv: list[str] | None = None) -> int:
     cols = list(TARGETS)
     print(f"{'':11}" + "".join(f"{c:>16}" for c in cols) + f"{'rejected':>10}{'alt range [m]':>18}")
     print(f"{'target':11}" + "".join(f"{TARGETS[c]:>16g}" for c in cols))
-    for n in (1, 2, 3):
-        s = result[f"scenario{n}"]
-        print(f"{'scenario ' + str(n):11}" + "".join(f"{s[c]:>16.3f}" for c in cols) + f"{s['rejected_samples']:>10d}"
+    for key, label in (("scenario1", "scenario 1"), ("scenario2", "scenario 2"), ("scenario3", "scenario 3"),
+                       ("scenario1_gps_outage_5_15s", "1, no GPS 5-15 s")):
+        s = result[key]
+        print(f"{label:11}" + "".join(f"{s[c]:>16.3f}" for c in cols) + f"{s['rejected_samples']:>10d}"
               f"{s['alt_true_min_m']:>9.2f}..{s['alt_true_max_m']:<7.2f}")
     if "numba_cold_s" in result:
         print(f"numba start-up: {result['numba_cold_s']:.2f} s compiling (empty cache), "
               f"{result['numba_cached_s']:.2f} s from the cache")
-    return 0 if all(math.isfinite(v) for s in (1, 2, 3) for v in result[f"scenario{s}"].values()) else 1
+    return 0 if all(math.isfinite(v) for k, s in result.items() if k.startswith("scenario") for v in s.values()) else 1
 
 
 if __name__ == "__main__":

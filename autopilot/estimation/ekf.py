@@ -55,6 +55,7 @@ GPS_RESET_S = 1.0  # GPS refused by its gates for this long while good: reset to
 BARO_RESET_S = 5.0  # baro refused for this long: height reset to it
 FAKE_POS_PERIOD_S = 0.2  # constant-position fusion rate without GPS
 FAKE_POS_AT_REST_M = 0.5  # its noise before the first GPS use (vehicle on the ground)
+FAKE_POS_GATE = 3.0  # its innovation gate [SD]
 STUCK_S = 0.05  # identical mag/baro readings for this long while moving: stuck
 RATIO_MEMORY_S = 1.0  # `converged` needs no failed gate within this time
 # initial standard deviations (PX4's switch-on values where it has them)
@@ -476,7 +477,9 @@ class Ekf:
 
     def _fuse_fake_pos(self, t: int) -> None:
         """Constant-position fusion while nothing aids the horizontal states (PX4's fake position):
-        keeps velocity and tilt bounded; noise 0.5 m before the first GPS, EKF2_NOAID_NOISE after."""
+        keeps velocity and tilt bounded at rest; noise 0.5 m before the first GPS, EKF2_NOAID_NOISE
+        after. Gated at 3 SD (not counted as a refused sample): a vehicle that dead-reckons away
+        from the held point at speed is not pulled back to it (that corrupted tilt and biases)."""
         if not self._const_pos:
             self._const_pos = True
             self._fake_pos = (float(self._x[7]), float(self._x[8]))
@@ -485,8 +488,12 @@ class Ekf:
             return  # dead reckoning: the fake position starts at the timeout
         self._t_fake_pos = t
         r = (FAKE_POS_AT_REST_M if self._origin is None else self.config.noaid_noise_m) ** 2
+        p = self._p
+        innov = [self._fake_pos[i] - self._x[7 + i] for i in range(2)]
+        if max(test_ratio(innov[i], p[6 + i, 6 + i] + r, FAKE_POS_GATE) for i in range(2)) > 1.0:
+            return
         for i in range(2):
-            self._fuse_scalar(I_POS + i, self._fake_pos[i] - self._x[7 + i], self._p[6 + i, 6 + i] + r)
+            self._fuse_scalar(I_POS + i, self._fake_pos[i] - self._x[7 + i], p[6 + i, 6 + i] + r)
 
     # introspection for tests and the benchmark ----------------------------------------------
     @property

@@ -43,6 +43,21 @@ def test_estimate_and_truth_logs_are_the_flight_in_the_plant_frame(design):
     assert math.isfinite(r.metrics.step_us_median) and r.metrics.step_us_median > 0
 
 
+def test_a_gps_outage_in_flight_is_survived(design):
+    """GPS cut for 4 s of an aggressive flight (constant-position fusion starting after 2 s of
+    dead reckoning while the vehicle speeds away): attitude and height hold, GPS is taken back.
+    The default 15 s on the stand: a filter that has not settled drifts by degrees without GPS."""
+    scenario = dataclasses.replace(thesis_scenario(1), duration_s=8.0)
+    options = SensorFlightOptions(ekf_params={"EKF2_NOAID_TOUT": 2.0}, wind_ned_m_s=(3.0, 1.0, 0.0), gust_std_m_s=1.0,
+                                  gps_outages=((2.0, 6.0),))
+    r = fly_on_ekf(scenario, 1, design, options)
+    e = r.estimate
+    speed = np.linalg.norm(e.vel_true_ned_m_s[:, :2], axis=1)
+    assert speed[1500] > 10.0  # far from a vehicle at rest
+    assert r.metrics.att_rms_deg < 0.6 and r.metrics.alt_rms_m < 0.1
+    assert np.linalg.norm(e.vel_est_ned_m_s[-1] - e.vel_true_ned_m_s[-1]) < 0.3  # GPS back in use
+
+
 def test_lockstep_needs_the_imu_at_the_loop_rate(design):
     with pytest.raises(ValueError, match="IMU rate"):
         fly_on_ekf(thesis_scenario(1), 1, design, SensorFlightOptions(rates=SampleRates(imu_hz=500.0), **QUICK))

@@ -56,7 +56,7 @@ def numba_start_up() -> dict[str, float]:
     return {"numba_cold_s": round(cold, 3), "numba_cached_s": round(cached, 3)}
 
 
-def plot(result: SensorRunResult, path: Path) -> Path:
+def plot(result: SensorRunResult, path: Path, note: str = "") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,7 +84,7 @@ def plot(result: SensorRunResult, path: Path) -> Path:
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("t [s]")
     m = result.metrics
-    fig.suptitle(f"{result.scenario.name}: EKF estimate vs truth (realistic sensors, wind 3,1,0 m/s, gusts 1 m/s); "
+    fig.suptitle(f"{result.scenario.name}{note}: EKF estimate vs truth (realistic sensors, wind 3,1,0 m/s, gusts 1 m/s); "
                  f"tilt {m.att_rms_deg:.2f}°, yaw {m.yaw_rms_deg:.2f}°, alt {100 * m.alt_rms_m:.1f} cm RMS", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -110,7 +110,7 @@ def run(seed: int, figures: Path | None) -> dict:
             "alt_true_min_m": round(float(alt.min()), 3), "alt_true_max_m": round(float(alt.max()), 3),
         }
         if figures is not None:
-            plot(r, figures / f"estimation_{key}.png")
+            plot(r, figures / f"estimation_{key}.png", ", no GPS 5-15 s" if opts.gps_outages else "")
     return out
 
 

@@ -22,7 +22,6 @@ class SampleRejection(enum.Enum):
     OUTLIER = "sample rejected by the innovation gate"
     IMPLAUSIBLE = "sample outside the sensor's range"
     NO_FIX = "GPS without a 3D fix"
-    STUCK = "sensor output stuck at one value"
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,6 +19,7 @@ Ideal readings (FRD body, NED world, R = dcm_frd_to_ned(q)):
     GPS            lat/lon/alt of the NED position about `home` (PX4 map projection)
 
 The GPS solution's delivery delay (`GpsNoise.latency_s`) is applied by `sitl.sampler.Sampler`.
+(One module past 300 lines: the four sensor models and the data-sheet preset they share.)
 """
 from __future__ import annotations
 

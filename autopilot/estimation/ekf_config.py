@@ -4,7 +4,7 @@ The names are PX4 EKF2's (`EKF2_*`), so that a PX4 user reads them as such; the 
 the autopilot's parameter table (`autopilot/params/table.py`, group CONTROLLER: a change rebuilds
 the estimator). Units in the table are the display units given below; `EkfConfig.from_params`
 converts them to SI once. Defaults are tuned for the plant's `realistic` sensor preset
-(docs/estimation.md, "Tuning"); where PX4's default differs, the table says so.
+(docs/estimation.md, "Parameters and tuning"); where PX4's default differs, the table says so.
 """
 from __future__ import annotations
 

@@ -16,6 +16,7 @@ import logging
 import math
 from typing import Any, Callable, Mapping
 
+from autopilot.estimation.ekf_config import EKF2_PARAMS
 from autopilot.estimation.interface import Estimator, EstimatorKind
 from autopilot.estimation.truth import TruthEstimator
 from autopilot.gains import DesignKey, DesignManager, region_problem
@@ -44,16 +45,17 @@ def default_controller_factory(scheme: int, design: Any, vehicle: VehicleParams,
 
 
 def default_estimator_factory(p: Mapping[str, float]) -> Estimator:
-    """The state source LPV_EST selects."""
-    kind = EstimatorKind(int(p["LPV_EST"]))
-    if kind is EstimatorKind.TRUTH:
+    """The state source LPV_EST selects: the plant's ground truth, or the EKF with the EKF2_*
+    parameters of the moment."""
+    if EstimatorKind(int(p["LPV_EST"])) is EstimatorKind.TRUTH:
         return TruthEstimator()
-    from autopilot.estimation.complementary import ComplementaryEstimator
+    from autopilot.estimation.ekf import Ekf
+    from autopilot.estimation.ekf_config import EkfConfig
 
-    return ComplementaryEstimator(p["LPV_CF_TAU"])
+    return Ekf(EkfConfig.from_params({name: p[name] for name in EKF2_PARAMS}))
 
 
-ESTIMATOR_PARAMS = frozenset({"LPV_EST", "LPV_CF_TAU"})
+ESTIMATOR_PARAMS = frozenset({"LPV_EST", *EKF2_PARAMS})
 
 
 class FlightConfiguration:

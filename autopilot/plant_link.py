@@ -13,22 +13,19 @@ again (`keepalive`).
 """
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import VehicleClock
 from autopilot.estimation.interface import Estimator
-from autopilot.estimation.samples import GpsSample, ImuSample, TruthSample, normalised_quaternion
+from autopilot.estimation.samples import (GpsSample, gps_sample_from_hil_gps, imu_sample_from_hil_sensor,
+                                          normalised_quaternion, truth_sample_from_hil_state)
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link
 
 HIL_LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 LOCKSTEP_RESEND_US = 200_000  # lockstep: no sensor for this long -> resend the last actuator message
-FIELDS_MAG = 0x1C0  # HIL_SENSOR fields_updated: xmag | ymag | zmag
-FIELDS_PRESSURE_ALT = 0x800
-GPS_UNKNOWN_ACCURACY = 65535  # HIL_GPS eph/epv "unknown"
 MAX_CHUNKS = 64
 
 
@@ -98,10 +95,7 @@ class PlantLink:
     def _on_hil_state(self, msg) -> None:
         t = self._vehicle_time_us(msg.time_usec)
         _, _, normalised = normalised_quaternion(msg.attitude_quaternion)
-        sample = TruthSample(t, tuple(float(v) for v in msg.attitude_quaternion),
-                             (float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed)),
-                             msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
-                             (float(msg.vx) * 0.01, float(msg.vy) * 0.01, float(msg.vz) * 0.01))
+        sample = truth_sample_from_hil_state(msg, t)
         rejection = self.estimator.on_truth(sample)
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
@@ -109,11 +103,7 @@ class PlantLink:
             self.faults.record(InputFault.SANITISED_PLANT_SAMPLE)
 
     def _on_hil_gps(self, msg) -> None:
-        t = self.clock.sample_time_us(int(msg.time_usec), self._wall_us())
-        eph = math.inf if msg.eph == GPS_UNKNOWN_ACCURACY else msg.eph * 0.01
-        epv = math.inf if msg.epv == GPS_UNKNOWN_ACCURACY else msg.epv * 0.01
-        sample = GpsSample(t, int(msg.fix_type), msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
-                           (msg.vn * 0.01, msg.ve * 0.01, msg.vd * 0.01), eph, epv, int(msg.satellites_visible))
+        sample = gps_sample_from_hil_gps(msg, self.clock.sample_time_us(int(msg.time_usec), self._wall_us()))
         self.last_gps = sample
         rejection = self.estimator.on_gps(sample)
         if rejection is not None:
@@ -125,12 +115,7 @@ class PlantLink:
             self.plant_step_us = raw - self._sensor_time_raw_us
         self._sensor_time_raw_us = raw
         t = self._vehicle_time_us(raw)
-        accel = (float(msg.xacc), float(msg.yacc), float(msg.zacc))
-        gyro = (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro))
-        mag = (float(msg.xmag), float(msg.ymag), float(msg.zmag))
-        fields = int(msg.fields_updated)
-        sample = ImuSample(t, accel, gyro, mag if fields & FIELDS_MAG else None,
-                           float(msg.pressure_alt) if fields & FIELDS_PRESSURE_ALT else None)
+        sample = imu_sample_from_hil_sensor(msg, t)
         rejection = self.estimator.on_imu(sample)
         self._last_sensor_wall_us = self._wall_us()
         if rejection is not None:
@@ -138,7 +123,8 @@ class PlantLink:
             if self.lockstep:  # every HIL_SENSOR is answered, even a bad one
                 self.send_actuators(self._last_controls, self._armed, t)
             return False
-        self.last_imu_fields = (accel, gyro, mag, float(msg.pressure_alt))
+        self.last_imu_fields = (sample.accel_frd_m_s2, sample.gyro_frd_rad_s,
+                                (float(msg.xmag), float(msg.ymag), float(msg.zmag)), float(msg.pressure_alt))
         self.sensor_steps += 1
         return True
 

@@ -20,6 +20,7 @@ from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
 from autopilot.commander.types import Observation
 from autopilot.control_step import ControlStep
+from autopilot.estimation.interface import EstimatorHealth
 from autopilot.flight_config import ControllerFactory, FlightConfiguration, default_controller_factory
 from autopilot.gains import DesignManager
 from autopilot.gcs_services import GcsServices
@@ -113,6 +114,8 @@ class Vehicle:
         return self.flight.estimator.state
 
     def origin(self) -> GeodeticOrigin:
+        """Home: the estimator's origin, or PX4 SITL's default until it has one (for commands that
+        give altitudes AMSL; telemetry reports no home and no global position until it is known)."""
         return self.flight.estimator.origin or DEFAULT_ORIGIN
 
     def _set_controller(self, controller) -> None:
@@ -123,12 +126,9 @@ class Vehicle:
             self.clock.set_plant_timeout_us(int(value * 1e6))
 
     # ---- the vehicle's condition ------------------------------------------------------------------
-    def plant_alive(self, now_us: int) -> bool:
-        last = self.flight.estimator.health().last_update_us
+    def plant_alive(self, now_us: int, health: EstimatorHealth | None = None) -> bool:
+        last = (health or self.flight.estimator.health()).last_update_us
         return last is not None and now_us - last <= int(self.params["LPV_PLANT_TO"] * 1e6)
-
-    def estimator_valid(self, now_us: int) -> bool:
-        return self.state() is not None and self.plant_alive(now_us) and self.flight.estimator.health().converged
 
     def plant_rate_ok(self) -> bool:
         """Lockstep: one control step per HIL_SENSOR, so the plant's step must be the LPV period
@@ -139,13 +139,17 @@ class Vehicle:
 
     def observe(self, now_us: int) -> None:
         s = self.state()
-        alt = climb = psi = 0.0
+        h = self.flight.estimator.health()
+        alive = self.plant_alive(now_us, h)
+        alt = climb = phi = theta = psi = 0.0
         if s is not None:
             alt, climb = -float(s.pos_ned_m[2]), -float(s.vel_ned_m_s[2])
-            psi = euler_zyx_from_quat(s.q_ned_frd)[2]
-        self.commander.observe(Observation(alt, climb, psi, self.plant_alive(now_us), self.estimator_valid(now_us),
+            phi, theta, psi = euler_zyx_from_quat(s.q_ned_frd)
+        failing = s is not None and (not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok)
+                                     or h.pos_vert_ratio > 1.0)
+        self.commander.observe(Observation(alt, climb, psi, alive, s is not None and alive and h.converged,
                                            self.flight.gains_verified(), self.control.controller is not None,
-                                           self.plant_rate_ok()))
+                                           self.plant_rate_ok(), failing, phi, theta))
 
     # ---- the loop's entry points ----------------------------------------------------------------
     def poll_plant(self) -> int:
@@ -212,6 +216,7 @@ class Vehicle:
         """A snapshot of everything the telemetry builders read."""
         now = self.now_us()
         s = self.state()
+        health = self.flight.estimator.health()
         c = self.control
         out = c.output if self.commander.armed else None
         if self.commander.mode.name == "OFFBOARD":
@@ -225,7 +230,7 @@ class Vehicle:
         return telemetry.TelemetryFrame(
             time_us=now, unix_time_us=time.time_ns() // 1000, armed=self.commander.armed,
             mode=self.commander.mode, system_status=self.commander.system_status,
-            landed_state=self.commander.landed_state, state=s, origin=self.origin() if s is not None else None,
+            landed_state=self.commander.landed_state, state=s, origin=self.flight.estimator.origin if s is not None else None,
             imu=self.plant.last_imu_fields if self.plant is not None else None,
             attitude_target_q=q_t, attitude_target_rates=tuple(rates), attitude_target_thrust=thrust,
             attitude_target_mask=self.offboard.attitude_mask,
@@ -237,5 +242,6 @@ class Vehicle:
             x_ref=tuple(float(v) for v in out.x_ref) if out is not None else (0.0,) * 12,
             loop=self.meter.stats(), bad_frames=self.faults.counts[InputFault.BAD_FRAME],
             rejected_inputs=self.faults.total - self.faults.counts[InputFault.BAD_FRAME],
-            sensors_healthy=self.plant_alive(now),
+            sensors_healthy=self.plant_alive(now, health), estimator=health,
+            prearm_ok=not self.commander.prearm_failures(),
             control_healthy=self.control.controller is not None and self.flight.gains_verified())

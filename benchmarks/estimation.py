@@ -32,7 +32,7 @@ import numpy as np
 
 from autopilot.lpv.design import load_or_synthesize
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from thesis.scenario import thesis_scenario
 from thesis.sensor_flight import SensorFlightOptions, SensorRunResult, fly_on_ekf
 

@@ -26,6 +26,8 @@ from pathlib import Path
 if __package__ in (None, ""):  # run as a file: python gcs_scripts/fly_scenario.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
 from gcs_scripts.common import (DEFAULT_OFFBOARD_URL, FlightMode, VehicleError, add_connection_args,  # noqa: E402
                                 connect, flying)
 from gcs_scripts.offboard import AttitudeAltitude, SetpointStreamer  # noqa: E402
@@ -37,6 +39,11 @@ STREAMS_HZ = {"ATTITUDE": 50.0, "LOCAL_POSITION_NED": 50.0, "DEBUG_FLOAT_ARRAY":
 UNUSED_STREAMS = ("HIGHRES_IMU", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT", "TIMESYNC", "SERVO_OUTPUT_RAW",
                   "ACTUATOR_OUTPUT_STATUS", "VFR_HUD", "NAMED_VALUE_FLOAT")
 STALL_WARN_S = 0.1  # vehicle time without a setpoint or a telemetry sample worth a warning
+CRASH_ALTITUDE_M = 0.5  # below this above home during the scenario: the vehicle hit the ground
+
+
+class FlightFailed(VehicleError):
+    """The flight itself failed (crash, failsafe, failure detector, disarm in the air)."""
 TILT_MAX_PARAM_DEG = 60.0  # LPV_TILT_MAX's upper bound
 
 
@@ -81,16 +88,44 @@ def scenario_setpoints(scenario, t0_s: list[float]):
     return setpoint
 
 
-def pump(vehicle, until, wall_timeout_s: float, what: str, require: FlightMode | None = None) -> None:
-    """Receive (driving the hooks) until `until()`; `VehicleError` after `wall_timeout_s` or when
-    the heartbeat shows a mode other than `require`."""
+class FlightMonitor:
+    """Watches the flight for the ways it can fail: a failsafe or the failure detector (their
+    STATUSTEXT), the vehicle on the ground or disarmed while the scenario flies (a crash)."""
+
+    def __init__(self, vehicle) -> None:
+        self.vehicle = vehicle
+        self.flying = False  # the scenario phase: the vehicle must stay in the air and armed
+        self.failure: str | None = None
+
+    def on_message(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_CRITICAL and (
+                "Failsafe" in msg.text or "Failure" in msg.text):
+            self.failure = self.failure or f"vehicle reported: {msg.text}"
+        elif not self.flying:
+            return
+        elif kind == "LOCAL_POSITION_NED" and -msg.z < CRASH_ALTITUDE_M:
+            self.failure = self.failure or f"hit the ground during the scenario (altitude {-msg.z:.2f} m)"
+        elif kind == "EXTENDED_SYS_STATE" and msg.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND:
+            self.failure = self.failure or "the vehicle reported itself on the ground during the scenario"
+        elif kind == "HEARTBEAT" and msg.get_srcSystem() == self.vehicle.target_system and \
+                msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID and not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            self.failure = self.failure or "disarmed in the air"
+
+
+def pump(vehicle, until, wall_timeout_s: float, what: str, require: FlightMode | None = None,
+         monitor: FlightMonitor | None = None) -> None:
+    """Receive (driving the hooks) until `until()`; `VehicleError` after `wall_timeout_s`, when
+    the heartbeat shows a mode other than `require`, or when the monitor saw the flight fail."""
     deadline = time.monotonic() + wall_timeout_s
     while not until():
         if time.monotonic() > deadline:
             raise VehicleError(f"timed out ({wall_timeout_s:g} s wall) {what}")
         vehicle.poll(0.05)
+        if monitor is not None and monitor.failure:
+            raise FlightFailed(f"flight failed {what}: {monitor.failure}")
         if require is not None and vehicle.mode is not require:
-            raise VehicleError(f"vehicle left {require.name} for {vehicle.mode_name} {what}: "
+            raise FlightFailed(f"vehicle left {require.name} for {vehicle.mode_name} {what}: "
                                + "; ".join(vehicle.statustexts[-3:]))
 
 
@@ -120,9 +155,12 @@ def fly(args, scenario) -> tuple:
                                             lookahead_s=0.0 if args.hold else args.lookahead,
                                             feedforward=not args.no_feedforward)
 
+                monitor = FlightMonitor(vehicle)
+
                 def hooks(msg):
                     streamer.on_message(msg)
                     rec.on_message(msg)
+                    monitor.on_message(msg)
 
                 vehicle.on_message = hooks
                 start = vehicle.vehicle_time_s
@@ -130,10 +168,12 @@ def fly(args, scenario) -> tuple:
                 vehicle.set_mode(FlightMode.OFFBOARD)
                 t0[0] = vehicle.vehicle_time_s + args.settle
                 rec.active = True
+                monitor.flying = True
                 _log(f"OFFBOARD; scenario {scenario.name} from vehicle time {t0[0]:.2f} s for {duration:g} s")
                 pump(vehicle, lambda: vehicle.vehicle_time_s >= t0[0] + duration + 0.1, args.wall_timeout,
-                     "flying the scenario", require=FlightMode.OFFBOARD)
+                     "flying the scenario", require=FlightMode.OFFBOARD, monitor=monitor)
                 rec.active = False
+                monitor.flying = False
                 vehicle.on_message = None
                 _log(f"scenario done ({streamer.sent} setpoints sent, largest gap {streamer.max_gap_s:.3f} s "
                      f"of vehicle time); landing")

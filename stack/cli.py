@@ -3,6 +3,7 @@
 
     lpv-fly [--speed 1|N|max] [--realtime] [--model rigid|thesis] [--init alt=10,...]
             [--param m=1.1] [--ap-param m=1.1] [--noise none|realistic] [--wind N,E,D] [--gust-std S]
+            [--no-ground-truth]
             [--scheme 1|2|3] [--region alpha=1,disk_r=300,disk_q=0,cone_deg=45] [--set NAME=VALUE]
             [--gcs-port 14550] [--offboard-port 14540] [--gcs-local-port 18570]
             [--offboard-local-port 14580] [--plant-port 14560] [--params-file FILE]
@@ -96,6 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--wind", default=None, metavar="N,E,D", help="steady wind [m/s]")
     sim.add_argument("--gust-std", type=float, default=None, help="gust standard deviation [m/s]")
+    sim.add_argument("--no-ground-truth", action="store_true",
+                     help="the plant sends no HIL_STATE_QUATERNION: the autopilot can only fly on its sensors")
     ap = p.add_argument_group("autopilot (lpv-autopilot)")
     ap.add_argument("--scheme", type=int, choices=(1, 2, 3), default=None, help="control scheme (sets LPV_SCHEME)")
     ap.add_argument("--region", type=_region, default=[], metavar="alpha=A,disk_r=R,disk_q=Q,cone_deg=T",
@@ -137,6 +140,8 @@ def plant_argv(args) -> list[str]:
         argv += ["--wind", args.wind]
     if args.gust_std is not None:
         argv += ["--gust-std", str(args.gust_std)]
+    if args.no_ground_truth:
+        argv.append("--no-ground-truth")
     return argv
 
 

@@ -39,7 +39,7 @@ from autopilot.estimation.samples import (
 )
 from quadrotor import frames
 from quadrotor.state import VehicleState
-from quadrotor.vehicle import BRESCIANI, VehicleParams
+from quadrotor.airframe import BRESCIANI, VehicleParams
 from sitl.environment import Environment, Wind
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant

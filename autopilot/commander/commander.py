@@ -11,6 +11,7 @@ import math
 from typing import Callable, Mapping
 
 from autopilot.commander.modes import SUPPORTED_MODES
+from autopilot.commander.monitors import Persistence
 from autopilot.commander.types import (ACCEPTED, Decision, Failsafe, Guidance, GuidanceKind, LandedState, Notice,
                                        Observation, OffboardLossAction, PrearmFailure, SystemStatus, Verdict)
 from px4.modes import FlightMode
@@ -24,8 +25,9 @@ class Commander:
     """Arming, modes, land detector and failsafes.
 
     Parameters read (from `params`, by PX4 name): COM_OF_LOSS_T, COM_OBL_ACT, COM_DISARM_LAND,
-    COM_DISARM_PRFLT, MIS_TAKEOFF_ALT, MIS_TKO_ACC_RAD, MPC_TKO_SPEED, MPC_LAND_SPEED,
-    LNDMC_TRIG_TIME, LNDMC_ALT_MAX, LNDMC_Z_VEL_MAX.
+    COM_DISARM_PRFLT, COM_EKF_FAIL_T, FD_FAIL_R, FD_FAIL_P, FD_FAIL_R_TTRI, FD_FAIL_P_TTRI,
+    MIS_TAKEOFF_ALT, MIS_TKO_ACC_RAD, MPC_TKO_SPEED, MPC_LAND_SPEED, LNDMC_TRIG_TIME, LNDMC_ALT_MAX,
+    LNDMC_Z_VEL_MAX.
     """
 
     def __init__(self, clock: Callable[[], int], params: Mapping[str, float],
@@ -48,6 +50,9 @@ class Commander:
         self._landed_since_us: int | None = None
         self._takeoff_start_us = 0
         self._takeoff_start_alt_m = 0.0
+        self._estimator_bad = Persistence()
+        self._roll_bad = Persistence()
+        self._pitch_bad = Persistence()
 
     # ---- state -----------------------------------------------------------------------------
     @property
@@ -108,6 +113,8 @@ class Commander:
         """Take the latest vehicle condition and run the time-driven transitions."""
         self._obs = obs
         self._update_plant_failsafe()
+        self._update_failure_detector()
+        self._update_estimator_failsafe()
         self._update_land_detector()
         self._update_takeoff()
         self._update_offboard_loss()
@@ -144,6 +151,7 @@ class Commander:
             return self._refuse(Verdict.TEMPORARILY_REJECTED, "Arming denied: no offboard setpoint")
         self._armed = True
         self._arm_time_us = self._clock()
+        self._failsafes -= {Failsafe.ESTIMATOR, Failsafe.ATTITUDE}  # a new flight
         self._took_off_since_arm = False
         self._landed_since_us = None
         self._capture_hold()
@@ -217,9 +225,9 @@ class Commander:
         if mode is not FlightMode.OFFBOARD:
             self._hold_psi_rad = self._obs.psi_rad
 
-    def _do_disarm(self, why: str) -> None:
+    def _do_disarm(self, why: str, severity: Severity = Severity.INFO) -> None:
         self._armed = False
-        self._notify(Severity.INFO, why)
+        self._notify(severity, why)
 
     def _update_plant_failsafe(self) -> None:
         lost = not self._obs.plant_alive
@@ -229,6 +237,35 @@ class Commander:
         elif not lost and Failsafe.PLANT_LOSS in self._failsafes:
             self._failsafes.discard(Failsafe.PLANT_LOSS)
             self._notify(Severity.INFO, "Plant data regained")
+
+    def _update_failure_detector(self) -> None:
+        """PX4's failure detector: roll beyond FD_FAIL_R or pitch beyond FD_FAIL_P for their trigger
+        times, in the air -> motors off (the vehicle is lost; stopping the rotors is the safe end)."""
+        o, now = self._obs, self._clock()
+        if not (self._armed and self._in_air):
+            self._roll_bad.reset()
+            self._pitch_bad.reset()
+            return
+        roll = self._roll_bad.update(abs(o.roll_rad) > math.radians(float(self._p["FD_FAIL_R"])), now,
+                                     self._timeout_us("FD_FAIL_R_TTRI"))
+        pitch = self._pitch_bad.update(abs(o.pitch_rad) > math.radians(float(self._p["FD_FAIL_P"])), now,
+                                       self._timeout_us("FD_FAIL_P_TTRI"))
+        if roll or pitch:
+            self._failsafes.add(Failsafe.ATTITUDE)
+            self._in_air = False
+            self._do_disarm(f"Failure detector: {'roll' if roll else 'pitch'} beyond "
+                            f"{'FD_FAIL_R' if roll else 'FD_FAIL_P'}, motors off", Severity.EMERGENCY)
+
+    def _update_estimator_failsafe(self) -> None:
+        """The attitude or height estimate unusable for COM_EKF_FAIL_T in the air -> land."""
+        if not (self._armed and self._in_air):
+            self._estimator_bad.reset()
+            return
+        if (self._estimator_bad.update(self._obs.estimator_failing, self._clock(), self._timeout_us("COM_EKF_FAIL_T"))
+                and Failsafe.ESTIMATOR not in self._failsafes):
+            self._failsafes.add(Failsafe.ESTIMATOR)
+            self._enter(FlightMode.AUTO_LAND)
+            self._notify(Severity.CRITICAL, "Failsafe: estimator failed, landing")
 
     def _update_land_detector(self) -> None:
         o, now = self._obs, self._clock()

@@ -71,6 +71,8 @@ class PrearmFailure(enum.Enum):
 class Failsafe(enum.Enum):
     OFFBOARD_LOSS = "offboard setpoints lost"
     PLANT_LOSS = "plant data lost"
+    ESTIMATOR = "estimator failed"
+    ATTITUDE = "attitude failure (failure detector)"
 
 
 class OffboardLossAction(enum.IntEnum):
@@ -110,3 +112,6 @@ class Observation:
     gains_verified: bool = False
     controller_ready: bool = False
     plant_rate_ok: bool = True  # lockstep: the plant's sensor step equals the LPV period
+    estimator_failing: bool = False  # attitude or height estimate unusable (the estimator failsafe's input)
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0

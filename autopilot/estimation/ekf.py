@@ -364,7 +364,7 @@ class Ekf:
         r = self.config.baro_noise_m ** 2
         innov = z + self._x[9]  # z - h(x), h = -p_d
         s = self._p[8, 8] + r
-        self._innov["baro_hgt"] = innov
+        self._innov["baro_vpos"] = innov
         if self._ratio_seen("hgt", t, test_ratio(innov, s, self.config.baro_gate)):
             self._idx[0] = I_POS + 2
             self._h[0], self._h[1], self._h[2] = -1.0, 0.0, 0.0
@@ -432,7 +432,7 @@ class Ekf:
             rv = c.gps_vel_noise_m_s ** 2
             innov = [vel[i] - at(i, lag) for i in range(3)]
             ratio = max(test_ratio(innov[i], p[3 + i, 3 + i] + rv, c.gps_vel_gate) for i in range(3))
-            self._innov["vel_n"], self._innov["vel_e"], self._innov["vel_d"] = innov
+            self._innov["gps_hvel[0]"], self._innov["gps_hvel[1]"], self._innov["gps_vvel"] = innov
             ok_vel = self._ratio_seen("vel", t, ratio)
             if ok_vel:
                 for i in range(3):
@@ -441,7 +441,7 @@ class Ekf:
         z = (n, e)
         innov = [z[i] - at(3 + i, lag) for i in range(2)]
         ratio = max(test_ratio(innov[i], p[6 + i, 6 + i] + rp, c.gps_pos_gate) for i in range(2))
-        self._innov["pos_n"], self._innov["pos_e"] = innov
+        self._innov["gps_hpos[0]"], self._innov["gps_hpos[1]"] = innov
         ok_pos = self._ratio_seen("pos", t, ratio)
         if ok_pos:
             for i in range(2):

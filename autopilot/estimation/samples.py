@@ -87,26 +87,39 @@ class TruthSample:
     vel_ned_m_s: tuple[float, float, float]
 
 
-# HIL_SENSOR `fields_updated` groups (PX4's HIL meaning)
+# HIL_SENSOR `fields_updated` bits (HIL_SENSOR_UPDATED_FLAGS): x/y/z mag, pressure altitude
 HIL_SENSOR_MAG = 0x1C0
-HIL_SENSOR_BARO_ALT = 0x1000
+HIL_SENSOR_BARO_ALT = 0x800
 
 
-def imu_sample_from_hil_sensor(msg) -> ImuSample:
-    """A decoded MAVLink HIL_SENSOR as an `ImuSample` (mag / baro altitude only when flagged new)."""
+def imu_sample_from_hil_sensor(msg, time_us: int | None = None) -> ImuSample:
+    """A decoded MAVLink HIL_SENSOR as an `ImuSample` (mag / baro altitude only when flagged new),
+    stamped `time_us` (the vehicle time the shell gives it; default the message's own)."""
     fields = int(msg.fields_updated)
     mag = (float(msg.xmag), float(msg.ymag), float(msg.zmag)) if fields & HIL_SENSOR_MAG == HIL_SENSOR_MAG else None
     baro = float(msg.pressure_alt) if fields & HIL_SENSOR_BARO_ALT else None
-    return ImuSample(int(msg.time_usec), (float(msg.xacc), float(msg.yacc), float(msg.zacc)),
+    return ImuSample(int(msg.time_usec) if time_us is None else time_us,
+                     (float(msg.xacc), float(msg.yacc), float(msg.zacc)),
                      (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro)), mag, baro)
 
 
-def gps_sample_from_hil_gps(msg) -> GpsSample:
-    """A decoded MAVLink HIL_GPS as a `GpsSample` (degE7, mm, cm/s, cm; 65535 = unknown)."""
+def gps_sample_from_hil_gps(msg, time_us: int | None = None) -> GpsSample:
+    """A decoded MAVLink HIL_GPS as a `GpsSample` (degE7, mm, cm/s, cm; 65535 = unknown), stamped
+    `time_us` (default the message's own)."""
     eph = math.inf if msg.eph == 65535 else msg.eph * 0.01
     epv = math.inf if msg.epv == 65535 else msg.epv * 0.01
-    return GpsSample(int(msg.time_usec), int(msg.fix_type), msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
-                     (msg.vn * 0.01, msg.ve * 0.01, msg.vd * 0.01), eph, epv, int(msg.satellites_visible))
+    return GpsSample(int(msg.time_usec) if time_us is None else time_us, int(msg.fix_type), msg.lat * 1e-7,
+                     msg.lon * 1e-7, msg.alt * 1e-3, (msg.vn * 0.01, msg.ve * 0.01, msg.vd * 0.01), eph, epv,
+                     int(msg.satellites_visible))
+
+
+def truth_sample_from_hil_state(msg, time_us: int | None = None) -> TruthSample:
+    """A decoded MAVLink HIL_STATE_QUATERNION as a `TruthSample` (degE7, mm, cm/s)."""
+    return TruthSample(int(msg.time_usec) if time_us is None else time_us,
+                       tuple(float(v) for v in msg.attitude_quaternion),
+                       (float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed)),
+                       msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
+                       (float(msg.vx) * 0.01, float(msg.vy) * 0.01, float(msg.vz) * 0.01))
 
 
 def normalised_quaternion(q) -> tuple[np.ndarray | None, SampleRejection | None, bool]:

@@ -14,6 +14,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.types import LandedState, SystemStatus
+from autopilot.estimation.interface import EstimatorHealth
 from autopilot.timing.meter import LoopStats
 from px4.modes import FlightMode
 from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat
@@ -48,6 +49,8 @@ class TelemetryFrame:
     rejected_inputs: int = 0
     sensors_healthy: bool = False
     control_healthy: bool = False
+    estimator: EstimatorHealth | None = None
+    prearm_ok: bool = False  # every pre-arm check passes
 
 
 Builder = Callable[[TelemetryFrame], "list[mavlink.MAVLink_message]"]
@@ -72,7 +75,7 @@ _CONTROL = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mavlink.MAV_SYS
 def sys_status(f: TelemetryFrame) -> list:
     present = _SENSORS | _CONTROL | mavlink.MAV_SYS_STATUS_PREARM_CHECK
     health = (_SENSORS if f.sensors_healthy else 0) | (_CONTROL if f.control_healthy else 0)
-    if f.sensors_healthy and f.control_healthy:
+    if f.sensors_healthy and f.control_healthy and f.prearm_ok:
         health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
     enabled = present if f.armed else (_SENSORS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
     errors = min(f.bad_frames, UINT16_MAX)
@@ -190,6 +193,27 @@ LPV_DEBUG_LAYOUT: tuple[str, ...] = (
 )
 
 
+def estimator_status(f: TelemetryFrame) -> list:
+    """ESTIMATOR_STATUS: PX4's flags, test ratios and accuracies from the estimator's health."""
+    h = f.estimator
+    if h is None:
+        return []
+
+    def fin(v: float) -> float:
+        return float(v) if math.isfinite(v) else 0.0
+
+    return [mavlink.MAVLink_estimator_status_message(
+        f.time_us, int(h.flags), fin(h.vel_ratio), fin(h.pos_horiz_ratio), fin(h.pos_vert_ratio), fin(h.mag_ratio),
+        0.0, 0.0, fin(h.pos_horiz_accuracy_m), fin(h.pos_vert_accuracy_m))]
+
+
+# The estimator's latest innovations, as NAMED_VALUE_FLOAT (name -> EstimatorHealth innovation key)
+EKF_INNOVATIONS: dict[str, str] = {
+    "EKF_VN": "gps_hvel[0]", "EKF_VE": "gps_hvel[1]", "EKF_VD": "gps_vvel", "EKF_PN": "gps_hpos[0]",
+    "EKF_PE": "gps_hpos[1]", "EKF_HGT": "baro_vpos", "EKF_HDG": "heading",
+}
+
+
 def debug_float_array(f: TelemetryFrame) -> list:
     L = f.loop
     data = [*f.rho, float(f.rho_outside_box), f.rho_outside_fraction, L.rate_hz, L.period_jitter_max_us,
@@ -208,15 +232,19 @@ NAMED_VALUES: dict[str, str] = {
     "LPV_JIT99": "loop |period jitter| p99 [us] (real-time mode)",
     "LPV_JITMAX": "loop |period jitter| max [us] over the stats window (real-time mode)",
     "LPV_CMP99": "control step compute time p99 [us] (real-time mode)",
+    **{name: f"estimator innovation {key} (latest; m, m/s or rad)" for name, key in EKF_INNOVATIONS.items()},
 }
 
 
 def named_value_float(f: TelemetryFrame) -> list:
     ms = _boot_ms(f)
     L = f.loop
-    values = (float(f.rho_outside_box), L.rate_hz, float(L.overruns), L.period_p50_us, L.jitter_p99_us,
-              L.period_jitter_max_us, L.compute_p99_us)
-    return [mavlink.MAVLink_named_value_float_message(ms, name.encode(), v) for name, v in zip(NAMED_VALUES, values)]
+    values = [float(f.rho_outside_box), L.rate_hz, float(L.overruns), L.period_p50_us, L.jitter_p99_us,
+              L.period_jitter_max_us, L.compute_p99_us]
+    innov = dict(f.estimator.innovations) if f.estimator is not None else {}
+    values += [float(innov.get(key, 0.0)) for key in EKF_INNOVATIONS.values()]
+    return [mavlink.MAVLink_named_value_float_message(ms, name.encode(), v if math.isfinite(v) else 0.0)
+            for name, v in zip(NAMED_VALUES, values)]
 
 
 BUILDERS: dict[str, Builder] = {
@@ -235,6 +263,7 @@ BUILDERS: dict[str, Builder] = {
     "TIMESYNC": timesync,
     "SYSTEM_TIME": system_time,
     "VFR_HUD": vfr_hud,
+    "ESTIMATOR_STATUS": estimator_status,
     "DEBUG_FLOAT_ARRAY": debug_float_array,
     "NAMED_VALUE_FLOAT": named_value_float,
 }

@@ -79,9 +79,9 @@ PARAMS: tuple[ParamSpec, ...] = (
               "LMI region: cone half-angle t (|Im z| < -Re z tan t)", _D),
     ParamSpec("LPV_BOX", _I, 0, 0, len(BOX_PRESETS) - 1, "", "Scheduling box preset", _D,
               tuple(enumerate(BOX_PRESETS))),
-    ParamSpec("LPV_EST", _I, 0, 0, 1, "", "State source", _C,
-              ((0, "HIL_STATE_QUATERNION (full state)"), (1, "complementary filter on HIL_SENSOR"))),
-    ParamSpec("LPV_CF_TAU", _F, 0.5, 0.01, 10.0, "s", "Complementary filter time constant (tilt and altitude)", _C),
+    ParamSpec("LPV_EST", _I, 1, 0, 1, "", "State source (docs/estimation.md)", _C,
+              ((0, "HIL_STATE_QUATERNION (ground truth: the thesis' full-state measurement)"),
+               (1, "EKF on HIL_SENSOR and HIL_GPS"))),
     ParamSpec("LPV_PLANT_TO", _F, 0.5, 0.05, 10.0, "s",
               "Plant data timeout: no HIL_SENSOR/HIL_STATE_QUATERNION for this long = plant lost"),
     # --- reference limits ------------------------------------------------------------------
@@ -107,6 +107,15 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("LNDMC_ALT_MAX", _F, 0.3, 0.05, 5.0, "m", "Land detector: altitude above home counted as ground"),
     ParamSpec("LNDMC_Z_VEL_MAX", _F, 0.15, 0.01, 2.0, "m/s", "Land detector: vertical speed counted as still"),
     ParamSpec("MIS_TKO_ACC_RAD", _F, 0.15, 0.01, 2.0, "m", "Takeoff done when this close to the takeoff altitude"),
+    ParamSpec("COM_EKF_FAIL_T", _F, 1.0, 0.1, 30.0, "s",
+              "Estimator failsafe: attitude or height estimate unusable (or its height test ratio above 1) this "
+              "long in the air -> land"),
+    ParamSpec("FD_FAIL_R", _I, 80, 20, 180, "deg",
+              "Failure detector: roll beyond this (for FD_FAIL_R_TTRI) in the air -> motors off "
+              "(PX4's default is 60; the thesis' scenario 3 flies +-60)"),
+    ParamSpec("FD_FAIL_P", _I, 80, 20, 180, "deg", "Failure detector: pitch beyond this (for FD_FAIL_P_TTRI) -> motors off"),
+    ParamSpec("FD_FAIL_R_TTRI", _F, 0.3, 0.02, 5.0, "s", "Failure detector: time above FD_FAIL_R before it triggers"),
+    ParamSpec("FD_FAIL_P_TTRI", _F, 0.3, 0.02, 5.0, "s", "Failure detector: time above FD_FAIL_P before it triggers"),
     # --- the EKF (LPV_EST = 1): PX4 EKF2 names, read when the estimator is (re)built ------------
     *(ParamSpec(name, _I if name == "EKF2_REQ_NSATS" else _F, default, lo, hi, unit, description, _C)
       for name, (_, default, _, description, unit, lo, hi) in EKF2_PARAMS.items()),

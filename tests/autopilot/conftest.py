@@ -69,9 +69,14 @@ class Process:
 
 
 class Autopilot(Process):
+    """`lpv-autopilot` on free ports; `params` are written to its parameter file before it starts
+    (e.g. {"LPV_EST": 0} to fly on the plant's ground truth)."""
+
     def __init__(self, tmp_path: Path, gcs_port: int, offboard_port: int | None = None, plant_port: int | None = None,
-                 extra: list[str] | None = None, params_file: Path | None = None):
+                 extra: list[str] | None = None, params_file: Path | None = None, params: dict | None = None):
         self.params_file = params_file or tmp_path / "params.json"
+        if params:
+            self.params_file.write_text(json.dumps(params))
         argv = [sys.executable, "-m", "autopilot.main", "--gcs", f"0:127.0.0.1:{gcs_port}",
                 "--params-file", str(self.params_file), "--max-wall-s", "600"]
         argv += ["--offboard", f"0:127.0.0.1:{offboard_port}"] if offboard_port else ["--no-offboard"]

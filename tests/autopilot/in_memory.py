@@ -121,5 +121,16 @@ class InMemoryFlight:
         self.send(self.gcs.command_long_encode(1, 1, command, 0, *p))
         return self.run_until(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command, max_steps)
 
+    def arm(self, max_s: float = 10.0):
+        """Arm, retrying while the vehicle says TEMPORARILY_REJECTED (the estimator aligning); the
+        last COMMAND_ACK."""
+        ack = None
+        for _ in range(int(max_s / 0.2)):
+            ack = self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            if ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                return ack
+            self.step(int(0.2e6 / self.period_us))
+        return ack
+
     def altitude_m(self) -> float:
         return -float(self.plant.truth().pos_ned_m[2])

@@ -54,13 +54,13 @@ class Flight:
     """One lockstep flight: plant + autopilot processes, the offboard client (commands and
     setpoints on the offboard link, paced on vehicle time)."""
 
-    def __init__(self, tmp_path, extra=(), sitl_extra=()):
+    def __init__(self, tmp_path, extra=(), sitl_extra=(), params=None):
         self.log_path = tmp_path / "flight.jsonl"
         self.sitl = Sitl(["--speed", SPEED, *sitl_extra])
         off_port = free_udp_port()
         try:
             self.ap = Autopilot(tmp_path, free_udp_port(), offboard_port=off_port, plant_port=self.sitl.port,
-                                extra=["--flight-log", str(self.log_path), *extra])
+                                extra=["--flight-log", str(self.log_path), *extra], params=params)
         except Exception:
             self.sitl.stop()
             raise
@@ -115,7 +115,7 @@ class Flight:
         assert self.ap.info["flight_ready"], self.ap.info["error"]
         assert self.wait(is_heartbeat(lambda m: True), 5.0) is not None
         result = None
-        for _ in range(20):  # the estimator needs a first plant sample
+        for _ in range(50):  # the estimator needs plant samples to align (about 1 s of vehicle time)
             result = self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             if result == mavlink.MAV_RESULT_ACCEPTED:
                 break
@@ -150,7 +150,7 @@ def replay(rows, scheme):
 
 
 def test_takeoff_offboard_manoeuvre_and_landing_match_in_process_run(tmp_path):
-    f = Flight(tmp_path)
+    f = Flight(tmp_path, params={"LPV_EST": 0})  # the in-process replay flies on the truth too
     try:
         f.arm_and_take_off()
         # offboard: level at 2.5 m, then roll 0.15 rad and climb to 3.5 m (z-only target), level again
@@ -250,10 +250,12 @@ def test_each_mode_in_flight_takeoff_hold_altctl_offboard_loss_hold_and_land(tmp
 
 
 def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
-    f = Flight(tmp_path, sitl_extra=("--control-hz", "500"))  # the plant already steps at the new rate
+    # the plant already steps at the new rate; on ground truth: the pre-arm check under test is the gains'
+    f = Flight(tmp_path, sitl_extra=("--control-hz", "500"), params={"LPV_EST": 0})
     try:
         assert f.ap.info["flight_ready"], f.ap.info["error"]
         assert f.wait(is_heartbeat(lambda m: True), 5.0) is not None
+        f.fly(0.5)  # plant samples arrive
         # a region without the prefilter pole cannot be designed for: refused at once
         pv = f.set_param("LPV_DISK_Q", 5000.0)
         assert pv is not None and pv.param_value == 0.0
@@ -278,7 +280,7 @@ def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
 def test_arming_refused_when_the_lockstep_plant_steps_at_another_rate(tmp_path):
     """Plant at 500 Hz, LPV_RATE_HZ 250: one step per HIL_SENSOR would run the controller with
     twice its dt, so arming is refused with the reason (and the vehicle stays on the ground)."""
-    f = Flight(tmp_path, sitl_extra=("--control-hz", "500"))
+    f = Flight(tmp_path, sitl_extra=("--control-hz", "500"), params={"LPV_EST": 0})  # the check under test: the rate
     try:
         assert f.wait(is_heartbeat(lambda m: True), 5.0) is not None
         f.fly(0.5)  # plant samples arrive

@@ -30,7 +30,7 @@ def test_arm_and_takeoff_reach_the_takeoff_altitude_and_hold():
     f = InMemoryFlight(params={"MIS_TAKEOFF_ALT": 3.0})
     assert f.start_error is None
     f.step(20)
-    assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    assert f.arm().result == mavlink.MAV_RESULT_ACCEPTED
     assert f.command(mavlink.MAV_CMD_NAV_TAKEOFF, *NAN7).result == mavlink.MAV_RESULT_ACCEPTED
     assert f.run_until(heartbeat_in(FlightMode.AUTO_LOITER), 250 * 15) is not None
     f.step(250 * 3)
@@ -40,7 +40,7 @@ def test_arm_and_takeoff_reach_the_takeoff_altitude_and_hold():
 
 
 def test_requested_home_position_follows_the_ack():
-    f = InMemoryFlight()
+    f = InMemoryFlight(params={"LPV_EST": 0})  # home is the first truth sample
     f.step(10)
     f.received.clear()
     ack = f.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
@@ -69,7 +69,7 @@ def test_corrupt_and_non_finite_plant_data_is_counted_and_still_answered():
 def _scripted_flight(sitl_args):
     f = InMemoryFlight(sitl_args, params={"MIS_TAKEOFF_ALT": 4.0})
     f.step(20)
-    f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert f.arm().result == mavlink.MAV_RESULT_ACCEPTED
     f.command(mavlink.MAV_CMD_NAV_TAKEOFF, *NAN7)
     f.step(250 * 5)
     return [bytes(m.get_payload()) for m in f.actuators], f.plant.truth().pos_ned_m.tolist()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl import sensors as S
 from sitl.cli import build_parser
 from sitl.environment import Environment

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from sitl.sampler import SampleRates
 from thesis.scenario import thesis_scenario
 from thesis.sensor_flight import SensorFlightOptions, fly_on_ekf

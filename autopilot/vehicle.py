@@ -243,5 +243,6 @@ class Vehicle:
             loop=self.meter.stats(), bad_frames=self.faults.counts[InputFault.BAD_FRAME],
             rejected_inputs=self.faults.total - self.faults.counts[InputFault.BAD_FRAME],
             sensors_healthy=self.plant_alive(now, health), estimator=health,
+            gps=self.plant.last_gps if self.plant is not None else None,
             prearm_ok=not self.commander.prearm_failures(),
             control_healthy=self.control.controller is not None and self.flight.gains_verified())

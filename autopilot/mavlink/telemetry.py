@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.types import LandedState, SystemStatus
 from autopilot.estimation.interface import EstimatorHealth
+from autopilot.estimation.samples import GpsSample
 from autopilot.timing.meter import LoopStats
 from px4.modes import FlightMode
 from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat
@@ -50,6 +51,7 @@ class TelemetryFrame:
     sensors_healthy: bool = False
     control_healthy: bool = False
     estimator: EstimatorHealth | None = None
+    gps: GpsSample | None = None  # the last HIL_GPS
     prearm_ok: bool = False  # every pre-arm check passes
 
 
@@ -72,16 +74,41 @@ _CONTROL = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mavlink.MAV_SYS
             | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 
 
+_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+
+
 def sys_status(f: TelemetryFrame) -> list:
-    present = _SENSORS | _CONTROL | mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    health = (_SENSORS if f.sensors_healthy else 0) | (_CONTROL if f.control_healthy else 0)
+    """SYS_STATUS as PX4 fills it and MAVSDK / QGroundControl read it: sensors present, enabled and
+    healthy (the IMU, magnetometer and barometer while plant data arrives; GPS while the estimator
+    uses it for a global position), the control bits, and the pre-arm bit when every check passes."""
+    present = _SENSORS | _GPS | _CONTROL | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    gps_ok = f.estimator is not None and f.estimator.global_position_ok
+    health = (_SENSORS if f.sensors_healthy else 0) | (_GPS if f.sensors_healthy and gps_ok else 0)
+    health |= _CONTROL if f.control_healthy else 0
     if f.sensors_healthy and f.control_healthy and f.prearm_ok:
         health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    enabled = present if f.armed else (_SENSORS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+    enabled = present if f.armed else (_SENSORS | _GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
     errors = min(f.bad_frames, UINT16_MAX)
     return [mavlink.MAVLink_sys_status_message(
         present, enabled, health, min(f.loop.load_permille, 1000), UINT16_MAX, -1, -1, 0, errors,
         min(f.rejected_inputs, UINT16_MAX), 0, 0, 0)]
+
+
+def gps_raw_int(f: TelemetryFrame) -> list:
+    """GPS_RAW_INT from the last HIL_GPS the plant sent (the receiver's own solution)."""
+    g = f.gps
+    if g is None:
+        return []
+    vn, ve, vd = g.vel_ned_m_s if g.vel_ned_m_s is not None else (0.0, 0.0, 0.0)
+    speed = math.hypot(vn, ve)
+    cog = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100)) % 36000 if speed > 0.05 else UINT16_MAX
+
+    def cm(v: float) -> int:
+        return UINT16_MAX if not math.isfinite(v) else min(int(round(v * 100)), UINT16_MAX - 1)
+
+    return [mavlink.MAVLink_gps_raw_int_message(
+        g.time_us, min(max(int(g.fix_type), 0), 8), int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+        int(round(g.alt_amsl_m * 1000)), cm(g.eph_m), cm(g.epv_m), cm(speed), cog, min(max(g.satellites, 0), 255))]
 
 
 def extended_sys_state(f: TelemetryFrame) -> list:
@@ -264,6 +291,7 @@ BUILDERS: dict[str, Builder] = {
     "SYSTEM_TIME": system_time,
     "VFR_HUD": vfr_hud,
     "ESTIMATOR_STATUS": estimator_status,
+    "GPS_RAW_INT": gps_raw_int,
     "DEBUG_FLOAT_ARRAY": debug_float_array,
     "NAMED_VALUE_FLOAT": named_value_float,
 }

@@ -82,3 +82,28 @@ def test_lockstep_is_deterministic_to_the_bit():
     first, second = _scripted_flight(args), _scripted_flight(args)
     assert len(first[0]) > 1000 and first == second
     assert _scripted_flight(args + ["--seed", "1"])[0] != first[0]  # and the seed matters
+
+
+def test_sys_status_reports_ready_only_once_the_estimator_has_converged_and_uses_gps():
+    """The bits MAVSDK's health_all_ok and QGroundControl's "Ready to fly" read: the pre-arm bit
+    waits for the EKF's convergence, the GPS bit (MAVSDK's global and local position) for the EKF
+    to use GPS, and HOME_POSITION for its origin."""
+    f = InMemoryFlight(["--noise", "realistic"])
+    prearm, gps = mavlink.MAV_SYS_STATUS_PREARM_CHECK, mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    seen = []
+    for _ in range(250 * 15):
+        f.step()
+        for m in f.received:
+            if m.get_type() == "SYS_STATUS":
+                seen.append((f.vehicle.now_us(), m))
+        f.received.clear()
+    first_prearm = next(t for t, m in seen if m.onboard_control_sensors_health & prearm)
+    first_gps = next(t for t, m in seen if m.onboard_control_sensors_health & gps)
+    converged_at = 1_000_000  # the EKF needs about a second at rest, GPS checks about ten
+    assert seen[0][1].onboard_control_sensors_present & (prearm | gps) == prearm | gps
+    assert not seen[0][1].onboard_control_sensors_health & (prearm | gps)
+    assert converged_at <= first_prearm < first_gps
+    assert f.vehicle.flight.estimator.origin is not None
+    f.received.clear()
+    ack = f.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED

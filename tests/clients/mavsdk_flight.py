@@ -33,7 +33,7 @@ def main(url: str) -> int:
     if system is None:
         raise SystemExit("no autopilot discovered")
     telemetry, action, param, offboard = Telemetry(system), Action(system), Param(system), Offboard(system)
-    step("connected")
+    step("connected", health_all_ok=telemetry.health_all_ok())
 
     wait_for("flight mode", lambda: telemetry.flight_mode() != FlightMode.UNKNOWN, 10)
     att = telemetry.attitude_euler()
@@ -47,6 +47,11 @@ def main(url: str) -> int:
     step("param_set", MIS_TAKEOFF_ALT=param.get_param_float("MIS_TAKEOFF_ALT"),
          COM_OBL_ACT=param.get_param_int("COM_OBL_ACT"))
 
+    wait_for("health_all_ok", telemetry.health_all_ok, 60)  # as PX4's examples wait before arming
+    h = telemetry.health()
+    step("health", health_all_ok=telemetry.health_all_ok(), armable=h.is_armable,
+         global_position_ok=h.is_global_position_ok, local_position_ok=h.is_local_position_ok,
+         home_position_ok=h.is_home_position_ok, gyro_ok=h.is_gyrometer_calibration_ok)
     action.arm()
     wait_for("armed", telemetry.armed, 10)
     step("armed", armed=telemetry.armed())

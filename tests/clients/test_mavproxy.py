@@ -89,8 +89,15 @@ def test_mavproxy_headless_mode_params_arm_disarm(tmp_path):
                 continue
         else:
             raise AssertionError("MIS_TAKEOFF_ALT never became 4.0 in MAVProxy:\n" + "\n".join(mp.lines[-20:]))
-        mp.send("arm throttle")
-        mp.expect(r"^ARMED")
+        for _ in range(30):  # a user retries while the vehicle says its estimator is still aligning
+            mp.send("arm throttle")
+            try:
+                mp.expect(r"^ARMED", 1.0)
+                break
+            except AssertionError:
+                continue
+        else:
+            raise AssertionError("MAVProxy never saw ARMED:\n" + "\n".join(mp.lines[-20:]))
         mp.send("disarm")
         mp.expect(r"^DISARMED")
     finally:

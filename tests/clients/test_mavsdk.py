@@ -30,6 +30,9 @@ def test_mavsdk_session_connect_params_arm_takeoff_offboard_hold_land(tmp_path):
             steps[name] = json.loads(data)
     assert res.returncode == 0, f"steps done: {list(steps)}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
     assert steps["telemetry"]["mode"] == "ALTCTL" and steps["telemetry"]["armed"] is False
+    # MAVSDK's health_all_ok (what PX4's examples wait for) came true before arming
+    assert steps["health"] == {"health_all_ok": True, "armable": True, "global_position_ok": True,
+                               "local_position_ok": True, "home_position_ok": True, "gyro_ok": True}
     assert steps["param_get"] == {"MPC_LAND_SPEED": pytest.approx(0.7), "LPV_SCHEME": 1}
     assert steps["param_set"] == {"MIS_TAKEOFF_ALT": pytest.approx(3.0), "COM_OBL_ACT": 1}
     assert steps["takeoff"]["mode"] == "HOLD" and steps["takeoff"]["altitude_m"] == pytest.approx(3.0, abs=0.3)

@@ -119,17 +119,22 @@ def test_fly_scenario_flies_the_same_at_real_time_and_full_speed(tmp_path, speed
     assert report["rms_err"]["worst"] < 2.0 and report["max_abs_err"]["worst"] < 15.0
 
 
-def test_fly_scenario_as_a_trajectory_stream_is_as_accurate_as_the_in_process_run(stack):
+def test_fly_scenario_as_a_trajectory_stream_is_as_accurate_as_the_in_process_run(tmp_path):
     """Scenario 1 streamed as trajectory samples stamped with their vehicle time (the default;
     LPV_OFB_TRAJ = 1): the vehicle reconstructs r(t) and its derivatives between samples, so over
     MAVLink it tracks within 2x of the in-process run with the analytic reference (docs/mavlink.md,
-    "Offboard trajectories"). The PX4-style hold stream is ~10x worse on the same flight."""
+    "Offboard trajectories"). Both on the plant's ground truth (LPV_EST = 0), as the thesis study
+    flies. The PX4-style hold stream is ~10x worse on the same flight."""
     from autopilot.lpv.design import load_or_synthesize
     from quadrotor.airframe import BRESCIANI
     from thesis.run import run_scenario
     from thesis.scenario import thesis_scenario
 
-    res = run_script("fly_scenario.py", "--url", stack.offboard_url, "--scenario", "1", "--json", timeout_s=600)
+    stack = LiveStack(tmp_path, "--set", "LPV_EST=0")
+    try:
+        res = run_script("fly_scenario.py", "--url", stack.offboard_url, "--scenario", "1", "--json", timeout_s=600)
+    finally:
+        stack.stop()
     assert res.returncode == 0, res.stderr[-3000:]
     sitl = json.loads(res.stdout.strip().splitlines()[-1])
     local = run_scenario(thesis_scenario(1), 1, load_or_synthesize(BRESCIANI)).metrics

@@ -5,9 +5,9 @@ vehicle time from the `VehicleClock`) and handed to the estimator; rejected samp
 Out: HIL_ACTUATOR_CONTROLS (`controls[0..3]` = rotor commands 0..1, `flags` = lockstep bit in
 lockstep) and the 1 Hz HEARTBEAT.
 
-Lockstep: every HIL_SENSOR is answered by exactly one HIL_ACTUATOR_CONTROLS carrying the sample's
-own `time_usec`: an accepted sample runs the control step first (the `step` callback), a rejected
-one is answered with the last commands. A lost datagram would stall lockstep for ever, so after
+Lockstep: every HIL_SENSOR runs one control step (the `step` callback) and is answered by exactly
+one HIL_ACTUATOR_CONTROLS carrying the sample's own `time_usec`; a sample the estimator rejected is
+counted and the step runs on the estimate it kept, so the loop keeps its rate. A lost datagram would stall lockstep for ever, so after
 `LOCKSTEP_RESEND_US` of wall time without a sensor message the last HIL_ACTUATOR_CONTROLS is sent
 again (`keepalive`).
 """
@@ -57,8 +57,6 @@ class PlantLink:
         self.lockstep_resends = 0
         self._sensor_time_raw_us = 0  # echoed in the lockstep answer
         self._last_actuator_msg = None
-        self._last_controls = [0.0] * 4
-        self._armed = False
         self._last_sensor_wall_us: int | None = None
         self._last_resend_wall_us = 0
         self._handlers = {"HIL_STATE_QUATERNION": self._on_hil_state, "HIL_GPS": self._on_hil_gps}
@@ -72,14 +70,15 @@ class PlantLink:
     # ---- input --------------------------------------------------------------------------------
     def poll(self, step: Callable[[], None], max_chunks: int = MAX_CHUNKS) -> int:
         """Read plant messages; in lockstep call `step()` (the control step, which sends the
-        answer) once per accepted HIL_SENSOR. Returns the steps run."""
+        answer) once per HIL_SENSOR. Returns the steps run."""
         link = self.link
         steps = 0
         before = link.counters.bad_frames
         for msg in link.poll(max_chunks):
             mtype = msg.get_type()
             if mtype == "HIL_SENSOR":
-                if self._on_hil_sensor(msg) and self.lockstep:
+                self._on_hil_sensor(msg)
+                if self.lockstep:
                     step()
                     steps += 1
             elif mtype in self._handlers:
@@ -120,8 +119,6 @@ class PlantLink:
         self._last_sensor_wall_us = self._wall_us()
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
-            if self.lockstep:  # every HIL_SENSOR is answered, even a bad one
-                self.send_actuators(self._last_controls, self._armed, t)
             return False
         self.last_imu_fields = (sample.accel_frd_m_s2, sample.gyro_frd_rad_s,
                                 (float(msg.xmag), float(msg.ymag), float(msg.zmag)), float(msg.pressure_alt))
@@ -132,7 +129,6 @@ class PlantLink:
     def send_actuators(self, controls, armed: bool, now_us: int) -> None:
         """HIL_ACTUATOR_CONTROLS with `controls` (4 values in [0, 1]); in lockstep stamped with the
         last sensor's own time, else with vehicle time `now_us`."""
-        self._last_controls, self._armed = controls, armed
         mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
         time_us = self._sensor_time_raw_us if self.lockstep else now_us
         msg = mavlink.MAVLink_hil_actuator_controls_message(

@@ -51,6 +51,9 @@ class ImuNoise:
     gyro_bias_std_rad_s: float = 0.0
     accel_bias_rw_m_s2_rt_s: float = 0.0  # [m/s^2 / sqrt(s)]
     gyro_bias_rw_rad_s_rt_s: float = 0.0  # [rad/s / sqrt(s)]
+    # measurement ranges: a real IMU saturates (BMI088 as PX4 configures it: +-24 g, +-2000 deg/s)
+    accel_range_m_s2: float = 24.0 * 9.80665
+    gyro_range_rad_s: float = math.radians(2000.0)
 
 
 @dataclass(frozen=True)
@@ -206,6 +209,12 @@ REALISTIC = realistic_config()
 NOISE_PRESETS = {"none": NOISELESS, "realistic": REALISTIC}
 
 
+def _saturate(v: tuple[float, float, float], limit: float) -> tuple[float, float, float]:
+    """Each axis clipped to [-limit, limit] (a MEMS sensor's output saturates at its range)."""
+    a, b, c = v
+    return (max(-limit, min(limit, a)), max(-limit, min(limit, b)), max(-limit, min(limit, c)))
+
+
 def _rotate_to_body(q, v) -> tuple[float, float, float]:
     """R^T v for R = dcm_frd_to_ned(q)."""
     qw, qx, qy, qz = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
@@ -275,7 +284,7 @@ class SensorSuite:
             self._gyro_bias = self._walk(self._gyro_bias, n.gyro_bias_rw_rad_s_rt_s, dt)
         accel = self._add(truth.specific_force_frd_m_s2, self._accel_bias, self._draw(n.accel_std_m_s2, 3))
         gyro = self._add(truth.omega_frd_rad_s, self._gyro_bias, self._draw(n.gyro_std_rad_s, 3))
-        return ImuSample(truth.time_us, accel, gyro)
+        return ImuSample(truth.time_us, _saturate(accel, n.accel_range_m_s2), _saturate(gyro, n.gyro_range_rad_s))
 
     def mag(self, truth: PlantTruth) -> MagSample:
         ideal = _rotate_to_body(truth.q_ned_frd, self.config.mag_field_ned_gauss)

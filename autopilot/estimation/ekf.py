@@ -43,8 +43,9 @@ from quadrotor.state import VehicleState
 
 G = ekf_core.G_M_S2
 # sensor plausibility (a wider range than the ICM-42688-P's ±16 g / ±2000 °/s is not a real reading)
-ACCEL_MAX_M_S2 = 16.0 * G
-GYRO_MAX_RAD_S = math.radians(2000.0)
+# beyond a flight-controller IMU's range (+-24 g, +-2000 deg/s saturate: a value past them is garbage)
+ACCEL_MAX_M_S2 = 30.0 * G
+GYRO_MAX_RAD_S = math.radians(2500.0)
 MAG_NORM_RANGE_GAUSS = (0.05, 2.0)
 BARO_RANGE_M = (-500.0, 12000.0)
 GPS_SPEED_MAX_M_S = 300.0  # HIL_GPS carries int16 cm/s (327 m/s)

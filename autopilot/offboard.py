@@ -1,6 +1,7 @@
 """Offboard intake: setpoint message fields in, the current `OffboardSetpoint` out.
 
-Parses with the limits of the moment (LPV_TILT_MAX, LPV_YAWR_MAX, MPC_Z_VEL_MAX_UP/DN,
+Parses with the limits of the moment (LPV_TILT_MAX, MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX,
+MPC_Z_VEL_MAX_UP/DN,
 LPV_ALT_MAX), counts rejected and sanitised setpoints, and tells the commander that a setpoint
 arrived (the offboard timeout). The parsing itself is pure (`autopilot.mavlink.setpoints`).
 With LPV_OFB_TRAJ = 1 every accepted setpoint is also a sample of a smooth trajectory at the
@@ -14,14 +15,15 @@ from typing import Callable, Mapping
 
 from autopilot.commander.commander import Commander
 from autopilot.mavlink.faults import FaultCounter, InputFault
-from autopilot.mavlink.setpoints import (POS_IGNORE_Z, OffboardLimits, OffboardSetpoint, ParseResult,
+from autopilot.mavlink.setpoints import (POS_IGNORE_VZ, POS_IGNORE_Z, OffboardLimits, OffboardSetpoint, ParseResult,
                                          parse_attitude_target, parse_position_target)
 from autopilot.offboard_trajectory import OffboardTrajectory
 
 
 def offboard_limits(p: Mapping[str, float]) -> OffboardLimits:
-    return OffboardLimits(math.radians(p["LPV_TILT_MAX"]), math.radians(p["LPV_YAWR_MAX"]),
-                          p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["LPV_ALT_MAX"])
+    rates = tuple(math.radians(p[name]) for name in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX"))
+    return OffboardLimits(math.radians(p["LPV_TILT_MAX"]), rates, p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"],
+                          p["LPV_ALT_MAX"])
 
 
 class OffboardIntake:
@@ -45,17 +47,22 @@ class OffboardIntake:
         if self._take(res):
             self.attitude_mask = type_mask
             if self.trajectory_mode() and not type_mask & 128:
+                # the sample as sent (finite, it was parsed): the trajectory's own rates, not the
+                # clipped feed-forward, or the interpolant's derivatives would contradict its values;
+                # the reference generator bounds what is flown
                 sp = self.setpoint
+                rates = None if sp.body_rate_ff_rad_s is None else tuple(
+                    0.0 if type_mask & bit else float(v) for v, bit in zip(body_rates, (1, 2, 4)))
                 self.trajectory.add_attitude(self._sample_time_us(time_boot_ms), sp.phi_rad, sp.theta_rad,
-                                             sp.psi_rad, sp.body_rate_ff_rad_s)
+                                             sp.psi_rad, rates)
 
     def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float,
                         time_boot_ms: int = 0) -> None:
         res = parse_position_target(self.setpoint, self._now_us(), frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad,
                                     offboard_limits(self._params))
         if self._take(res) and self.trajectory_mode() and not type_mask & POS_IGNORE_Z:
-            sp = self.setpoint
-            self.trajectory.add_altitude(self._sample_time_us(time_boot_ms), sp.altitude_m, sp.altitude_rate_ff_m_s)
+            rate = None if type_mask & POS_IGNORE_VZ else -float(vz_ned_m_s)  # as sent, as for the attitude
+            self.trajectory.add_altitude(self._sample_time_us(time_boot_ms), self.setpoint.altitude_m, rate)
 
     def _sample_time_us(self, time_boot_ms: int) -> int:
         """The vehicle time a trajectory sample is for: its `time_boot_ms` when that is within

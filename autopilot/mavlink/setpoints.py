@@ -39,7 +39,7 @@ class Sanitised(enum.Enum):
 @dataclass(frozen=True)
 class OffboardLimits:
     tilt_max_rad: float
-    rate_max_rad_s: float
+    rate_max_rad_s: tuple[float, float, float]  # body roll, pitch, yaw rate
     climb_max_m_s: float
     descent_max_m_s: float
     altitude_max_m: float
@@ -108,13 +108,13 @@ def parse_attitude_target(prev: OffboardSetpoint, q: tuple[float, ...], body_rat
         sp = replace(sp, body_rate_ff_rad_s=None)
     else:
         rates = []
-        for value, bit in zip(body_rates, rate_bits):
+        for value, bit, rate_max in zip(body_rates, rate_bits, limits.rate_max_rad_s):
             if type_mask & bit:
                 rates.append(0.0)
                 continue
             if not math.isfinite(value):
                 return ParseResult(None, Rejection.NON_FINITE)
-            clipped = float(np.clip(value, -limits.rate_max_rad_s, limits.rate_max_rad_s))
+            clipped = float(np.clip(value, -rate_max, rate_max))
             if clipped != value:
                 fixes.append(Sanitised.RATE_CLIPPED)
             rates.append(clipped)

@@ -86,7 +86,9 @@ PARAMS: tuple[ParamSpec, ...] = (
               "Plant data timeout: no HIL_SENSOR/HIL_STATE_QUATERNION for this long = plant lost"),
     # --- reference limits ------------------------------------------------------------------
     ParamSpec("LPV_TILT_MAX", _F, 35.0, 1.0, 60.0, "deg", "Largest roll/pitch setpoint accepted (larger are clipped)", _C),
-    ParamSpec("LPV_YAWR_MAX", _F, 60.0, 1.0, 360.0, "deg/s", "Largest yaw-rate feed-forward accepted"),
+    ParamSpec("MC_ROLLRATE_MAX", _F, 220.0, 1.0, 1800.0, "deg/s", "Largest roll-rate feed-forward accepted (larger is clipped)"),
+    ParamSpec("MC_PITCHRATE_MAX", _F, 220.0, 1.0, 1800.0, "deg/s", "Largest pitch-rate feed-forward accepted"),
+    ParamSpec("MC_YAWRATE_MAX", _F, 200.0, 1.0, 1800.0, "deg/s", "Largest yaw-rate feed-forward accepted"),
     ParamSpec("MPC_Z_VEL_MAX_UP", _F, 3.0, 0.1, 8.0, "m/s", "Largest climb rate (offboard thrust 1.0 = this)", _C),
     ParamSpec("MPC_Z_VEL_MAX_DN", _F, 1.5, 0.1, 4.0, "m/s", "Largest descent rate (offboard thrust 0.0 = this)", _C),
     ParamSpec("MPC_TKO_SPEED", _F, 1.5, 0.1, 5.0, "m/s", "Takeoff climb rate"),

@@ -128,3 +128,20 @@ def test_trajectory_rows_feed_the_controller_setpoint_only_in_offboard():
     assert sp.attitude_reference[0][0] == pytest.approx(0.1) and sp.altitude_reference is None
     hold = compose_setpoint(Guidance(GuidanceKind.HOLD, altitude_m=2.0), OffboardSetpoint(), 30_000, 1_000_000, traj)
     assert hold.attitude_reference is None and hold.altitude_m == 2.0
+
+
+def test_trajectory_samples_keep_the_rates_sent_even_beyond_the_feed_forward_clip():
+    """A clipped rate would contradict the sampled values and the interpolant's derivatives would
+    blow up; the samples keep the client's rates (the reference generator bounds what is flown)."""
+    it, _ = intake(True)
+    it._params.set("MC_ROLLRATE_MAX", 30.0)  # 0.52 rad/s
+    fast = 1.5  # rad/s of roll, beyond the clip
+    for k in range(4):
+        phi = fast * 0.02 * k
+        it.attitude_target(tuple(quat_from_euler_zyx(phi, 0.0, 0.0)), (fast, 0.0, 0.0), 0.5, 0, 10_000 + 20 * k)
+        it.position_target(1, 1499, -(5.0 + 3.0 * 0.02 * k), -3.0, 0.0, 10_000 + 20 * k)  # 3 m/s > MPC_Z_VEL_MAX_UP
+    assert it.setpoint.body_rate_ff_rad_s[0] == pytest.approx(math.radians(30.0))  # the feed-forward is clipped
+    roll = it.trajectory.attitude_rows(10_030_000)[0]
+    assert roll[:4] == pytest.approx((1.5 * 0.03, 1.5, 0.0, 0.0), abs=1e-6)
+    alt = it.trajectory.altitude_row(10_030_000)
+    assert alt[:4] == pytest.approx((5.09, 3.0, 0.0, 0.0), abs=1e-6)

@@ -11,7 +11,7 @@ from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, Rejec
 from autopilot.mavlink.streams import STREAMABLE, StreamScheduler
 from quadrotor.frames import quat_from_euler_zyx
 
-LIM = OffboardLimits(math.radians(35), math.radians(60), 3.0, 1.5, 50.0)
+LIM = OffboardLimits(math.radians(35), (math.radians(220), math.radians(220), math.radians(60)), 3.0, 1.5, 50.0)
 NO_RATES = 1 | 2 | 4
 
 

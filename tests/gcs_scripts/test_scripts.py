@@ -142,3 +142,32 @@ def test_fly_scenario_as_a_trajectory_stream_is_as_accurate_as_the_in_process_ru
     angle_sitl = max(sitl["rms_err"][c] for c in ("phi", "theta", "psi"))
     assert angle_sitl <= 2.0 * math.degrees(angle_local), (angle_sitl, math.degrees(angle_local))
     assert sitl["rms_err"]["z"] <= 2.0 * local.channels["z"].rms_err, (sitl["rms_err"]["z"], local.channels["z"].rms_err)
+
+
+def test_fly_scenario_on_sensors_alone_without_ground_truth(tmp_path):
+    """The plant sends no HIL_STATE_QUATERNION: the vehicle arms, flies and lands on its EKF
+    (realistic sensors, wind and gusts), and the script scores it from the vehicle's telemetry."""
+    stack = LiveStack(tmp_path, "--no-ground-truth", "--noise", "realistic", "--wind", "3,1,0", "--gust-std", "1")
+    try:
+        res = run_script("fly_scenario.py", "--url", stack.offboard_url, "--scenario", "1", "--duration", "6",
+                         "--settle", "2", "--json", timeout_s=600)
+    finally:
+        stack.stop()
+    assert res.returncode == 0, res.stderr[-3000:]
+    report = json.loads(res.stdout.strip().splitlines()[-1])
+    assert report["rms_err"]["worst"] < 1.0 and report["rms_err"]["z"] < 0.05
+    assert report["saturation_frac"] <= 0.01
+
+
+def test_fly_scenario_exits_non_zero_and_says_why_when_the_flight_fails(tmp_path):
+    """A failure detector set below the scenario's 45 deg roll stops the motors in flight: the
+    vehicle falls, and the script reports the failure instead of a landing."""
+    stack = LiveStack(tmp_path, "--set", "LPV_EST=0", "--set", "FD_FAIL_R=20")
+    try:
+        res = run_script("fly_scenario.py", "--url", stack.offboard_url, "--scenario", "1", "--duration", "6",
+                         "--settle", "1", "--json", timeout_s=600)
+    finally:
+        stack.stop()
+    assert res.returncode == 1, res.stderr[-3000:]
+    assert "flight failed" in res.stderr and "Failure detector: roll beyond FD_FAIL_R" in res.stderr
+    assert not res.stdout.strip()  # no report for a failed flight

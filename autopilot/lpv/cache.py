@@ -93,3 +93,23 @@ def load(cache_dir: Path, key: str, expected_shapes: dict[str, tuple[int, ...]])
     if header.get("digest") != _digest(arrays):
         raise CacheMiss(f"cache entry {target.name}: array digest mismatch (tampered or corrupt)")
     return arrays, header.get("meta", {})
+
+
+def scan(cache_dir: Path) -> list[tuple[str, dict]]:
+    """(key, metadata) of every readable entry in `cache_dir` (headers only, nothing verified).
+
+    For finding a warm start; an entry found here is loaded with `load`, which checks it.
+    """
+    out = []
+    cache_dir = Path(cache_dir)
+    if not cache_dir.is_dir():
+        return out
+    for path in sorted(cache_dir.glob("design-*.npz")):
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                header = json.loads(bytes(data["header"]).decode())
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError, EOFError):
+            continue
+        if isinstance(header, dict) and isinstance(header.get("key"), str):
+            out.append((header["key"], header.get("meta", {}) if isinstance(header.get("meta"), dict) else {}))
+    return out

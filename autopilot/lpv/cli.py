@@ -7,7 +7,8 @@ import math
 import sys
 
 from autopilot.lpv.box import SchedulingBox
-from autopilot.lpv.design import DesignNotVerified, load_or_synthesize
+from autopilot.lpv.design import DEFAULT_MARGIN, DesignNotVerified, load_or_synthesize
+from autopilot.lpv.synthesis import Method
 from autopilot.lpv.regions import Region
 from autopilot.lpv.synthesis import SynthesisInfeasible, progress_to_stderr
 from autopilot.lpv.verify import min_stable_loop_hz
@@ -40,6 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop-hz", type=float, default=250.0, help="control loop rate for the ZOH check [Hz]")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="controller-model parameter override")
     p.add_argument("--no-cache", action="store_true", help="solve even if a cached design exists (and do not store)")
+    p.add_argument("--method", choices=[m.value for m in Method], default=Method.FAST.value,
+                   help="fast: block-arrow interior-point method (reference if it finds no certificate); "
+                        "reference: cvxpy + Clarabel")
+    warm = p.add_mutually_exclusive_group()
+    warm.add_argument("--warm-start", dest="warm_start", action="store_true", default=None,
+                      help="start from the nearest cached design of the same vehicle and box (default with the cache)")
+    warm.add_argument("--no-warm-start", dest="warm_start", action="store_false", help="always solve from a cold start")
     p.add_argument("--cache-dir", default=None, help="cache folder (default $LPV_CACHE_DIR or ~/.cache/lpv-quad/gains)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -62,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         design = load_or_synthesize(
             vehicle, box, region, args.loop_hz,
             use_cache=not args.no_cache, cache_dir=args.cache_dir, progress=progress,
+            method=Method(args.method), warm_start=args.warm_start,
         )
     except SynthesisInfeasible as exc:
         print(f"lpv-synth: infeasible: {exc}", file=sys.stderr)
@@ -76,10 +85,13 @@ def main(argv: list[str] | None = None) -> int:
     rep = design.report
     figures = {
         "vertices": design.polytope.n_vertices,
-        "lmi_vertices": None,
         "verified": rep.verified,
         "solve_s": round(design.solve_s, 3),
         "solver": design.solver,
+        "iterations": design.iterations,
+        "warm_start": design.warm_start,
+        "solver_note": design.solver_note,
+        "margin": DEFAULT_MARGIN,
         "min_lmi_margin": rep.min_lmi_margin,
         "max_real_part": rep.max_real_part,
         "max_abs_eig": rep.max_abs_eig,
@@ -95,7 +107,6 @@ def main(argv: list[str] | None = None) -> int:
         "cache": design.cache,
         "cache_note": design.cache_note,
     }
-    figures.pop("lmi_vertices")
     if args.json:
         print(json.dumps(figures))
     else:

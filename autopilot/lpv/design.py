@@ -7,6 +7,7 @@ and a fresh synthesis that fails verification raises `DesignNotVerified`.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,11 +17,11 @@ import numpy as np
 
 from autopilot.lpv import cache
 from autopilot.lpv.box import SchedulingBox
-from autopilot.lpv.model import N_AUG, N_U, LpvModel
+from autopilot.lpv.model import LpvModel
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.regions import Region
 from autopilot.lpv.schedule import GainSchedule
-from autopilot.lpv.synthesis import SynthesisInfeasible, synthesize
+from autopilot.lpv.synthesis import Method, SynthesisInfeasible, WarmStart, synthesize
 from autopilot.lpv.verify import VerificationReport, verify
 from quadrotor.vehicle import VehicleParams
 
@@ -47,6 +48,9 @@ class VerifiedDesign:
     cache: str  # "hit", "miss" (solved and stored), "rebuilt" (bad entry replaced), "off"
     cache_note: str
     solver: str
+    iterations: int = 0  # fast-path iterations of a fresh solve
+    warm_start: str = ""  # the cached design a fresh solve started from, if any
+    solver_note: str = ""  # why the reference path ran, if it did
 
     def new_schedule(self) -> GainSchedule:
         """A schedule with its own buffers (one per controller)."""
@@ -68,6 +72,61 @@ def design_spec(vehicle: VehicleParams, box: SchedulingBox, region: Region, marg
     }
 
 
+def _region_distance(a: dict, b: dict) -> float:
+    """How far apart two regions' parameters are (relative differences; a missing LMI counts 1)."""
+    d = 0.0
+    for name in ("alpha", "disk_r", "disk_q", "cone_deg"):
+        x, y = a.get(name), b.get(name)
+        if (x is None) != (y is None):
+            d += 1.0
+        elif x is not None:
+            d += abs(float(x) - float(y)) / max(abs(float(x)), abs(float(y)), 1.0)
+    return d
+
+
+def find_warm_start(
+    vehicle: VehicleParams,
+    box: SchedulingBox,
+    region: Region,
+    margin: float,
+    dirs: tuple[Path, ...],
+    shapes: dict[str, tuple[int, ...]],
+) -> tuple[WarmStart, str] | None:
+    """The cached design of the same vehicle, box and margin whose region is nearest to `region`.
+
+    Entries written since the fast path carry their spec in the metadata; an entry without one
+    (the packaged default) is recognised by the key of the default region. Only a starting point:
+    the new solve is checked and verified on its own.
+    """
+    same = {k: design_spec(vehicle, box, region, margin)[k] for k in ("vehicle", "box", "margin")}
+    same_json = json.dumps(same, sort_keys=True, default=float)
+    default_key = cache.design_key(design_spec(vehicle, box, Region(), margin))
+    best = None
+    for where in dirs:
+        for key, meta in cache.scan(where):
+            spec = meta.get("spec")
+            if isinstance(spec, dict):
+                if json.dumps({k: spec.get(k) for k in same}, sort_keys=True, default=float) != same_json:
+                    continue
+                other = spec.get("region")
+            elif key == default_key:
+                other = Region().as_dict()
+            else:
+                continue
+            if not isinstance(other, dict) or other == region.as_dict():
+                continue
+            dist = _region_distance(region.as_dict(), other)
+            if best is None or dist < best[0]:
+                best = (dist, where, key)
+    if best is None:
+        return None
+    try:
+        arrays, _ = cache.load(best[1], best[2], shapes)
+    except cache.CacheMiss:
+        return None
+    return WarmStart(arrays["x_lyap"], arrays["vertex_gains"]), str(cache.path_for(best[1], best[2]))
+
+
 def load_or_synthesize(
     vehicle: VehicleParams,
     box: SchedulingBox | str = "thesis",
@@ -79,8 +138,15 @@ def load_or_synthesize(
     cache_dir: Path | str | None = None,
     use_packaged: bool = True,
     progress: Callable[[str], None] | None = None,
+    method: Method = Method.FAST,
+    warm_start: bool | None = None,
 ) -> VerifiedDesign:
     """Verified vertex gains for (vehicle, box, region, loop rate), from the cache or solved now.
+
+    On a miss the design is solved with `method`; with `warm_start` (default: whenever the cache
+    is used) the fast method starts from the nearest cached design of the same vehicle, box and
+    margin (`find_warm_start`). `use_cache=False` with `warm_start=True` reads the cache only for
+    that starting point.
 
     Raises
     ------
@@ -96,9 +162,9 @@ def load_or_synthesize(
     key = cache.design_key(design_spec(vehicle, box, region, margin))
     cdir = Path(cache_dir) if cache_dir is not None else cache.default_cache_dir()
     shapes = {
-        "x_lyap": (N_AUG, N_AUG),
-        "vertex_gains": (poly.n_vertices, N_U, N_AUG),
-        "state_scaling": (N_AUG,),
+        "x_lyap": (model.n_aug, model.n_aug),
+        "vertex_gains": (poly.n_vertices, model.n_u, model.n_aug),
+        "state_scaling": (model.n_aug,),
     }
 
     def build(arrays, solve_s, status, note, solver) -> VerifiedDesign:
@@ -143,13 +209,22 @@ def load_or_synthesize(
                     design = dataclasses.replace(design, cache="rebuilt", cache_note=f"{note}; replaced by the packaged design")
             return design
     t0 = time.perf_counter()
-    res = synthesize(model, poly, region, margin=margin, progress=progress)
+    warm, warm_note = None, ""
+    if (use_cache if warm_start is None else warm_start) and method is Method.FAST:
+        found = find_warm_start(vehicle, box, region, margin, (cdir, PACKAGED_CACHE_DIR) if use_packaged else (cdir,), shapes)
+        if found is not None:
+            warm, warm_note = found
+            if progress:
+                progress(f"warm start from {warm_note}")
+    res = synthesize(model, poly, region, margin=margin, progress=progress, method=method, warm_start=warm)
     arrays = {"x_lyap": res.x_lyap, "vertex_gains": res.vertex_gains, "state_scaling": res.state_scaling}
     if progress:
         progress(f"solved in {res.solve_s:.1f} s ({res.solver}); verifying")
     design = build(arrays, res.solve_s, status, note, res.solver)
+    design = dataclasses.replace(design, iterations=res.iterations, warm_start=warm_note, solver_note=res.note)
     if use_cache:
-        path = cache.save(cdir, key, arrays, {"solver": res.solver, "solve_s": res.solve_s})
+        meta = {"solver": res.solver, "solve_s": res.solve_s, "spec": design_spec(vehicle, box, region, margin)}
+        path = cache.save(cdir, key, arrays, meta)
         if progress:
             progress(f"stored {path} ({time.perf_counter() - t0:.1f} s total)")
     return design
@@ -157,7 +232,9 @@ def load_or_synthesize(
 
 __all__ = [
     "DesignNotVerified",
+    "Method",
     "SynthesisInfeasible",
     "VerifiedDesign",
+    "find_warm_start",
     "load_or_synthesize",
 ]

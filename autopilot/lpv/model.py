@@ -139,12 +139,19 @@ class DesignCoefficients:
 class LpvModel:
     """A(rho), B(rho), c and the prefiltered (augmented) form of the design model.
 
+    The synthesis pipeline uses `a_aug(rho)`, `b_aug`, `n_aug`, `n_u` (and `b(rho)` for the
+    default state scaling); a model with more states (e.g. integral action) provides the same.
+
     Every entry of A and B is multi-affine in rho, so the bounding-box polytope with multilinear
     weights is exact inside the box (Apkarian, Gahinet & Becker 1995).
     """
 
     def __init__(self, vehicle: VehicleParams):
         self.vehicle = vehicle
+        # dimensions and the constant input matrix of the augmented model: the synthesis,
+        # verification and symmetry code read them here, so an extended model can reuse them
+        self.n_aug, self.n_u = N_AUG, N_U
+        self.b_aug = B_AUG
         self.coefficients = k = DesignCoefficients.from_vehicle(vehicle)
         self._b_m, self._bl_x, self._bl_y, self._d_z = k.b_m, k.bl_x, k.bl_y, k.d_z
         c = np.zeros(N_X)

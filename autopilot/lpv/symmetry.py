@@ -19,20 +19,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.lpv.model import B_AUG, IPHI, IPHI_DOT, IPSI, IPSI_DOT, ITHETA, ITHETA_DOT, IZ, IZ_DOT, LpvModel
+from autopilot.lpv.model import IPHI, IPHI_DOT, IPSI, IPSI_DOT, ITHETA, ITHETA_DOT, IZ, IZ_DOT, N_RHO, N_U, N_X, LpvModel
 from autopilot.lpv.polytope import Polytope
+
+
+@dataclass(frozen=True)
+class SymmetryCandidate:
+    """A candidate map: signed permutations of the augmented state (T), inputs (P) and rho (R)."""
+
+    name: str
+    t_state: np.ndarray  # (n, n)
+    p_input: np.ndarray  # (m, m)
+    r_rho: np.ndarray  # (N_rho, N_rho)
 
 
 @dataclass(frozen=True)
 class Symmetry:
     name: str
-    t_state: np.ndarray  # (12, 12) signed permutation of the augmented state
-    p_input: np.ndarray  # (4, 4) permutation of the inputs
+    t_state: np.ndarray  # (n, n) signed permutation of the augmented state
+    p_input: np.ndarray  # (m, m) permutation of the inputs
     vertex_map: np.ndarray  # (2^N,) vertex i -> vertex g(i)
 
 
 # (new state index, sign, old state index) for the 8 design states; rotor permutation new <- old
-_CANDIDATES = {
+_QUADROTOR_MAPS = {
     "rot180": (
         [(IZ_DOT, 1, IZ_DOT), (IZ, 1, IZ), (IPHI_DOT, -1, IPHI_DOT), (IPHI, -1, IPHI),
          (ITHETA_DOT, -1, ITHETA_DOT), (ITHETA, -1, ITHETA), (IPSI_DOT, 1, IPSI_DOT), (IPSI, 1, IPSI)],
@@ -51,38 +61,58 @@ _CANDIDATES = {
 }
 
 
-def _maps(spec):
-    state_map, rotor_perm = spec
-    t = np.zeros((12, 12))
-    for new, sign, old in state_map:
-        t[new, old] = sign
-    p = np.zeros((4, 4))
-    for new, old in enumerate(rotor_perm):
-        p[new, old] = 1.0
-    t[8:, 8:] = p
-    return t, p
+def quadrotor_candidates() -> list[SymmetryCandidate]:
+    """The three candidate maps of the prefiltered quadrotor model (module docstring).
+
+    State [x (8); xu (4)]: T acts on the design states as listed and as P on the prefilter states;
+    rho = (O1..O4, cos phi cos theta, phi', theta', psi'): rotors as P, the product fixed, the
+    rates as T acts on them. A model with more states builds its own candidates (same form).
+    """
+    out = []
+    for name, (state_map, rotor_perm) in _QUADROTOR_MAPS.items():
+        t = np.zeros((N_X + N_U, N_X + N_U))
+        for new, sign, old in state_map:
+            t[new, old] = sign
+        p = np.zeros((N_U, N_U))
+        for new, old in enumerate(rotor_perm):
+            p[new, old] = 1.0
+        t[N_X:, N_X:] = p
+        rates = [IPHI_DOT, ITHETA_DOT, IPSI_DOT]
+        r = np.zeros((N_RHO, N_RHO))
+        r[:4, :4] = p
+        r[4, 4] = 1.0
+        r[5:, 5:] = t[np.ix_(rates, rates)]
+        out.append(SymmetryCandidate(name, t, p, r))
+    return out
 
 
-def _rho_image(t: np.ndarray, p: np.ndarray, rho: np.ndarray) -> np.ndarray:
-    rates = np.zeros(8)
-    rates[[IPHI_DOT, ITHETA_DOT, IPSI_DOT]] = rho[5:8]
-    new_rates = t[:8, :8] @ rates
-    return np.concatenate([p @ rho[:4], rho[4:5], new_rates[[IPHI_DOT, ITHETA_DOT, IPSI_DOT]]])
+def find_symmetries(
+    model: LpvModel,
+    poly: Polytope,
+    candidates: list[SymmetryCandidate] | None = None,
+    tol: float = 1e-12,
+) -> list[Symmetry]:
+    """The candidate symmetries that hold exactly for this model and box (checked at every vertex).
 
-
-def find_symmetries(model: LpvModel, poly: Polytope, tol: float = 1e-12) -> list[Symmetry]:
-    """The candidate symmetries that hold exactly for this model and box (checked at every vertex)."""
+    `candidates` defaults to `quadrotor_candidates()`; a candidate whose shapes do not fit the
+    model (another state or input dimension) is skipped, as is one that fails a check.
+    """
+    candidates = quadrotor_candidates() if candidates is None else candidates
+    b = model.b_aug
+    n, m = b.shape
     a_v = np.array([model.a_aug(v) for v in poly.vertices])
     scale = np.abs(a_v).max()
     found = []
-    for name, spec in _CANDIDATES.items():
-        t, p = _maps(spec)
-        if np.abs(t @ B_AUG - B_AUG @ p).max() > tol:
+    for cand in candidates:
+        t, p, r = cand.t_state, cand.p_input, cand.r_rho
+        if t.shape != (n, n) or p.shape != (m, m) or r.shape != (poly.n_params, poly.n_params):
+            continue
+        if np.abs(t @ b - b @ p).max() > tol * max(1.0, np.abs(b).max()):
             continue
         vmap = np.empty(poly.n_vertices, dtype=int)
         ok = True
         for i, v in enumerate(poly.vertices):
-            image = _rho_image(t, p, v)
+            image = r @ v
             j = int(np.argmin(np.abs(poly.vertices - image).sum(axis=1)))
             if np.abs(poly.vertices[j] - image).max() > tol * max(1.0, np.abs(image).max()):
                 ok = False
@@ -92,7 +122,7 @@ def find_symmetries(model: LpvModel, poly: Polytope, tol: float = 1e-12) -> list
                 break
             vmap[i] = j
         if ok:
-            found.append(Symmetry(name, t, p, vmap))
+            found.append(Symmetry(cand.name, t, p, vmap))
     return found
 
 

@@ -13,55 +13,68 @@ LMIs hold on the whole box.
 
 Numerics: the problem is posed in scaled coordinates x_s = S x (S diagonal, chosen so that the
 weakly actuated altitude and yaw channels see input gains of the order of roll/pitch), with the
-normalisation X_s >= I and the objective min kappa, X_s <= kappa I (a well-conditioned Lyapunov
-matrix keeps gains moderate). Strict inequalities are imposed with a margin: every LMI <= -margin I.
+normalisation X_s >= I; strict inequalities are imposed with a margin: every LMI <= -margin I.
 Exact symmetries of the model (autopilot.lpv.symmetry) reduce the vertex LMIs to one vertex per orbit.
+
+Two solvers for this one problem (autopilot.lpv.lmi, docs/lpv_design.md §3, §8):
+  * FAST (default): the block-arrow interior-point method of autopilot.lpv.ipm. Its answer is
+    checked here against the posed constraints (X_s >= I, every LMI <= -margin I, by eigenvalues);
+    when it has none (or the check fails) the reference path runs.
+  * REFERENCE: the cvxpy formulation of autopilot.lpv.reference, Clarabel then SCS. Only this
+    path declares infeasibility (SynthesisInfeasible), on the solver's certificate.
+Dimensions come from the model (`n_aug`, `n_u`, `b_aug`), so an extended model reuses the pipeline.
 """
 from __future__ import annotations
 
-import math
-import os
+import enum
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from typing import Callable
 
-import cvxpy as cp
 import numpy as np
 
-from autopilot.lpv.model import B_AUG, IPHI_DOT, IPSI, IPSI_DOT, IZ, IZ_DOT, N_AUG, N_U, N_X, LpvModel
+from autopilot.lpv.ipm import IpmFailed, IpmSettings, solve_fast
+from autopilot.lpv.lmi import LmiProblem, PosedLmis, certificate_margins, symmetric_basis
+from autopilot.lpv.model import IPHI_DOT, IPSI, IPSI_DOT, IZ, IZ_DOT, LpvModel
 from autopilot.lpv.polytope import Polytope
+from autopilot.lpv.reference import SOLVER_OPTIONS, SynthesisInfeasible, Ticker, solve_reference
 from autopilot.lpv.regions import Region
 from autopilot.lpv.symmetry import Symmetry, find_symmetries, invariant_basis, orbits
 
 
-# faer's supernodal LDL is ~3x faster than the default qdldl on these dense PSD blocks; SCS is the
-# fallback when Clarabel fails numerically (bounded: first-order methods can crawl on SDPs).
-SOLVER_OPTIONS = {
-    "CLARABEL": {"direct_solve_method": "faer"},
-    "SCS": {"eps": 1e-7, "max_iters": 100_000, "time_limit_secs": 300.0},
-}
+class Method(enum.Enum):
+    """FAST: the block-arrow interior-point method (autopilot.lpv.ipm), the reference when it
+    gives no certificate. REFERENCE: cvxpy + Clarabel (SCS) only."""
+
+    FAST = "fast"
+    REFERENCE = "reference"
 
 
-class SynthesisInfeasible(RuntimeError):
-    """No common X and vertex gains place the poles in the region over the box."""
+@dataclass(frozen=True)
+class WarmStart:
+    """A previous design (unscaled) to start the fast method from: same model and box."""
+
+    x_lyap: np.ndarray  # (n, n)
+    vertex_gains: np.ndarray  # (2^N, m, n)
 
 
 @dataclass(frozen=True)
 class SynthesisResult:
     """Gains and certificate, unscaled: w = K_i x_aug at vertex i, Lyapunov matrix X (P = X^-1)."""
 
-    x_lyap: np.ndarray  # (12, 12)
-    vertex_gains: np.ndarray  # (2^N, 4, 12)
-    vertex_y: np.ndarray  # (2^N, 4, 12): Y_i = K_i X
-    state_scaling: np.ndarray  # (12,) diagonal of S
+    x_lyap: np.ndarray  # (n, n)
+    vertex_gains: np.ndarray  # (2^N, m, n)
+    vertex_y: np.ndarray  # (2^N, m, n): Y_i = K_i X
+    state_scaling: np.ndarray  # (n,) diagonal of S
     margin: float
-    solver: str
+    solver: str  # "IPM" (fast path), "CLARABEL" or "SCS" (reference path)
     status: str
     solve_s: float
     n_lmi_vertices: int  # vertices whose LMIs were posed (orbit representatives)
     symmetries: tuple[str, ...]
+    iterations: int = 0  # fast path iterations (0 for the reference path)
+    note: str = ""  # why the reference path ran after the fast one, if it did
 
 
 def state_scaling(model: LpvModel, poly: Polytope) -> np.ndarray:
@@ -69,94 +82,36 @@ def state_scaling(model: LpvModel, poly: Polytope) -> np.ndarray:
 
     The largest |B(rho)| entry of each channel's acceleration row over the box is brought to the
     roll row's value; the kinematic row of each channel takes the same scale (keeps A_s[z, z'] = 1).
+    States beyond the design and prefilter states of `model` keep scale 1.
     """
     b_max = np.max(np.abs(np.array([model.b(v) for v in poly.vertices])), axis=(0, 2))
     ref = b_max[IPHI_DOT]
-    s = np.ones(N_AUG)
+    s = np.ones(model.n_aug)
     for rate, pos in ((IZ_DOT, IZ), (IPSI_DOT, IPSI)):
         if b_max[rate] > 0.0:
             s[rate] = s[pos] = ref / b_max[rate]
     return s
 
 
-def _lmi_blocks(region: Region, m: cp.Expression, x: cp.Expression) -> list[tuple[str, cp.Expression, int]]:
-    """The region's LMIs in M and X as (name, symmetric expression < 0, size)."""
-    out = []
-    if region.alpha is not None:
-        out.append(("half-plane", m + m.T + 2.0 * region.alpha * x, N_AUG))
-    if region.disk_r is not None:
-        r, q = region.disk_r, region.disk_q
-        out.append(("disk", cp.bmat([[-r * x, q * x + m], [q * x + m.T, -r * x]]), 2 * N_AUG))
-    if region.cone_deg is not None:
-        t = math.radians(region.cone_deg)
-        s, c = math.sin(t), math.cos(t)
-        out.append(("cone", cp.bmat([[s * (m + m.T), c * (m - m.T)], [c * (m.T - m), s * (m + m.T)]]), 2 * N_AUG))
-    return out
-
-
-class _Ticker:
-    """Prints elapsed time while a blocking solve runs (progress for the CLI)."""
-
-    def __init__(self, progress: Callable[[str], None] | None, label: str):
-        self._progress, self._label = progress, label
-        self._stop = threading.Event()
-        self._thread = None
-
-    def __enter__(self):
-        if self._progress is not None:
-            t0 = time.perf_counter()
-
-            def run():
-                while not self._stop.wait(1.0):
-                    self._progress(f"{self._label}: {time.perf_counter() - t0:.0f} s")
-
-            self._thread = threading.Thread(target=run, daemon=True)
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-
-
-def synthesize(
+def pose(
     model: LpvModel,
     poly: Polytope,
     region: Region,
+    margin: float,
     *,
-    margin: float = 1e-3,
     use_symmetry: bool = True,
-    solvers: tuple[str, ...] = ("CLARABEL", "SCS"),
     vertex_subset: np.ndarray | None = None,
-    progress: Callable[[str], None] | None = None,
-) -> SynthesisResult:
-    """Solve the vertex LMIs for a common X and vertex gains (module docstring).
-
-    Parameters
-    ----------
-    model, poly : the LPV model and the polytope of its scheduling box
-    region : the pole region (its LMIs are imposed jointly)
-    margin : every LMI is imposed as <= -margin I (scaled coordinates, X_s >= I)
-    use_symmetry : reduce to orbit representatives (exact; see autopilot.lpv.symmetry)
-    solvers : tried in order until one returns an optimal solution
-    vertex_subset : pose the LMIs only at these vertex indices (benchmarks on 16/64 vertices);
-        gains are then returned for those vertices only, the others are NaN
-    progress : called with short status strings while solving
-
-    Raises
-    ------
-    SynthesisInfeasible
-        if every solver reports the problem infeasible (or fails to solve it).
-    """
-    if margin <= 0.0:
-        raise ValueError(f"margin must be > 0, got {margin}")
+    scaling: np.ndarray | None = None,
+) -> PosedLmis:
+    """Scaled vertex matrices, symmetry reduction and the admissible-X basis (module docstring)."""
     n_v = poly.n_vertices
-    s = state_scaling(model, poly)
+    b = np.asarray(model.b_aug, dtype=float)
+    n = b.shape[0]
+    s = state_scaling(model, poly) if scaling is None else np.asarray(scaling, dtype=float)
+    if s.shape != (n,) or not np.all(s > 0.0):
+        raise ValueError(f"state scaling must be ({n},) and positive")
     s_mat, s_inv = np.diag(s), np.diag(1.0 / s)
-    b_s = s_mat @ B_AUG
     a_s = np.array([s_mat @ model.a_aug(v) @ s_inv for v in poly.vertices])
-
     if vertex_subset is not None:
         syms: list[Symmetry] = []
         posed = np.asarray(vertex_subset, dtype=int)
@@ -171,81 +126,141 @@ def synthesize(
         syms = []
         posed = np.arange(n_v)
         rep_of, how = posed.copy(), np.full(n_v, -1)
+    if syms:
+        bx = invariant_basis((n, n), [(g.t_state, g.t_state) for g in syms], symmetric=True)
+    else:
+        bx = symmetric_basis(n)
+    stab = tuple(tuple(k for k, g in enumerate(syms) if g.vertex_map[i] == i) for i in posed)
+    problem = LmiProblem(a_s[posed], s_mat @ b, region, margin, bx)
+    return PosedLmis(problem, posed, rep_of, how, tuple(syms), stab, s, vertex_subset is None)
 
-    x = cp.Variable((N_AUG, N_AUG), symmetric=True)
-    cons = [x >> np.eye(N_AUG)]
-    if syms:  # X in the invariant subspace: its upper triangle equals a combination of the basis
-        bx = invariant_basis((N_AUG, N_AUG), [(g.t_state, g.t_state) for g in syms], symmetric=True)
-        upper = np.array([a + N_AUG * b for b in range(N_AUG) for a in range(b + 1)])
-        cons.append(cp.vec(x, order="F")[upper] == bx[upper] @ cp.Variable(bx.shape[1]))
-    ys = {}
-    for i in posed:
-        stab = [(g.p_input, g.t_state) for g in syms if g.vertex_map[i] == i]
-        if stab:  # a representative fixed by a symmetry needs an invariant Y (P Y T' = Y)
-            by = invariant_basis((N_U, N_AUG), stab, symmetric=False)
-            y = cp.Variable((N_U, N_AUG))
-            cons.append(cp.vec(y, order="F") == by @ cp.Variable(by.shape[1]))
-        else:
-            y = cp.Variable((N_U, N_AUG))
-        ys[int(i)] = y
-        m = a_s[i] @ x + b_s @ y
-        for _, lmi, size in _lmi_blocks(region, m, x):
-            cons.append(lmi << -margin * np.eye(size))
-    problem = cp.Problem(cp.Minimize(0), cons)
 
+def _solve_fast(posed: PosedLmis, warm: WarmStart | None, progress) -> tuple[np.ndarray, np.ndarray, int]:
+    p = posed.problem
+    x0 = y0 = None
+    if warm is not None:
+        s = posed.state_scaling
+        x0 = np.diag(s) @ warm.x_lyap @ np.diag(s)  # X_s = S X S, Y_s = K_s X_s, K_s = K S^-1
+        y0 = warm.vertex_gains[posed.posed] @ np.diag(1.0 / s) @ x0
+        if x0.shape != (p.n, p.n) or not (np.all(np.isfinite(x0)) and np.all(np.isfinite(y0))):
+            x0 = y0 = None
+    if progress:
+        progress(f"solving {len(posed.posed)} vertex LMI sets ({p.region.describe()}) with the block-arrow IPM"
+                 + (" from the warm start" if x0 is not None else ""))
+    with Ticker(progress, "IPM running"):
+        res = solve_fast(p, x0=x0, y0=y0, settings=IpmSettings())
+    y_s = res.y_s.copy()
+    for k, stab in enumerate(posed.stabilizers):  # representative fixed by symmetries: average (convex)
+        if stab:
+            group = [posed.symmetries[g] for g in stab]
+            y_s[k] = (y_s[k] + sum(g.p_input @ y_s[k] @ g.t_state.T for g in group)) / (1 + len(group))
+    return res.x_s, y_s, res.iterations
+
+
+def synthesize(
+    model: LpvModel,
+    poly: Polytope,
+    region: Region,
+    *,
+    margin: float = 1e-3,
+    use_symmetry: bool = True,
+    solvers: tuple[str, ...] = ("CLARABEL", "SCS"),
+    vertex_subset: np.ndarray | None = None,
+    progress: Callable[[str], None] | None = None,
+    method: Method = Method.FAST,
+    warm_start: WarmStart | None = None,
+    scaling: np.ndarray | None = None,
+) -> SynthesisResult:
+    """Solve the vertex LMIs for a common X and vertex gains (module docstring).
+
+    Parameters
+    ----------
+    model, poly : the LPV model and the polytope of its scheduling box
+    region : the pole region (its LMIs are imposed jointly)
+    margin : every LMI is imposed as <= -margin I (scaled coordinates, X_s >= I)
+    use_symmetry : reduce to orbit representatives (exact; see autopilot.lpv.symmetry)
+    solvers : the reference path's solvers, tried in order until one returns an optimal solution
+    vertex_subset : pose the LMIs only at these vertex indices (benchmarks on 16/64 vertices);
+        gains are then returned for those vertices only, the others are NaN
+    progress : called with short status strings while solving
+    method : FAST (block-arrow IPM, the reference path if it gives no certificate) or REFERENCE
+    warm_start : a previous design of the same model and box to start the fast method from
+    scaling : the diagonal state scaling S (default `state_scaling(model, poly)`)
+
+    Raises
+    ------
+    SynthesisInfeasible
+        if the reference path's solvers report the problem infeasible (or fail to solve it); the
+        fast path never declares infeasibility.
+    """
+    if margin <= 0.0:
+        raise ValueError(f"margin must be > 0, got {margin}")
+    posed = pose(model, poly, region, margin, use_symmetry=use_symmetry, vertex_subset=vertex_subset, scaling=scaling)
+    describe = f"{region.describe()} over {poly.box.describe()}"
     t0 = time.perf_counter()
-    status, used, errors = "not solved", "", []
-    for solver in solvers:
-        opts = dict(SOLVER_OPTIONS.get(solver, {}))
-        if os.environ.get("LPV_SOLVER_VERBOSE"):
-            opts["verbose"] = True
-        if progress:
-            progress(f"solving {len(posed)} vertex LMI sets ({region.describe()}) with {solver}")
+    note, iterations = "", 0
+    x_s = None
+    if method is Method.FAST:
         try:
-            with _Ticker(progress, f"{solver} running"):
-                problem.solve(solver=solver, **opts)
-        except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-            errors.append(f"{solver}: {exc}")
-            continue
-        status, used = problem.status, solver
-        if status == cp.OPTIMAL and x.value is not None:
-            break
-        errors.append(f"{solver}: {status}")
-        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            break  # a certificate of infeasibility: another solver will not find gains
+            x_s, y_s, iterations = _solve_fast(posed, warm_start, progress)
+            used, status = "IPM", "optimal"
+            x_min, lmi_margin = certificate_margins(posed.problem, x_s, y_s)
+            if not (x_min >= 1.0 and lmi_margin >= margin):
+                raise IpmFailed(f"certificate check failed (min eig X_s {x_min:.3g}, LMI margin {lmi_margin:.3g})")
+        except IpmFailed as exc:
+            note = f"fast path: {exc}; reference path used"
+            x_s = None
+            if progress:
+                progress(note)
+    if x_s is None:
+        x_s, y_s, used, status = solve_reference(posed, solvers, progress, describe + (f"; {note}" if note else ""))
     solve_s = time.perf_counter() - t0
-    if status != cp.OPTIMAL or x.value is None:
-        raise SynthesisInfeasible(
-            f"no gains place the poles in {region.describe()} over {poly.box.describe()} "
-            f"({'; '.join(errors) or status})"
-        )
+    return _expand(posed, x_s, y_s, poly.n_vertices, used, status, solve_s, iterations, note)
 
-    x_s = 0.5 * (x.value + x.value.T)
-    y_s = np.full((n_v, N_U, N_AUG), np.nan)
-    for i in posed:
-        y_s[i] = ys[int(i)].value
-    if vertex_subset is None:
-        for i in range(n_v):  # expand orbits: Y_g(r) = P Y_r T'
-            r, k = rep_of[i], how[i]
+
+def _expand(posed: PosedLmis, x_s, y_posed, n_v, used, status, solve_s, iterations, note) -> SynthesisResult:
+    """Unscaled gains at every vertex: Y_g(r) = P Y_r T' on each orbit, K = Y X^-1."""
+    p = posed.problem
+    y_s = np.full((n_v, p.m, p.n), np.nan)
+    y_s[posed.posed] = y_posed
+    if posed.expand:
+        for i in range(n_v):
+            r, k = posed.rep_of[i], posed.how[i]
             if k >= 0:
-                y_s[i] = syms[k].p_input @ y_s[r] @ syms[k].t_state.T
-    x_s_inv = np.linalg.inv(x_s)
-    k_s = y_s @ x_s_inv
+                sym = posed.symmetries[k]
+                y_s[i] = sym.p_input @ y_s[r] @ sym.t_state.T
+    s = posed.state_scaling
+    s_mat, s_inv = np.diag(s), np.diag(1.0 / s)
+    k_s = y_s @ np.linalg.inv(x_s)
     # unscaled: K = K_s S, X = S^-1 X_s S^-1, Y = K X = Y_s S^-1
-    gains = k_s @ s_mat
     return SynthesisResult(
         x_lyap=s_inv @ x_s @ s_inv,
-        vertex_gains=gains,
+        vertex_gains=k_s @ s_mat,
         vertex_y=y_s @ s_inv,
         state_scaling=s,
-        margin=margin,
+        margin=p.margin,
         solver=used,
         status=status,
         solve_s=solve_s,
-        n_lmi_vertices=int(len(posed)),
-        symmetries=tuple(sym.name for sym in syms),
+        n_lmi_vertices=int(len(posed.posed)),
+        symmetries=tuple(sym.name for sym in posed.symmetries),
+        iterations=iterations,
+        note=note,
     )
 
 
 def progress_to_stderr(msg: str) -> None:
     print(f"[lpv-synth] {msg}", file=sys.stderr, flush=True)
+
+
+__all__ = [
+    "Method",
+    "PosedLmis",
+    "SOLVER_OPTIONS",
+    "SynthesisInfeasible",
+    "SynthesisResult",
+    "WarmStart",
+    "pose",
+    "state_scaling",
+    "synthesize",
+]

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import scipy.linalg
 
-from autopilot.lpv.model import B_AUG, N_AUG, LpvModel
+from autopilot.lpv.model import LpvModel
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.regions import Region
 
@@ -59,12 +59,12 @@ def lmi_max_eigs(region: Region, a_s: np.ndarray, b_s: np.ndarray, x_s: np.ndarr
     return out
 
 
-def discrete_radius(a_cl_cont: np.ndarray, a_aug: np.ndarray, gain: np.ndarray, dt_s: float) -> float:
+def discrete_radius(a_aug: np.ndarray, b_aug: np.ndarray, gain: np.ndarray, dt_s: float) -> float:
     """Spectral radius of the ZOH closed loop x+ = (Phi + Gamma K) x, Phi = e^{A dt}, w held over dt."""
-    n, m = a_aug.shape[0], B_AUG.shape[1]
+    n, m = b_aug.shape
     big = np.zeros((n + m, n + m))
     big[:n, :n] = a_aug
-    big[:n, n:] = B_AUG
+    big[:n, n:] = b_aug
     e = scipy.linalg.expm(big * dt_s)
     phi, gamma = e[:n, :n], e[:n, n:]
     return float(np.max(np.abs(np.linalg.eigvals(phi + gamma @ gain))))
@@ -86,9 +86,11 @@ def verify(
     """Check a design (module docstring). `margin` is the LMI margin the result must keep."""
     failures: list[str] = []
     n_v = poly.n_vertices
+    b_aug = np.asarray(model.b_aug, dtype=float)
+    n, m = b_aug.shape
     vertex_gains = np.asarray(vertex_gains, dtype=float)
-    if vertex_gains.shape != (n_v, B_AUG.shape[1], N_AUG) or not np.all(np.isfinite(vertex_gains)):
-        raise ValueError(f"vertex gains must be finite with shape {(n_v, 4, N_AUG)}")
+    if vertex_gains.shape != (n_v, m, n) or not np.all(np.isfinite(vertex_gains)):
+        raise ValueError(f"vertex gains must be finite with shape {(n_v, m, n)}")
     s = np.asarray(state_scaling, dtype=float)
     s_mat, s_inv = np.diag(s), np.diag(1.0 / s)
     x_s = s_mat @ x_lyap @ s_mat
@@ -96,7 +98,7 @@ def verify(
     x_min = float(np.linalg.eigvalsh(x_s)[0])
     if not x_min > 0.0:
         failures.append(f"X not positive definite (min eig {x_min:.3g})")
-    b_s = s_mat @ B_AUG
+    b_s = s_mat @ b_aug
     dt = 1.0 / loop_hz
     worst_lmi = -np.inf
     max_re, max_abs, min_dist, max_rad = -np.inf, 0.0, np.inf, 0.0
@@ -106,12 +108,12 @@ def verify(
         a_s = s_mat @ a @ s_inv
         y_s = (k @ s_inv) @ x_s  # K_s = K S^-1, Y_s = K_s X_s
         worst_lmi = max(worst_lmi, max(lmi_max_eigs(region, a_s, b_s, x_s, y_s)))
-        a_cl = a + B_AUG @ k
+        a_cl = a + b_aug @ k
         eig = np.linalg.eigvals(a_cl)
         max_re = max(max_re, float(eig.real.max()))
         max_abs = max(max_abs, float(np.abs(eig).max()))
         min_dist = min(min_dist, region.distance_inside(eig))
-        max_rad = max(max_rad, discrete_radius(a_cl, a, k, dt))
+        max_rad = max(max_rad, discrete_radius(a, b_aug, k, dt))
     min_lmi_margin = float(-worst_lmi)
     if not min_lmi_margin >= margin:
         failures.append(f"LMI margin {min_lmi_margin:.3g} below required {margin:.3g}")
@@ -124,11 +126,11 @@ def verify(
         rho = rng.uniform(poly.lower, poly.upper)
         k = np.tensordot(poly.weights(rho), vertex_gains, axes=1)
         a = model.a_aug(rho)
-        eig = np.linalg.eigvals(a + B_AUG @ k)
+        eig = np.linalg.eigvals(a + b_aug @ k)
         d = region.distance_inside(eig)
         min_dist_int = min(min_dist_int, d)
         interior_fail += int(not d > 0.0)
-        max_rad = max(max_rad, discrete_radius(a + B_AUG @ k, a, k, dt))
+        max_rad = max(max_rad, discrete_radius(a, b_aug, k, dt))
     if interior_fail:
         failures.append(f"{interior_fail}/{n_interior} interior frozen-rho closed loops outside the region")
     discrete_ok = bool(max_rad < 1.0)
@@ -156,9 +158,10 @@ def verify(
 def min_stable_loop_hz(model: LpvModel, poly: Polytope, vertex_gains: np.ndarray, lo_hz: float = 5.0, hi_hz: float = 5000.0) -> float:
     """Lowest loop rate at which every vertex ZOH closed loop is stable (bisection on log rate)."""
     a_v = [model.a_aug(v) for v in poly.vertices]
+    b_aug = np.asarray(model.b_aug, dtype=float)
 
     def stable(hz: float) -> bool:
-        return all(discrete_radius(a + B_AUG @ k, a, k, 1.0 / hz) < 1.0 for a, k in zip(a_v, vertex_gains))
+        return all(discrete_radius(a, b_aug, k, 1.0 / hz) < 1.0 for a, k in zip(a_v, vertex_gains))
 
     if not stable(hi_hz):
         return math.inf

@@ -56,6 +56,7 @@ class IpmSettings:
     feas_tol: float = 1e-7  # ... and the primal residual is below this (relative)
     step_fraction: float = 0.98  # fraction of the step to the boundary
     blas_threads: int = 1
+    min_t: float = 1e-9  # give up (caller falls back) once t* is bounded below this
 
 
 @dataclass(frozen=True)
@@ -335,6 +336,9 @@ def solve_ipm(
         history.append((t, pobj, res))
         if t > 0.0 and res <= settings.feas_tol and pobj - t <= settings.rel_gap * t:
             break
+        if res <= settings.feas_tol and pobj <= settings.min_t:
+            # pobj bounds t* from above (primal feasible): no certificate worth having
+            raise IpmFailed(f"t* <= {pobj:.2g} (condition bound > {1.0 / max(pobj, 1e-300):.2g}) at iteration {it}")
         mu = sum(float(np.sum(z * s)) for z, s in zip(zs, slacks)) / ops.nu
         scal = [_nt_scaling(s, z) for s, z in zip(slacks, zs)]
         try:

@@ -45,6 +45,7 @@ def test_synthesised_design_verifies(default_design):
     design, cdir = default_design
     rep = design.report
     assert rep.verified and design.cache == "miss"
+    assert design.solver == "IPM" and not design.solver_note  # the fast path, no fallback
     assert rep.min_lmi_margin > 0 and rep.max_real_part < -design.region.alpha
     assert rep.discrete_ok and rep.interior_failures == 0
     # an independent look: every vertex closed loop's poles inside the region
@@ -107,6 +108,7 @@ def test_packaged_design_matches_the_default_spec():
     assert design.cache == "hit" and design.report.verified
 
 
+@pytest.mark.slow  # a full reference solve (~30 s); benchmarks/synthesis.py times the same case
 def test_infeasible_region_raises_naming_region_and_box():
     model, poly = LpvModel(BRESCIANI), Polytope(SchedulingBox.thesis())
     region = Region(alpha=20.0, disk_r=60.0, disk_q=80.0, cone_deg=45.0)

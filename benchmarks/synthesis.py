@@ -1,12 +1,18 @@
-"""Synthesis and gain-schedule figures (issue 2).
+"""Synthesis and gain-schedule figures: the reference path and the fast path side by side.
 
-Prints, for the default region on the thesis box:
-  * LMI solve time for 16, 64 and 256 vertices (the 16/64 cases pose the LMIs on the first
-    16/64 vertices without symmetry, as the naive baseline did; 256 is the product path, exact
-    symmetry reduction to 64 orbit representatives), median of --repeat runs;
+Prints, for the default region on the thesis box (medians of --repeat runs, both paths in the
+same run so that their ratio is meaningful on a shared machine):
+  * LMI solve time of the reference path (cvxpy + Clarabel) and of the fast path (block-arrow
+    IPM) for 16 and 64 vertices (the LMIs posed on the first 16/64 vertices without symmetry, as
+    the naive baseline did) and 256 vertices (the product path: exact symmetry reduction to 64
+    orbit representatives), with each answer checked: the posed certificate (X_s >= I, every
+    LMI <= -margin I) and, at 256 vertices, the independent verification (verify.py);
+  * a region change (alpha 1 -> 1.5) solved cold and warm-started from the packaged design;
+  * an infeasible region: the fast path giving up plus the reference's certificate, against the
+    reference alone;
   * per-call time of K(rho) and of K(rho) + the feedback law w = K(rho) e (median over 20k calls).
 
-    .venv/bin/python benchmarks/synthesis.py [--repeat N] [--skip-small]
+    PYTHONPATH=. .venv/bin/python benchmarks/synthesis.py [--repeat N] [--skip-small] [--skip-infeasible]
 """
 from __future__ import annotations
 
@@ -17,11 +23,14 @@ import time
 import numpy as np
 
 from autopilot.lpv.box import SchedulingBox
+from autopilot.lpv.design import PACKAGED_CACHE_DIR, find_warm_start
+from autopilot.lpv.lmi import certificate_margins
 from autopilot.lpv.model import LpvModel
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.regions import Region
 from autopilot.lpv.schedule import GainSchedule
-from autopilot.lpv.synthesis import synthesize
+from autopilot.lpv.synthesis import Method, SynthesisInfeasible, pose, synthesize
+from autopilot.lpv.verify import verify
 from quadrotor.vehicle import BRESCIANI
 
 
@@ -31,6 +40,20 @@ def solve_times(model, poly, region, subset, repeat, **kw):
         res = synthesize(model, poly, region, vertex_subset=subset, **kw)
         out.append(res.solve_s)
     return out, res
+
+
+def check(model, poly, region, subset, res) -> str:
+    """The posed certificate, and the independent verification when every vertex has gains."""
+    posed = pose(model, poly, region, res.margin, vertex_subset=subset)
+    s = np.diag(res.state_scaling)
+    idx = posed.posed
+    x_min, lmi = certificate_margins(posed.problem, s @ res.x_lyap @ s, res.vertex_y[idx] @ s)
+    text = f"X_s>={x_min:.3g} LMI<=-{lmi:.2g}"
+    if subset is None:
+        rep = verify(model, poly, region, res.x_lyap, res.vertex_gains, res.state_scaling, loop_hz=250.0,
+                     margin=0.5 * res.margin)
+        text += f" verified={rep.verified} |K|max={rep.max_gain_norm:.0f} |eig|max={rep.max_abs_eig:.0f}"
+    return text
 
 
 def per_call_us(fn, n=20000):
@@ -49,17 +72,42 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-small", action="store_true", help="only the 256-vertex product path")
+    ap.add_argument("--skip-infeasible", action="store_true", help="skip the infeasible-region case")
     args = ap.parse_args()
     model, poly, region = LpvModel(BRESCIANI), Polytope(SchedulingBox.thesis()), Region()
-    print(f"{region.describe()} over box 'thesis'")
-    print(f"{'vertices':>9} {'posed':>6} {'median solve s':>15} {'runs':>20}")
-    if not args.skip_small:
-        for n in (16, 64):
-            times, _ = solve_times(model, poly, region, np.arange(n), args.repeat)
-            print(f"{n:>9} {n:>6} {statistics.median(times):>15.2f} {str([round(t, 1) for t in times]):>20}")
-    times, res = solve_times(model, poly, region, None, args.repeat)
-    print(f"{256:>9} {res.n_lmi_vertices:>6} {statistics.median(times):>15.2f} {str([round(t, 1) for t in times]):>20}"
-          f"  symmetries={','.join(res.symmetries)}")
+    print(f"{region.describe()} over box 'thesis', margin 1e-3, medians of {args.repeat}")
+    print(f"{'vertices':>8} {'posed':>5} {'reference s':>11} {'fast s':>7} {'ratio':>6} {'iters':>5}  checks (reference | fast)")
+    cases = ([(16, np.arange(16)), (64, np.arange(64))] if not args.skip_small else []) + [(256, None)]
+    for n_v, subset in cases:
+        t_ref, r_ref = solve_times(model, poly, region, subset, args.repeat, method=Method.REFERENCE)
+        t_fast, r_fast = solve_times(model, poly, region, subset, args.repeat)
+        m_ref, m_fast = statistics.median(t_ref), statistics.median(t_fast)
+        print(f"{n_v:>8} {r_fast.n_lmi_vertices:>5} {m_ref:>11.2f} {m_fast:>7.2f} {m_ref / m_fast:>5.1f}x {r_fast.iterations:>5}  "
+              f"{check(model, poly, region, subset, r_ref)} | {check(model, poly, region, subset, r_fast)}"
+              + (f"  [fast path fell back: {r_fast.note}]" if r_fast.note else ""))
+        print(f"{'':>8} runs: reference {[round(t, 1) for t in t_ref]}, fast {[round(t, 2) for t in t_fast]}")
+    res = r_fast
+
+    new_region = Region(alpha=1.5)
+    shapes = {"x_lyap": (12, 12), "vertex_gains": (256, 4, 12), "state_scaling": (12,)}
+    warm, path = find_warm_start(BRESCIANI, SchedulingBox.thesis(), new_region, 1e-3, (PACKAGED_CACHE_DIR,), shapes)
+    t_cold, r_cold = solve_times(model, poly, new_region, None, args.repeat)
+    t_warm, r_warm = solve_times(model, poly, new_region, None, args.repeat, warm_start=warm)
+    print(f"region change to {new_region.describe()} (256 vertices, fast path):")
+    print(f"  cold {statistics.median(t_cold):.2f} s ({r_cold.iterations} it; {check(model, poly, new_region, None, r_cold)})")
+    print(f"  warm {statistics.median(t_warm):.2f} s ({r_warm.iterations} it; {check(model, poly, new_region, None, r_warm)})"
+          f"  from {path.rsplit('/', 1)[-1]}")
+
+    if not args.skip_infeasible:
+        bad = Region(alpha=20.0, disk_r=60.0, disk_q=80.0, cone_deg=45.0)
+        for label, method in (("fast path, then reference", Method.FAST), ("reference alone", Method.REFERENCE)):
+            t0 = time.perf_counter()
+            try:
+                synthesize(model, poly, bad, method=method)
+                outcome = "solved?!"
+            except SynthesisInfeasible as exc:
+                outcome = "infeasible (" + str(exc).rsplit("(", 1)[-1]
+            print(f"infeasible {bad.describe()}, {label}: {time.perf_counter() - t0:.1f} s -> {outcome}")
 
     sched = GainSchedule(poly, res.vertex_gains)
     rho = 0.5 * (poly.lower + poly.upper) + 0.1 * (poly.upper - poly.lower)

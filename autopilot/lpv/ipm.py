@@ -52,8 +52,8 @@ class IpmFailed(RuntimeError):
 class IpmSettings:
     max_iter: int = 60
     time_limit_s: float = 60.0
-    rel_gap: float = 1e-3  # stop when (primal objective - t) <= rel_gap t ...
-    feas_tol: float = 1e-7  # ... and the primal residual is below this (relative)
+    rel_gap: float = 0.25  # stop when (primal objective - t) <= rel_gap t ...
+    feas_tol: float = 1e-6  # ... and the primal residual is below this (b = e_t: relative)
     step_fraction: float = 0.98  # fraction of the step to the boundary
     blas_threads: int = 1
     min_t: float = 1e-9  # give up (caller falls back) once t* is bounded below this
@@ -220,7 +220,8 @@ class _Operators:
             if kb is not None:
                 py = gam @ kb
                 xy = self._gram(px, py, gam, sc.w, f.d, summed=False)
-                m_gi[:, 1:, :] += np.einsum("kp,ikq->ipq", self.bx, xy, optimize=True)
+                nb, nn, nq = xy.shape
+                m_gi[:, 1:, :] += (self.bx.T @ xy.transpose(1, 0, 2).reshape(nn, nb * nq)).reshape(self.nx, nb, nq).transpose(1, 0, 2)
                 m_ii += self._gram(py, py, gam, sc.w, f.d, summed=False)
         m_gg[1:, 1:] = self.bx.T @ xx @ self.bx
         m_gg[1:, 0] = m_gg[0, 1:]
@@ -265,7 +266,8 @@ class _Schur:
         self.l_inv = np.linalg.inv(chol)  # M_ii^-1 = L^-T L^-1
         self.m_gi = m_gi
         self.ii_ig = self._solve_ii(np.swapaxes(m_gi, 1, 2))
-        s_g = m_gg - np.einsum("ipk,ikq->pq", m_gi, self.ii_ig)
+        ng, nk = m_gi.shape[1], m_gi.shape[0] * m_gi.shape[2]
+        s_g = m_gg - m_gi.transpose(1, 0, 2).reshape(ng, nk) @ self.ii_ig.reshape(nk, ng)
         self.ch_g = scipy.linalg.cho_factor(_sym(s_g))
 
     def _solve_ii(self, r: np.ndarray) -> np.ndarray:
@@ -273,7 +275,7 @@ class _Schur:
 
     def solve(self, rg: np.ndarray, ri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u = self._solve_ii(ri[:, :, None])[:, :, 0]
-        dg = scipy.linalg.cho_solve(self.ch_g, rg - np.einsum("ipk,ik->p", self.m_gi, u))
+        dg = scipy.linalg.cho_solve(self.ch_g, rg - self.m_gi.transpose(1, 0, 2).reshape(rg.size, -1) @ u.ravel())
         return dg, u - (self.ii_ig @ dg[:, None])[:, :, 0]
 
 

@@ -15,7 +15,8 @@ import pytest
 from autopilot.lpv import cache
 from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.design import PACKAGED_CACHE_DIR, design_spec, find_warm_start
-from autopilot.lpv.ipm import IpmFailed, _nt_scaling, _Operators, solve_fast
+from autopilot.lpv.ipm import IpmFailed, IpmSettings, _nt_scaling, solve_fast
+from autopilot.lpv.ipm_blocks import Operators, families
 from autopilot.lpv.lmi import LmiProblem, certificate_margins, region_lmi_value, region_lmis, symmetric_basis
 from autopilot.lpv.model import LpvModel
 from autopilot.lpv.polytope import Polytope
@@ -52,21 +53,21 @@ def test_kronecker_form_equals_the_written_out_blocks(region):
     assert np.allclose(kron, lmi_max_eigs(region, a[0], b, x, y[0]), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("gain", [True, False])
 @pytest.mark.parametrize("region", REGIONS)
-def test_structured_schur_complement_equals_dense_assembly(region):
+def test_structured_schur_complement_equals_dense_assembly(region, gain):
     """M_pq = sum over blocks of <A_p, W A_q W> with every A_p built as an explicit matrix."""
     rng = np.random.default_rng(2)
     n, m, n_v = 3, 2, 3
     prob = _random_problem(rng, n, m, n_v, region)
-    ops = _Operators(prob)
+    ops = Operators(prob, families(prob, gain_objective=gain, upper_bound=10.0))
     # random positive definite slacks and duals per family
-    scal, dense_blocks = [], []
-    for f, size in zip(ops.fam, ops.sizes):
-        count = n_v if f.a is not None else 1
+    scal = []
+    for size, count in zip(ops.sizes, ops.counts):
         s = np.array([(lambda r: r @ r.T + size * np.eye(size))(rng.normal(size=(size, size))) for _ in range(count)])
         z = np.array([(lambda r: r @ r.T + size * np.eye(size))(rng.normal(size=(size, size))) for _ in range(count)])
         scal.append(_nt_scaling(s, z))
-    m_gg, m_gi, m_ii = ops.schur(scal)
+    m_gg, m_gi, m_ii = ops.schur([sc.g for sc in scal], [sc.w for sc in scal])
     # dense: variables (t, x coordinates, Y_1 .. Y_N unit entries)
     nx = ops.nx
     n_var = 1 + nx + n_v * m * n
@@ -107,11 +108,12 @@ def _satisfies_reference_constraints(posed: PosedLmis, x_s, y_s, tol=1e-7) -> bo
 
 
 @pytest.mark.solver
+@pytest.mark.parametrize("objective", ["gain", "condition"])
 @pytest.mark.parametrize("n, m", [(4, 1), (6, 3)])
-def test_fast_path_on_other_dimensions_gives_a_reference_certificate(n, m):
+def test_fast_path_on_other_dimensions_gives_a_reference_certificate(n, m, objective):
     rng = np.random.default_rng(n * 10 + m)
     prob = _random_problem(rng, n, m, 4, Region(alpha=0.5, disk_r=150.0, cone_deg=60.0))
-    res = solve_fast(prob)
+    res = solve_fast(prob, settings=IpmSettings(objective=objective))
     x_min, lmi_margin = certificate_margins(prob, res.x_s, res.y_s)
     assert x_min >= 1.0 and lmi_margin >= prob.margin
     posed = PosedLmis(prob, np.arange(4), np.arange(4), np.full(4, -1), (), ((),) * 4, np.ones(n), False)

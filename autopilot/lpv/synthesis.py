@@ -17,11 +17,13 @@ normalisation X_s >= I; strict inequalities are imposed with a margin: every LMI
 Exact symmetries of the model (autopilot.lpv.symmetry) reduce the vertex LMIs to one vertex per orbit.
 
 Two solvers for this one problem (autopilot.lpv.lmi, docs/lpv_design.md §3, §8):
-  * FAST (default): the block-arrow interior-point method of autopilot.lpv.ipm. Its answer is
-    checked here against the posed constraints (X_s >= I, every LMI <= -margin I, by eigenvalues);
-    when it has none (or the check fails) the reference path runs.
-  * REFERENCE: the cvxpy formulation of autopilot.lpv.reference, Clarabel then SCS. Only this
-    path declares infeasibility (SynthesisInfeasible), on the solver's certificate.
+  * FAST (default): the block-arrow interior-point method of autopilot.lpv.ipm. Among the
+    certificates it seeks small gains (min mu with K_i X_s K_i' <= mu I). Its answer is checked
+    here against the posed constraints (X_s >= I, every LMI <= -margin I, by eigenvalues); when
+    it has none (or the check fails) the reference path runs.
+  * REFERENCE: the cvxpy formulation of autopilot.lpv.reference (feasibility, objective 0),
+    Clarabel then SCS. Only this path declares infeasibility (SynthesisInfeasible), on the
+    solver's certificate.
 Dimensions come from the model (`n_aug`, `n_u`, `b_aug`), so an extended model reuses the pipeline.
 """
 from __future__ import annotations

@@ -35,11 +35,12 @@ from quadrotor.vehicle import BRESCIANI
 
 
 def solve_times(model, poly, region, subset, repeat, **kw):
-    out = []
+    out, cpu = [], []
     for _ in range(repeat):
         res = synthesize(model, poly, region, vertex_subset=subset, **kw)
         out.append(res.solve_s)
-    return out, res
+        cpu.append(res.solve_cpu_s)
+    return out, statistics.median(cpu), res
 
 
 def check(model, poly, region, subset, res) -> str:
@@ -79,23 +80,24 @@ def main() -> None:
     print(f"{'vertices':>8} {'posed':>5} {'reference s':>11} {'fast s':>7} {'ratio':>6} {'iters':>5}  checks (reference | fast)")
     cases = ([(16, np.arange(16)), (64, np.arange(64))] if not args.skip_small else []) + [(256, None)]
     for n_v, subset in cases:
-        t_ref, r_ref = solve_times(model, poly, region, subset, args.repeat, method=Method.REFERENCE)
-        t_fast, r_fast = solve_times(model, poly, region, subset, args.repeat)
+        t_ref, c_ref, r_ref = solve_times(model, poly, region, subset, args.repeat, method=Method.REFERENCE)
+        t_fast, c_fast, r_fast = solve_times(model, poly, region, subset, args.repeat)
         m_ref, m_fast = statistics.median(t_ref), statistics.median(t_fast)
         print(f"{n_v:>8} {r_fast.n_lmi_vertices:>5} {m_ref:>11.2f} {m_fast:>7.2f} {m_ref / m_fast:>5.1f}x {r_fast.iterations:>5}  "
               f"{check(model, poly, region, subset, r_ref)} | {check(model, poly, region, subset, r_fast)}"
               + (f"  [fast path fell back: {r_fast.note}]" if r_fast.note else ""))
-        print(f"{'':>8} runs: reference {[round(t, 1) for t in t_ref]}, fast {[round(t, 2) for t in t_fast]}")
+        print(f"{'':>8} runs: reference {[round(t, 1) for t in t_ref]}, fast {[round(t, 2) for t in t_fast]};"
+              f" median CPU s: reference {c_ref:.1f}, fast {c_fast:.2f}")
     res = r_fast
 
     new_region = Region(alpha=1.5)
     shapes = {"x_lyap": (12, 12), "vertex_gains": (256, 4, 12), "state_scaling": (12,)}
     warm, path = find_warm_start(BRESCIANI, SchedulingBox.thesis(), new_region, 1e-3, (PACKAGED_CACHE_DIR,), shapes)
-    t_cold, r_cold = solve_times(model, poly, new_region, None, args.repeat)
-    t_warm, r_warm = solve_times(model, poly, new_region, None, args.repeat, warm_start=warm)
+    t_cold, c_cold, r_cold = solve_times(model, poly, new_region, None, args.repeat)
+    t_warm, c_warm, r_warm = solve_times(model, poly, new_region, None, args.repeat, warm_start=warm)
     print(f"region change to {new_region.describe()} (256 vertices, fast path):")
-    print(f"  cold {statistics.median(t_cold):.2f} s ({r_cold.iterations} it; {check(model, poly, new_region, None, r_cold)})")
-    print(f"  warm {statistics.median(t_warm):.2f} s ({r_warm.iterations} it; {check(model, poly, new_region, None, r_warm)})"
+    print(f"  cold {statistics.median(t_cold):.2f} s, CPU {c_cold:.2f} s ({r_cold.iterations} it; {check(model, poly, new_region, None, r_cold)})")
+    print(f"  warm {statistics.median(t_warm):.2f} s, CPU {c_warm:.2f} s ({r_warm.iterations} it; {check(model, poly, new_region, None, r_warm)})"
           f"  from {path.rsplit('/', 1)[-1]}")
 
     if not args.skip_infeasible:

@@ -87,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         "vertices": design.polytope.n_vertices,
         "verified": rep.verified,
         "solve_s": round(design.solve_s, 3),
+        "solve_cpu_s": round(design.solve_cpu_s, 3),
         "solver": design.solver,
         "iterations": design.iterations,
         "warm_start": design.warm_start,

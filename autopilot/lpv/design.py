@@ -49,6 +49,7 @@ class VerifiedDesign:
     cache_note: str
     solver: str
     iterations: int = 0  # fast-path iterations of a fresh solve
+    solve_cpu_s: float = 0.0  # process CPU time of a fresh solve
     warm_start: str = ""  # the cached design a fresh solve started from, if any
     solver_note: str = ""  # why the reference path ran, if it did
 
@@ -221,7 +222,8 @@ def load_or_synthesize(
     if progress:
         progress(f"solved in {res.solve_s:.1f} s ({res.solver}); verifying")
     design = build(arrays, res.solve_s, status, note, res.solver)
-    design = dataclasses.replace(design, iterations=res.iterations, warm_start=warm_note, solver_note=res.note)
+    design = dataclasses.replace(design, iterations=res.iterations, warm_start=warm_note, solver_note=res.note,
+                                 solve_cpu_s=res.solve_cpu_s)
     if use_cache:
         meta = {"solver": res.solver, "solve_s": res.solve_s, "spec": design_spec(vehicle, box, region, margin)}
         path = cache.save(cdir, key, arrays, meta)

@@ -77,6 +77,7 @@ class SynthesisResult:
     symmetries: tuple[str, ...]
     iterations: int = 0  # fast path iterations (0 for the reference path)
     note: str = ""  # why the reference path ran after the fast one, if it did
+    solve_cpu_s: float = 0.0  # process CPU time of the solve (the machine may be shared)
 
 
 def state_scaling(model: LpvModel, poly: Polytope) -> np.ndarray:
@@ -199,7 +200,7 @@ def synthesize(
         raise ValueError(f"margin must be > 0, got {margin}")
     posed = pose(model, poly, region, margin, use_symmetry=use_symmetry, vertex_subset=vertex_subset, scaling=scaling)
     describe = f"{region.describe()} over {poly.box.describe()}"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     note, iterations = "", 0
     x_s = None
     if method is Method.FAST:
@@ -216,11 +217,11 @@ def synthesize(
                 progress(note)
     if x_s is None:
         x_s, y_s, used, status = solve_reference(posed, solvers, progress, describe + (f"; {note}" if note else ""))
-    solve_s = time.perf_counter() - t0
-    return _expand(posed, x_s, y_s, poly.n_vertices, used, status, solve_s, iterations, note)
+    solve_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    return _expand(posed, x_s, y_s, poly.n_vertices, used, status, (solve_s, cpu_s), iterations, note)
 
 
-def _expand(posed: PosedLmis, x_s, y_posed, n_v, used, status, solve_s, iterations, note) -> SynthesisResult:
+def _expand(posed: PosedLmis, x_s, y_posed, n_v, used, status, times, iterations, note) -> SynthesisResult:
     """Unscaled gains at every vertex: Y_g(r) = P Y_r T' on each orbit, K = Y X^-1."""
     p = posed.problem
     y_s = np.full((n_v, p.m, p.n), np.nan)
@@ -243,7 +244,8 @@ def _expand(posed: PosedLmis, x_s, y_posed, n_v, used, status, solve_s, iteratio
         margin=p.margin,
         solver=used,
         status=status,
-        solve_s=solve_s,
+        solve_s=times[0],
+        solve_cpu_s=times[1],
         n_lmi_vertices=int(len(posed.posed)),
         symmetries=tuple(sym.name for sym in posed.symmetries),
         iterations=iterations,

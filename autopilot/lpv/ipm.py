@@ -252,7 +252,7 @@ def solve_ipm(
         raise IpmFailed(f"no certificate after {settings.max_iter} iterations (t = {g[0]:.3g})")
     xm = ops.mat_x(g[1:])
     y = yv.reshape(nv, m, n)
-    return _certificate(problem, ops, xm, y, float(g[0]), it, time.perf_counter() - t_start, history)
+    return _certificate(problem, xm, y, float(g[0]), it, time.perf_counter() - t_start, history)
 
 
 def _slacks(ops: Operators, g: np.ndarray, yv: np.ndarray) -> list[np.ndarray]:
@@ -264,7 +264,7 @@ def _slacks(ops: Operators, g: np.ndarray, yv: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _certificate(problem, ops, xm, y, t, it, solve_s, history) -> IpmResult:
+def _certificate(problem, xm, y, t, it, solve_s, history) -> IpmResult:
     """Scale (X, Y) by c so that X_s >= I and every LMI <= -margin I (checked by eigenvalues)."""
     x_min, lmi_margin = certificate_margins(problem, xm, y)
     if not (x_min > 0.0 and lmi_margin > 0.0):
@@ -333,5 +333,5 @@ def solve_fast(
         dm, di = np.diag(d), np.diag(1.0 / d)
         res = solve_ipm(inner, x0=None if x0 is None else dm @ x0 @ dm,
                         y0=None if (x0 is None or y0 is None) else y0 @ dm, settings=settings, log=log)
-        return _certificate(problem, None, di @ res.x_s @ di, res.y_s @ di, res.t, res.iterations,
+        return _certificate(problem, di @ res.x_s @ di, res.y_s @ di, res.t, res.iterations,
                             res.solve_s, res.history)

@@ -210,7 +210,7 @@ def synthesize(
             x_min, lmi_margin = certificate_margins(posed.problem, x_s, y_s)
             if not (x_min >= 1.0 and lmi_margin >= margin):
                 raise IpmFailed(f"certificate check failed (min eig X_s {x_min:.3g}, LMI margin {lmi_margin:.3g})")
-        except IpmFailed as exc:
+        except (IpmFailed, np.linalg.LinAlgError) as exc:  # no certificate, or numerical trouble
             note = f"fast path: {exc}; reference path used"
             x_s = None
             if progress:

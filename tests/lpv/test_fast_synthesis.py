@@ -23,7 +23,7 @@ from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.reference import reference_problem
 from autopilot.lpv.regions import Region
 from autopilot.lpv.symmetry import find_symmetries, quadrotor_candidates
-from autopilot.lpv.synthesis import Method, PosedLmis, SynthesisInfeasible, WarmStart, pose, synthesize
+from autopilot.lpv.synthesis import Method, PosedLmis, SynthesisInfeasible, pose, synthesize
 from autopilot.lpv.verify import lmi_max_eigs
 from quadrotor.airframe import BRESCIANI
 

@@ -1,0 +1,395 @@
+"""The flight logger: the control step hands it numbers, a background thread writes the ULog file.
+
+On the caller's thread (the vehicle's; every method below is called from that one thread):
+
+    write(topic, time_us, values)   copies a reference into a preallocated ring; no encoding, no
+                                    I/O, never blocks, never raises. A full ring drops the sample
+                                    (an 'O' dropout is written). Topics outside SDLOG_PROFILE or
+                                    inside their logging interval cost one comparison.
+    start(...) / stop(...)          open / close a file (the work itself happens in the thread)
+    on_param_change(name, value)    'P' in the data section
+    log_string(severity, text)      'L' (e.g. every STATUSTEXT)
+    service()                       hands the thread's notices (file opened, disk full, directory
+                                    not writable) to `on_notice(severity, text)` on this thread,
+                                    for the shell to send as STATUSTEXT
+
+The thread encodes in bursts of at most `BURST` samples (between bursts it gives up the GIL, so
+the control thread waits at most one burst), and writes the file every `flush_interval_s`
+(<= 1 s: a killed process loses at most that much), fsyncing every `fsync_interval_s`.
+A write error stops the file with a warning and the flight goes on.
+
+`threaded=False` runs nothing in the background: `pump()` does the thread's work on the caller
+(deterministic tests).
+"""
+from __future__ import annotations
+
+import collections
+import enum
+import errno
+import logging
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from autopilot.ulog.files import new_log_path
+from autopilot.ulog.registry import TOPICS
+from autopilot.ulog.session import LogIdentity, SessionEncoder, SessionStart
+from autopilot.ulog.topic import Topic
+from px4.wire import Severity
+
+log = logging.getLogger(__name__)
+
+NEVER = 1 << 62  # a due time no sample reaches
+BURST = 256
+FLUSH_BYTES = 1 << 16
+
+
+class _Control(enum.Enum):
+    START = "start"
+    STOP = "stop"
+    PARAM = "param"
+    STRING = "string"
+    CLOSE = "close"
+
+
+@dataclass(frozen=True)
+class LoggerStats:
+    samples: int  # 'D' messages encoded (all files)
+    bytes_written: int
+    dropped: int  # samples lost to a full ring
+    rejected: int  # samples refused by the encoder (bad values, time backwards)
+    files: int  # files opened
+    errors: int  # write / open failures
+
+
+Notice = Callable[[Severity, str], None]
+
+
+class Logger:
+    """See the module docstring. `root` None: logging is off (every call is a no-op)."""
+
+    def __init__(self, root: Path | str | None, identity: LogIdentity = LogIdentity(),
+                 on_notice: Notice | None = None, capacity: int = 1 << 14, flush_interval_s: float = 0.5,
+                 fsync_interval_s: float = 1.0, topics: Sequence[Topic] = TOPICS, threaded: bool = True,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        if capacity < 2 or capacity & (capacity - 1):
+            raise ValueError("capacity must be a power of two >= 2")
+        if not 0.0 < flush_interval_s <= 1.0:
+            raise ValueError("flush_interval_s must be in (0, 1]")
+        self.root = Path(root) if root is not None else None
+        self.identity = identity
+        self.on_notice = on_notice
+        self.topics = tuple(topics)
+        self.flush_interval_s = flush_interval_s
+        self.fsync_interval_s = fsync_interval_s
+        self._clock = clock
+        # ---- shared between the caller (producer) and the thread (consumer) -------------------
+        self._slots: list[Any] = [None] * capacity
+        self._mask = capacity - 1
+        self._capacity = capacity
+        self._head = 0  # written by the producer only
+        self._tail = 0  # written by the consumer only
+        self._controls: collections.deque = collections.deque()  # (seq, kind, payload)
+        self._notices: collections.deque = collections.deque()  # (Severity, text) from the consumer
+        self._dropped = 0
+        self._drop_first_us: int | None = None
+        self._drop_last_us = 0
+        self._wake = threading.Event()
+        # ---- producer only -----------------------------------------------------------------
+        self._due = [NEVER] * len(self.topics)
+        self._interval_us = [0] * len(self.topics)
+        self._logging = False
+        self._bad_calls = 0
+        # ---- consumer only -----------------------------------------------------------------
+        self._session: SessionEncoder | None = None
+        self._fd: int | None = None
+        self._buf = bytearray()
+        self._last_flush = 0.0
+        self._last_fsync = 0.0
+        self._last_time_us = 0
+        self._dropped_seen = 0
+        self._samples = self._bytes = self._rejected = self._files = self._errors = 0
+        self.current_path: Path | None = None  # the file being written (read by the log service)
+        self._closed = False
+        self._thread: threading.Thread | None = None
+        if threaded:
+            self._thread = threading.Thread(target=self._run, name="ulog-writer", daemon=True)
+            self._thread.start()
+
+    # ======================================================================== caller's thread
+    @property
+    def logging(self) -> bool:
+        return self._logging
+
+    def write(self, topic: int, time_us: int, values: Sequence[Any]) -> bool:
+        """Queue one sample of `topic` (a `TopicId`): its live values, flattened, in declaration
+        order (`Topic.live_names`). Pass a fresh tuple/list: it is read later. True if queued."""
+        try:
+            if time_us < self._due[topic]:
+                return False
+        except (IndexError, TypeError):
+            self._bad_calls += 1
+            return False
+        head = self._head
+        if head - self._tail >= self._capacity:
+            self._dropped += 1
+            if self._drop_first_us is None:
+                self._drop_first_us = time_us
+            self._drop_last_us = time_us
+            return False
+        self._due[topic] = time_us + self._interval_us[topic]
+        self._slots[head & self._mask] = (topic, time_us, values)
+        self._head = head + 1
+        return True
+
+    def start(self, time_us: int, utc_us: int | None = None, params: Sequence[tuple[str, int | float]] = (),
+              profile: int = 1, reason: str = "", box: tuple | None = None) -> bool:
+        """Start a new file (stopping the current one). Returns False when logging is off (no root)."""
+        if self.root is None or self._closed:
+            return False
+        if self._logging:
+            self.stop(time_us)
+        profile = int(profile) or 1  # PX4: no profile bit selected -> the default set
+        start = SessionStart(int(time_us), None if utc_us is None else int(utc_us), tuple(params), profile,
+                             reason, box)
+        self._control(_Control.START, start)
+        for i, topic in enumerate(self.topics):
+            ms = topic.interval_ms(profile)
+            self._interval_us[i] = 0 if ms is None else ms * 1000
+            self._due[i] = NEVER if ms is None else 0
+        self._logging = True
+        return True
+
+    def stop(self, time_us: int | None = None) -> None:
+        if not self._logging:
+            return
+        self._due = [NEVER] * len(self.topics)
+        self._logging = False
+        self._control(_Control.STOP, time_us)
+
+    def on_param_change(self, name: str, value: int | float) -> None:
+        if self._logging:
+            self._control(_Control.PARAM, (name, value))
+
+    def log_string(self, severity: int, text: str, time_us: int | None = None) -> None:
+        """A logged string at `time_us` (default: the latest sample's time)."""
+        if self._logging:
+            self._control(_Control.STRING, (int(severity), time_us, str(text)))
+
+    def service(self) -> None:
+        """Deliver the writer's notices to `on_notice` (call from the shell's housekeeping tick)."""
+        for _ in range(len(self._notices)):
+            severity, text = self._notices.popleft()
+            if self.on_notice is not None:
+                try:
+                    self.on_notice(severity, text)
+                except Exception:  # the shell's callback must not stop the caller
+                    log.exception("on_notice failed")
+
+    def stats(self) -> LoggerStats:
+        return LoggerStats(self._samples, self._bytes, self._dropped, self._rejected + self._bad_calls,
+                           self._files, self._errors)
+
+    def pump(self) -> None:
+        """Do the writer's work now (threaded=False), flushing what is encoded."""
+        self._drain()
+        self._flush(force=True)
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Stop logging, write what is queued, end the thread."""
+        if self._closed:
+            return
+        self.stop()
+        self._closed = True
+        self._control(_Control.CLOSE, None)
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+        else:
+            self.pump()
+
+    def _control(self, kind: _Control, payload: Any) -> None:
+        self._controls.append((self._head, kind, payload))
+        self._wake.set()
+
+    # ======================================================================== writer thread
+    def _run(self) -> None:
+        period = min(0.05, self.flush_interval_s / 4)
+        while True:
+            self._wake.wait(period)
+            self._wake.clear()
+            try:
+                done = self._drain()
+                self._flush()
+            except Exception:  # never let the thread die: the next call starts clean
+                log.exception("ulog writer")
+                self._fail(Severity.ERROR, "Logging failed: internal error")
+                done = False
+            if done:
+                self._flush(force=True)
+                return
+
+    def _drain(self) -> bool:
+        """Encode everything queued, controls in order with the data. True after CLOSE."""
+        closed = False
+        while True:
+            head = self._head
+            ctrl = self._controls[0] if self._controls else None
+            limit = head if ctrl is None else min(head, ctrl[0])
+            self._encode_until(limit)
+            if ctrl is not None and self._tail >= ctrl[0]:
+                self._controls.popleft()
+                closed = self._apply(ctrl[1], ctrl[2]) or closed
+                continue
+            break
+        self._note_dropouts()
+        return closed
+
+    def _encode_until(self, limit: int) -> None:
+        slots, mask = self._slots, self._mask
+        i = self._tail
+        while i < limit:
+            end = min(limit, i + BURST)
+            session, buf = self._session, self._buf
+            for k in range(i, end):
+                topic, t, values = slots[k & mask]
+                slots[k & mask] = None
+                if session is None:
+                    continue
+                msg = session.sample(topic, t, values)
+                if msg is None:
+                    self._rejected += 1
+                else:
+                    buf += msg
+                    self._samples += 1
+                    if t > self._last_time_us:
+                        self._last_time_us = t
+            i = end
+            self._tail = i
+            if len(buf) >= FLUSH_BYTES:
+                self._flush(force=True)
+            if i < limit:
+                time.sleep(0)  # give the GIL back between bursts
+
+    def _note_dropouts(self) -> None:
+        dropped = self._dropped
+        if dropped == self._dropped_seen:
+            return
+        first = self._drop_first_us
+        self._drop_first_us = None
+        self._dropped_seen = dropped
+        if self._session is not None:
+            span_ms = (self._drop_last_us - first) / 1000.0 if first is not None else 1.0
+            self._buf += self._session.dropout(span_ms + 1.0)
+
+    def _apply(self, kind: _Control, payload: Any) -> bool:
+        if kind is _Control.START:
+            self._close_file()
+            self._open(payload)
+        elif kind is _Control.STOP:
+            if self._session is not None:
+                t = payload if payload is not None else self._last_time_us
+                self._buf += self._session.string(int(Severity.INFO), max(t, self._last_time_us), "[logger] stopped")
+            self._close_file()
+        elif kind is _Control.PARAM and self._session is not None:
+            msg = self._session.parameter(*payload)
+            if msg is not None:
+                self._buf += msg
+        elif kind is _Control.STRING and self._session is not None:
+            severity, t, text = payload
+            self._buf += self._session.string(severity, self._last_time_us if t is None else t, text)
+        elif kind is _Control.CLOSE:
+            self._close_file()
+            return True
+        return False
+
+    def _open(self, start: SessionStart) -> None:
+        assert self.root is not None
+        try:
+            path = new_log_path(self.root, start.utc_us)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            log.warning("cannot open a log in %s: %s", self.root, exc)
+            self._fail(Severity.WARNING, f"Logging off: {_reason(exc)}")
+            return
+        self._session = SessionEncoder(start, self.identity, self.topics)
+        self._fd = fd
+        self.current_path = path
+        self._files += 1
+        self._last_time_us = start.time_us
+        self._buf = bytearray(self._session.begin())
+        self._last_flush = self._last_fsync = self._clock()
+        self._flush(force=True)
+        if self._fd is not None:
+            rel = path.relative_to(self.root).as_posix()
+            self._notices.append((Severity.INFO, f"[logger] {rel}"[:50]))
+
+    def _flush(self, force: bool = False) -> None:
+        fd = self._fd
+        if fd is None:
+            self._buf.clear()
+            return
+        now = self._clock()
+        if not force and now - self._last_flush < self.flush_interval_s:
+            return
+        self._last_flush = now
+        if self._buf:
+            data = memoryview(self._buf)
+            try:
+                while data:
+                    n = os.write(fd, data)
+                    self._bytes += n
+                    data = data[n:]
+            except OSError as exc:
+                data.release()
+                log.warning("log write failed: %s", exc)
+                self._fail(Severity.WARNING, f"Logging stopped: {_reason(exc)}")
+                return
+            data.release()
+            self._buf = bytearray(self._session.sync()) if self._session is not None else bytearray()
+        if self.fsync_interval_s >= 0 and now - self._last_fsync >= self.fsync_interval_s:
+            self._last_fsync = now
+            try:
+                os.fsync(fd)
+            except OSError:
+                pass
+
+    def _close_file(self) -> None:
+        if self._fd is None:
+            self._session = None
+            return
+        self._flush(force=True)
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            try:
+                os.fsync(fd)
+            except OSError:
+                pass
+            os.close(fd)
+        self._session = None
+        self.current_path = None
+
+    def _fail(self, severity: Severity, text: str) -> None:
+        """Give up on the current file (the flight goes on); samples are discarded until the next start."""
+        self._errors += 1
+        self._notices.append((severity, text[:50]))
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._session = None
+        self.current_path = None
+        self._buf = bytearray()
+
+
+def _reason(exc: OSError) -> str:
+    if exc.errno == errno.ENOSPC:
+        return "disk full"
+    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "log dir not writable"
+    return exc.strerror or type(exc).__name__

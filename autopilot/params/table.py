@@ -102,6 +102,13 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("LNDMC_ALT_MAX", _F, 0.3, 0.05, 5.0, "m", "Land detector: altitude above home counted as ground"),
     ParamSpec("LNDMC_Z_VEL_MAX", _F, 0.15, 0.01, 2.0, "m/s", "Land detector: vertical speed counted as still"),
     ParamSpec("MIS_TKO_ACC_RAD", _F, 0.15, 0.01, 2.0, "m", "Takeoff done when this close to the takeoff altitude"),
+    # --- flight log (ULog, docs/logs.md; PX4's SD logging parameters, read at each log start) ---
+    ParamSpec("SDLOG_MODE", _I, 0, -1, 4, "", "When a log file starts and stops", _R,
+              ((-1, "disabled"), (0, "from arming until disarm"), (1, "from boot until disarm"),
+               (2, "from boot until shutdown"), (4, "from the first arming until shutdown"))),
+    ParamSpec("SDLOG_PROFILE", _I, 1, 0, 4095, "",
+              "Logged topic groups, bitmask: 1 default set, 2 estimator replay, 8 system identification, "
+              "16 high rate, 32 debug (0: the default set)"),
 )
 
 BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

@@ -124,6 +124,14 @@ class Logger:
     def logging(self) -> bool:
         return self._logging
 
+    def wants(self, topic: int, time_us: int) -> bool:
+        """Whether a sample of `topic` at `time_us` would be kept (logging, in the profile, its
+        interval elapsed): test it before building an expensive sample."""
+        try:
+            return time_us >= self._due[topic]
+        except (IndexError, TypeError):
+            return False
+
     def write(self, topic: int, time_us: int, values: Sequence[Any]) -> bool:
         """Queue one sample of `topic` (a `TopicId`): its live values, flattened, in declaration
         order (`Topic.live_names`). Pass a fresh tuple/list: it is read later. True if queued."""

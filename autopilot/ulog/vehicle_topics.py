@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 from typing import Mapping, Sequence
 
+import numpy as np
+
 from px4.modes import FlightMode
-from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat
+from quadrotor.frames import GeodeticOrigin
 from quadrotor.state import VehicleState
 
 from autopilot.ulog.registry import TOPICS, TopicId
@@ -28,13 +30,18 @@ ARMING_STATE_DISARMED, ARMING_STATE_ARMED = 1, 2
 
 
 def _f(v) -> list[float]:
+    """Python floats of a small vector (a float ndarray converts in one call)."""
+    if isinstance(v, np.ndarray) and v.dtype == np.float64:
+        return v.tolist()
     return [float(x) for x in (v.tolist() if hasattr(v, "tolist") else v)]
 
 
 def by_name(topic: TopicId, values: Mapping[str, float], default: float = NAN) -> tuple:
     """A sample of `topic` from {flattened field name: value} (`gps_hvel[0]`, `baro_vpos`); names
     not given take `default`. For topics whose values come as a mapping (EKF innovations)."""
-    return tuple(values.get(n, default) for n in TOPICS[topic].live_names)
+    if not values:
+        return (default,) * TOPICS[topic].n_live
+    return tuple([values.get(n, default) for n in TOPICS[topic].live_names])
 
 
 def attitude(state: VehicleState) -> tuple:
@@ -63,7 +70,8 @@ def local_position(state: VehicleState, origin: GeodeticOrigin | None = None, or
     x, y, z = _f(state.pos_ned_m)
     vx, vy, vz = _f(state.vel_ned_m_s)
     ax, ay, az = _f(accel_ned_m_s2) if accel_ned_m_s2 is not None else (NAN, NAN, NAN)
-    heading = euler_zyx_from_quat(state.q_ned_frd)[2]
+    w, qx, qy, qz = _f(state.q_ned_frd)
+    heading = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))  # ZYX yaw
     has_origin = origin is not None
     lat, lon, alt = (origin.lat_deg, origin.lon_deg, origin.alt_amsl_m) if has_origin else (NAN, NAN, NAN)
     return (valid, valid, valid, valid, x, y, z, vx, vy, vz, vz, ax, ay, az, heading,
@@ -78,18 +86,23 @@ def global_position(state: VehicleState, origin: GeodeticOrigin, eph_m: float = 
 
 
 def sensor_combined(gyro_rad_s: Sequence[float], accel_m_s2: Sequence[float], sample_period_us: int) -> tuple:
-    dt = max(0, int(sample_period_us))
+    dt = int(sample_period_us) if sample_period_us > 0 else 0
     return (*_f(gyro_rad_s), dt, *_f(accel_m_s2), dt)
 
 
+_NAN8 = [NAN] * 8
+_ZERO12 = [0.0] * 12
+
+
 def actuator_motors(controls: Sequence[float]) -> tuple:
+    """controls: the 4 normalised rotor commands (motors 5..12 are NaN: not present)."""
     c = _f(controls)
-    return tuple(c + [NAN] * (12 - len(c)))
+    return tuple(c + _NAN8 if len(c) == 4 else c + [NAN] * (12 - len(c)))
 
 
 def actuator_outputs(rotor_cmd_rad_s: Sequence[float]) -> tuple:
     o = _f(rotor_cmd_rad_s)
-    return (len(o), *o, *([0.0] * (16 - len(o))))
+    return (len(o), *o, *(_ZERO12 if len(o) == 4 else [0.0] * (16 - len(o))))
 
 
 def vehicle_status(armed: bool, mode: FlightMode, mode_since_us: int, armed_time_us: int = 0,
@@ -109,12 +122,13 @@ def estimator_status(health) -> tuple:
             int(health.flags) & 0xFFFF)
 
 
-def trajectory_setpoint(position_ned_m: Sequence[float] = (NAN, NAN, NAN),
-                        velocity_ned_m_s: Sequence[float] = (NAN, NAN, NAN),
-                        acceleration_ned_m_s2: Sequence[float] = (NAN, NAN, NAN),
-                        yaw_rad: float = NAN, yawspeed_rad_s: float = NAN) -> tuple:
-    return (*_f(position_ned_m), *_f(velocity_ned_m_s), *_f(acceleration_ned_m_s2), float(yaw_rad),
-            float(yawspeed_rad_s))
+_NAN3 = (NAN, NAN, NAN)
+
+
+def trajectory_setpoint(position_ned_m: Sequence[float] = _NAN3, velocity_ned_m_s: Sequence[float] = _NAN3,
+                        acceleration_ned_m_s2: Sequence[float] = _NAN3, yaw_rad: float = NAN,
+                        yawspeed_rad_s: float = NAN) -> tuple:
+    return (*position_ned_m, *velocity_ned_m_s, *acceleration_ned_m_s2, float(yaw_rad), float(yawspeed_rad_s))
 
 
 def offboard_control_mode(position: bool, velocity: bool, acceleration: bool, attitude: bool,
@@ -129,6 +143,7 @@ def lpv_schedule(rho: Sequence[float], outside_box: bool, gain_norm: float = NAN
 
 def lpv_reference(scheme: int, x_ref: Sequence[float], x: Sequence[float], error: Sequence[float],
                   w_rad_s: Sequence[float]) -> tuple:
+    """The arrays are copied now (the controller may reuse its buffers)."""
     return (int(scheme), *_f(x_ref), *_f(x), *_f(error), *_f(w_rad_s))
 
 

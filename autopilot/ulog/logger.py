@@ -19,24 +19,24 @@ the control thread waits at most one burst), and writes the file every `flush_in
 A write error stops the file with a warning and the flight goes on.
 
 `threaded=False` runs nothing in the background: `pump()` does the thread's work on the caller
-(deterministic tests).
+(deterministic tests). File I/O is `autopilot.ulog.sink`, the bytes `autopilot.ulog.session`.
+The module is a little over 300 lines because the ring's two halves (producer on the caller,
+consumer in the thread) share its indices and are only correct read together.
 """
 from __future__ import annotations
 
 import collections
 import enum
-import errno
 import logging
-import os
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from autopilot.ulog.files import new_log_path
 from autopilot.ulog.registry import TOPICS
 from autopilot.ulog.session import LogIdentity, SessionEncoder, SessionStart
+from autopilot.ulog.sink import LogSink
 from autopilot.ulog.topic import Topic
 from px4.wire import Severity
 
@@ -44,7 +44,7 @@ log = logging.getLogger(__name__)
 
 NEVER = 1 << 62  # a due time no sample reaches
 BURST = 256
-FLUSH_BYTES = 1 << 16
+FLUSH_BYTES = 1 << 16  # write early when this much is buffered
 
 
 class _Control(enum.Enum):
@@ -84,8 +84,6 @@ class Logger:
         self.on_notice = on_notice
         self.topics = tuple(topics)
         self.flush_interval_s = flush_interval_s
-        self.fsync_interval_s = fsync_interval_s
-        self._clock = clock
         # ---- shared between the caller (producer) and the thread (consumer) -------------------
         self._slots: list[Any] = [None] * capacity
         self._mask = capacity - 1
@@ -105,14 +103,11 @@ class Logger:
         self._bad_calls = 0
         # ---- consumer only -----------------------------------------------------------------
         self._session: SessionEncoder | None = None
-        self._fd: int | None = None
-        self._buf = bytearray()
-        self._last_flush = 0.0
-        self._last_fsync = 0.0
+        self._sink = LogSink(lambda sev, text: self._notices.append((sev, text)), flush_interval_s,
+                             fsync_interval_s, clock)
         self._last_time_us = 0
         self._dropped_seen = 0
-        self._samples = self._bytes = self._rejected = self._files = self._errors = 0
-        self.current_path: Path | None = None  # the file being written (read by the log service)
+        self._samples = self._rejected = 0
         self._closed = False
         self._thread: threading.Thread | None = None
         if threaded:
@@ -197,9 +192,15 @@ class Logger:
                 except Exception:  # the shell's callback must not stop the caller
                     log.exception("on_notice failed")
 
+    @property
+    def current_path(self) -> Path | None:
+        """The file being written (the log service keeps it on LOG_ERASE)."""
+        return self._sink.path
+
     def stats(self) -> LoggerStats:
-        return LoggerStats(self._samples, self._bytes, self._dropped, self._rejected + self._bad_calls,
-                           self._files, self._errors)
+        sink = self._sink
+        return LoggerStats(self._samples, sink.bytes_written, self._dropped, self._rejected + self._bad_calls,
+                           sink.files, sink.errors)
 
     def pump(self) -> None:
         """Do the writer's work now (threaded=False), flushing what is encoded."""
@@ -256,11 +257,11 @@ class Logger:
         return closed
 
     def _encode_until(self, limit: int) -> None:
-        slots, mask = self._slots, self._mask
+        slots, mask, buf = self._slots, self._mask, self._sink.buffer
         i = self._tail
         while i < limit:
             end = min(limit, i + BURST)
-            session, buf = self._session, self._buf
+            session = self._session
             for k in range(i, end):
                 topic, t, values = slots[k & mask]
                 slots[k & mask] = None
@@ -290,24 +291,25 @@ class Logger:
         self._dropped_seen = dropped
         if self._session is not None:
             span_ms = (self._drop_last_us - first) / 1000.0 if first is not None else 1.0
-            self._buf += self._session.dropout(span_ms + 1.0)
+            self._sink.buffer += self._session.dropout(span_ms + 1.0)
 
     def _apply(self, kind: _Control, payload: Any) -> bool:
+        buf = self._sink.buffer
         if kind is _Control.START:
             self._close_file()
             self._open(payload)
         elif kind is _Control.STOP:
             if self._session is not None:
-                t = payload if payload is not None else self._last_time_us
-                self._buf += self._session.string(int(Severity.INFO), max(t, self._last_time_us), "[logger] stopped")
+                t = self._last_time_us if payload is None else max(payload, self._last_time_us)
+                buf += self._session.string(int(Severity.INFO), t, "[logger] stopped")
             self._close_file()
         elif kind is _Control.PARAM and self._session is not None:
             msg = self._session.parameter(*payload)
             if msg is not None:
-                self._buf += msg
+                buf += msg
         elif kind is _Control.STRING and self._session is not None:
             severity, t, text = payload
-            self._buf += self._session.string(severity, self._last_time_us if t is None else t, text)
+            buf += self._session.string(severity, self._last_time_us if t is None else t, text)
         elif kind is _Control.CLOSE:
             self._close_file()
             return True
@@ -315,89 +317,25 @@ class Logger:
 
     def _open(self, start: SessionStart) -> None:
         assert self.root is not None
-        try:
-            path = new_log_path(self.root, start.utc_us)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        except OSError as exc:
-            log.warning("cannot open a log in %s: %s", self.root, exc)
-            self._fail(Severity.WARNING, f"Logging off: {_reason(exc)}")
+        session = SessionEncoder(start, self.identity, self.topics)
+        path = self._sink.open(self.root, start.utc_us, session.begin())
+        if path is None or not self._sink.is_open:
             return
-        self._session = SessionEncoder(start, self.identity, self.topics)
-        self._fd = fd
-        self.current_path = path
-        self._files += 1
+        self._session = session
         self._last_time_us = start.time_us
-        self._buf = bytearray(self._session.begin())
-        self._last_flush = self._last_fsync = self._clock()
-        self._flush(force=True)
-        if self._fd is not None:
-            rel = path.relative_to(self.root).as_posix()
-            self._notices.append((Severity.INFO, f"[logger] {rel}"[:50]))
+        self._notices.append((Severity.INFO, f"[logger] {path.relative_to(self.root).as_posix()}"[:50]))
 
     def _flush(self, force: bool = False) -> None:
-        fd = self._fd
-        if fd is None:
-            self._buf.clear()
-            return
-        now = self._clock()
-        if not force and now - self._last_flush < self.flush_interval_s:
-            return
-        self._last_flush = now
-        if self._buf:
-            data = memoryview(self._buf)
-            try:
-                while data:
-                    n = os.write(fd, data)
-                    self._bytes += n
-                    data = data[n:]
-            except OSError as exc:
-                data.release()
-                log.warning("log write failed: %s", exc)
-                self._fail(Severity.WARNING, f"Logging stopped: {_reason(exc)}")
-                return
-            data.release()
-            self._buf = bytearray(self._session.sync()) if self._session is not None else bytearray()
-        if self.fsync_interval_s >= 0 and now - self._last_fsync >= self.fsync_interval_s:
-            self._last_fsync = now
-            try:
-                os.fsync(fd)
-            except OSError:
-                pass
+        self._sink.flush(force, self._session.sync() if self._session is not None else b"")
+        if not self._sink.is_open:
+            self._session = None  # a failed write ends the file
 
     def _close_file(self) -> None:
-        if self._fd is None:
-            self._session = None
-            return
-        self._flush(force=True)
-        fd, self._fd = self._fd, None
-        if fd is not None:
-            try:
-                os.fsync(fd)
-            except OSError:
-                pass
-            os.close(fd)
+        self._sink.close()
         self._session = None
-        self.current_path = None
 
     def _fail(self, severity: Severity, text: str) -> None:
-        """Give up on the current file (the flight goes on); samples are discarded until the next start."""
-        self._errors += 1
+        """Give up on the current file after an internal error (the flight goes on)."""
         self._notices.append((severity, text[:50]))
-        fd, self._fd = self._fd, None
-        if fd is not None:
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        self._sink.close()
         self._session = None
-        self.current_path = None
-        self._buf = bytearray()
-
-
-def _reason(exc: OSError) -> str:
-    if exc.errno == errno.ENOSPC:
-        return "disk full"
-    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
-        return "log dir not writable"
-    return exc.strerror or type(exc).__name__

@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from px4.modes import FlightMode
+from px4.wire import ParamType
 from quadrotor.frames import GeodeticOrigin
 from quadrotor.state import VehicleState
 
@@ -149,3 +150,13 @@ def lpv_reference(scheme: int, x_ref: Sequence[float], x: Sequence[float], error
 
 def lpv_loop(compute_us: float, period_us: float, nominal_period_us: float, overruns: int) -> tuple:
     return (float(compute_us), float(period_us), float(period_us) - float(nominal_period_us), int(overruns))
+
+
+def param_value(spec, value: float) -> int | float:
+    """A parameter as ULog stores it: INT32 as int (`int32_t`), REAL32 as float (`float`)."""
+    return int(round(value)) if int(spec.type) == int(ParamType.INT32) else float(value)
+
+
+def param_values(specs, value_of) -> tuple[tuple[str, int | float], ...]:
+    """Every parameter for `Logger.start(params=...)`: `param_values(store.specs, store.__getitem__)`."""
+    return tuple((s.name, param_value(s, value_of(s.name))) for s in specs)

@@ -123,3 +123,25 @@ def test_adapters_convert_to_px4_conventions():
     assert sp["thrust_body[2]"] == -0.6
     assert vt.actuator_outputs([1.0, 2.0, 3.0, 4.0])[:5] == (4, 1.0, 2.0, 3.0, 4.0)
     assert vt.lpv_loop(10.0, 4100.0, 4000.0, 2) == (10.0, 4100.0, 100.0, 2)
+
+
+def test_parameters_go_to_the_log_as_int32_or_float_by_their_type(tmp_path):
+    from pyulog import ULog
+
+    from autopilot.params.store import ParamStore
+    from autopilot.params.table import PARAMS
+    from autopilot.ulog.files import list_logs
+    from autopilot.ulog.logger import Logger
+
+    store = ParamStore(None)
+    logger = Logger(tmp_path, threaded=False)
+    logger.start(0, utc_us=1_700_000_000_000_000, params=vt.param_values(store.specs, store.__getitem__))
+    logger.on_param_change("SDLOG_PROFILE", vt.param_value(store.specs[store.index_of("SDLOG_PROFILE")], 17.0))
+    logger.stop()
+    logger.pump()
+    u = ULog(str(list_logs(tmp_path)[0].path))
+    for spec in PARAMS:
+        value = u.initial_parameters[spec.name]
+        assert isinstance(value, int) == (spec.type.name == "INT32"), spec.name
+        assert value == np.float32(store[spec.name]), spec.name  # REAL32 parameters are float32 already
+    assert u.changed_parameters[0][1:] == ("SDLOG_PROFILE", 17)

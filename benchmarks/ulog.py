@@ -3,12 +3,13 @@
     .venv/bin/python benchmarks/ulog.py [--seconds 6] [--rate 250]
 
 1. A real control step (scheme 1, the default certified design, thesis scenario 1 reference)
-   paced at `--rate` Hz on the wall clock, followed by `Logger.write` for every topic
-   (SDLOG_PROFILE = all groups, every sample kept: 18 writes per step, the tuples built from the
-   step's state and ControlOutput with `autopilot.ulog.vehicle_topics`) while the writer thread
-   encodes and writes the file. The same loop with logging off (not started) runs alternately in
-   the same process; the difference of the step medians is what logging adds, the writer
-   thread's GIL use included.
+   paced at `--rate` Hz on the wall clock, followed by logging every topic (SDLOG_PROFILE = all
+   groups, every sample kept: 18 samples per step from the step's state, setpoint and
+   ControlOutput) while the writer thread encodes and writes the file. Three kinds of steps
+   alternate in one run: no logging, `write` with the tuples built on the step by
+   `autopilot.ulog.vehicle_topics`, and `write_with` (the same functions run in the writer
+   thread). The differences of the step medians are what logging adds, the writer thread's GIL
+   use included.
 2. One `LogService.service()` tick at the default budget, packing LOG_DATA and sending it over a
    loopback UDP link.
 Prints median / p90 / p99 in µs. Figures, not assertions.
@@ -90,6 +91,47 @@ def log_step(logger: Logger, t: int, state: VehicleState, sp: AttitudeAltitudeSe
     w(TopicId.LPV_LOOP, t, vt.lpv_loop(60.0, 4000.0, 4000.0, 0))
 
 
+def _collective(out) -> float:
+    return float(out.rotor_omega_cmd_rad_s.sum()) / (4.0 * BRESCIANI.omega_max_rad_s)
+
+
+def _att_sp(state, sp, out, x):
+    return vt.attitude_setpoint(sp.phi_rad, sp.theta_rad, sp.psi_rad,
+                                frames.quat_from_euler_zyx(sp.phi_rad, sp.theta_rad, sp.psi_rad), 0.0, _collective(out))
+
+
+_HEALTH = _Health()
+DEFERRED = (
+    (TopicId.VEHICLE_ATTITUDE, lambda s, sp, out, x: vt.attitude(s)),
+    (TopicId.VEHICLE_ATTITUDE_SETPOINT, _att_sp),
+    (TopicId.VEHICLE_RATES_SETPOINT, lambda s, sp, out, x: vt.rates_setpoint(sp.body_rate_ff_rad_s, _collective(out))),
+    (TopicId.VEHICLE_ANGULAR_VELOCITY, lambda s, sp, out, x: vt.angular_velocity(s)),
+    (TopicId.VEHICLE_LOCAL_POSITION, lambda s, sp, out, x: vt.local_position(s, ORIGIN, 0)),
+    (TopicId.VEHICLE_GLOBAL_POSITION, lambda s, sp, out, x: vt.global_position(s, ORIGIN)),
+    (TopicId.SENSOR_COMBINED, lambda s, sp, out, x: vt.sensor_combined(s.omega_frd_rad_s, (0.0, 0.0, -9.81), 4000)),
+    (TopicId.ACTUATOR_MOTORS, lambda s, sp, out, x: vt.actuator_motors(out.rotor_omega_cmd_rad_s / BRESCIANI.omega_max_rad_s)),
+    (TopicId.ACTUATOR_OUTPUTS, lambda s, sp, out, x: vt.actuator_outputs(out.rotor_omega_cmd_rad_s)),
+    (TopicId.VEHICLE_STATUS, lambda s, sp, out, x: vt.vehicle_status(True, FlightMode.OFFBOARD, 0, armed_time_us=1)),
+    (TopicId.ESTIMATOR_STATUS, lambda s, sp, out, x: vt.estimator_status(_HEALTH)),
+    (TopicId.ESTIMATOR_INNOVATIONS, lambda s, sp, out, x: vt.by_name(TopicId.ESTIMATOR_INNOVATIONS, {})),
+    (TopicId.ESTIMATOR_INNOVATION_TEST_RATIOS,
+     lambda s, sp, out, x: vt.by_name(TopicId.ESTIMATOR_INNOVATION_TEST_RATIOS, {})),
+    (TopicId.TRAJECTORY_SETPOINT, lambda s, sp, out, x: vt.trajectory_setpoint(yaw_rad=sp.psi_rad)),
+    (TopicId.OFFBOARD_CONTROL_MODE, lambda s, sp, out, x: vt.offboard_control_mode(False, False, False, True, False)),
+    (TopicId.LPV_SCHEDULE, lambda s, sp, out, x: vt.lpv_schedule(out.rho, out.rho_outside_box, 150.0)),
+    (TopicId.LPV_REFERENCE, lambda s, sp, out, x: vt.lpv_reference(1, out.x_ref, x, x - out.x_ref,
+                                                                   out.prefilter_input_rad_s)),
+    (TopicId.LPV_LOOP, lambda s, sp, out, x: vt.lpv_loop(60.0, 4000.0, 4000.0, 0)),
+)
+
+
+def log_step_deferred(logger: Logger, t: int, state, sp, out, x) -> None:
+    """The same samples, built in the writer thread: the step stores references only."""
+    w = logger.write_with
+    for topic, build in DEFERRED:
+        w(topic, t, build, state, sp, out, x)
+
+
 def _stats(samples_s: list[float]) -> str:
     s = sorted(samples_s)
     pick = [1e6 * s[int(q * (len(s) - 1))] for q in (0.9, 0.99)]
@@ -105,38 +147,48 @@ def bench_control_step(seconds: float, rate_hz: float, root: Path) -> None:
     c = make_controller(1, design, BRESCIANI, ReferenceLimits(), rate_hz, trajectory=thesis_scenario(1).trajectory())
     c.reset(states[0], sp)
     box = (design.box.rho_lower.tolist(), design.box.rho_upper.tolist())
-    on, off = Logger(root), Logger(root)
-    on.start(0, utc_us=time.time_ns() // 1000, profile=ALL_PROFILES, reason="benchmark", box=box)
+    now_us = time.time_ns() // 1000
+    loggers = {kind: Logger(root / kind) for kind in ("built", "deferred", "step")}
+    built, deferred, stepped = loggers["built"], loggers["deferred"], loggers["step"]
+    for logger in loggers.values():
+        logger.start(0, utc_us=now_us, profile=ALL_PROFILES, reason="benchmark", box=box)
     x = np.zeros(12)
-    step = {True: [], False: []}
-    logging_part = []
+    step: dict[str, list[float]] = {"none": [], "built": [], "deferred": [], "step": []}
+    logging_part: dict[str, list[float]] = {"built": [], "deferred": [], "step": []}
     clock = time.perf_counter
     t_next = clock()
     for k, st in enumerate(states):
-        logging = k % 2 == 0
+        kind = ("none", "built", "deferred", "step")[k % 4]
         t0 = clock()
         out = c.step(st, sp)
         t1 = clock()
-        log_step(on if logging else off, st.time_us, st, sp, out, BRESCIANI.omega_max_rad_s, x)
+        if kind == "built":
+            log_step(built, st.time_us, st, sp, out, BRESCIANI.omega_max_rad_s, x)
+        elif kind == "deferred":
+            log_step_deferred(deferred, st.time_us, st, sp, out, x)
+        elif kind == "step":
+            stepped.write_step(st.time_us, DEFERRED, st, sp, out, x)
         t2 = clock()
-        step[logging].append(t2 - t0)
-        if logging:
-            logging_part.append(t2 - t1)
+        step[kind].append(t2 - t0)
+        if kind != "none":
+            logging_part[kind].append(t2 - t1)
         t_next += dt
         time.sleep(max(0.0, t_next - clock()))
-    on.close()
-    off.close()
-    stats = on.stats()
-    size = sum(f.size_bytes for f in list_logs(root))
-    med_on, med_off = statistics.median(step[True]), statistics.median(step[False])
-    print(f"control step + logging every topic ({len(TOPICS)} writes) at {rate_hz:g} Hz for {seconds:g} s, "
+    for logger in loggers.values():
+        logger.close()
+    base = statistics.median(step["none"])
+    print(f"control step + logging every topic ({len(TOPICS)} samples per step) at {rate_hz:g} Hz for {seconds:g} s, "
           f"median / p90 / p99 [µs]:")
-    print(f"  step, logging on               {_stats(step[True])}")
-    print(f"  step, logging off              {_stats(step[False])}")
-    print(f"  added by logging (medians)     {1e6 * (med_on - med_off):6.2f}")
-    print(f"  the 18 writes incl. tuples     {_stats(logging_part)}")
-    print(f"  samples {stats.samples}, dropped {stats.dropped}, rejected {stats.rejected}, "
-          f"file {size / 1e3:.0f} kB = {size / seconds / 1e3:.0f} kB/s")
+    print(f"  step, no logging                       {_stats(step['none'])}")
+    for kind, label in (("built", "write, tuples built on the step"), ("deferred", "write_with, built by the writer"),
+                        ("step", "write_step, one entry per step")):
+        st_ = loggers[kind].stats()
+        size = sum(f.size_bytes for f in list_logs(root / kind))
+        print(f"  step, {label:33s}{_stats(step[kind])}")
+        print(f"    logging part of the step             {_stats(logging_part[kind])}"
+              f"   (step median - no logging: {1e6 * (statistics.median(step[kind]) - base):6.2f})")
+        print(f"    samples {st_.samples}, dropped {st_.dropped}, rejected {st_.rejected}, "
+              f"file {size / 1e3:.0f} kB = {size / (seconds / 4) / 1e3:.0f} kB/s of logging")
 
 
 def bench_service(root: Path) -> None:

@@ -31,7 +31,7 @@ from autopilot.ulog.files import LogFile, erase_logs, list_logs
 CHUNK = 90  # LOG_DATA.data
 ENTRY_FRAME_BYTES = 14 + 12  # LOG_ENTRY payload + MAVLink 2 header and CRC
 DATA_FRAME_BYTES = 97 + 12
-DEFAULT_BUDGET_BYTES = 4 * DATA_FRAME_BYTES * 8  # per service tick (~32 LOG_DATA, docs/logs.md)
+DEFAULT_BUDGET_BYTES = 16 * DATA_FRAME_BYTES  # per service tick: 16 LOG_DATA, ~0.15 ms (docs/logs.md)
 ALL = 0xFFFF
 
 Send = Callable[[mavlink.MAVLink_message], None]

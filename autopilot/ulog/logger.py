@@ -6,6 +6,8 @@ On the caller's thread (the vehicle's; every method below is called from that on
                                     I/O, never blocks, never raises. A full ring drops the sample
                                     (an 'O' dropout is written). Topics outside SDLOG_PROFILE or
                                     inside their logging interval cost one comparison.
+    write_with(topic, time_us, build, *args)  the same, the sample built in the writer thread
+    write_step(time_us, plan, *args)          one entry for many topics, all built in the thread
     start(...) / stop(...)          open / close a file (the work itself happens in the thread)
     on_param_change(name, value)    'P' in the data section
     log_string(severity, text)      'L' (e.g. every STATUSTEXT)
@@ -13,14 +15,14 @@ On the caller's thread (the vehicle's; every method below is called from that on
                                     not writable) to `on_notice(severity, text)` on this thread,
                                     for the shell to send as STATUSTEXT
 
-The thread encodes in bursts of at most `BURST` samples (between bursts it gives up the GIL, so
+The thread encodes in bursts of about `BURST` samples (between bursts it gives up the GIL, so
 the control thread waits at most one burst), and writes the file every `flush_interval_s`
 (<= 1 s: a killed process loses at most that much), fsyncing every `fsync_interval_s`.
 A write error stops the file with a warning and the flight goes on.
 
 `threaded=False` runs nothing in the background: `pump()` does the thread's work on the caller
 (deterministic tests). File I/O is `autopilot.ulog.sink`, the bytes `autopilot.ulog.session`.
-The module is a little over 300 lines because the ring's two halves (producer on the caller,
+The module is about 400 lines because the ring's two halves (producer on the caller,
 consumer in the thread) share its indices and are only correct read together.
 """
 from __future__ import annotations
@@ -43,7 +45,8 @@ from px4.wire import Severity
 log = logging.getLogger(__name__)
 
 NEVER = 1 << 62  # a due time no sample reaches
-BURST = 256
+STEP = -1  # the ring entry of `write_step`
+BURST = 64  # samples encoded between two releases of the GIL
 FLUSH_BYTES = 1 << 16  # write early when this much is buffered
 
 
@@ -108,6 +111,8 @@ class Logger:
         self._last_time_us = 0
         self._dropped_seen = 0
         self._samples = self._rejected = 0
+        self._step_due = [NEVER] * len(self.topics)  # write_step's intervals, applied here
+        self._step_interval_us = [0] * len(self.topics)
         self._closed = False
         self._thread: threading.Thread | None = None
         if threaded:
@@ -130,6 +135,32 @@ class Logger:
     def write(self, topic: int, time_us: int, values: Sequence[Any]) -> bool:
         """Queue one sample of `topic` (a `TopicId`): its live values, flattened, in declaration
         order (`Topic.live_names`). Pass a fresh tuple/list: it is read later. True if queued."""
+        return self._put(topic, time_us, values, None)
+
+    def write_with(self, topic: int, time_us: int, build: Callable[..., Sequence[Any]], *args: Any) -> bool:
+        """Queue a sample that the writer thread builds as `build(*args)` (e.g. a `vehicle_topics`
+        function on the step's VehicleState and ControlOutput): the control step then only stores
+        references. `args` must not change afterwards (frozen values, arrays nobody writes again)."""
+        return self._put(topic, time_us, args, build)
+
+    def write_step(self, time_us: int, plan: Sequence[tuple[int, Callable[..., Sequence[Any]]]], *args: Any) -> bool:
+        """One entry for a whole control step: the writer thread builds `build(*args)` for each
+        (topic, build) of `plan` (profile and intervals applied there). The cheapest way to log
+        many topics per step; `args` must not change afterwards, as for `write_with`."""
+        if not self._logging:
+            return False
+        head = self._head
+        if head - self._tail >= self._capacity:
+            self._dropped += 1
+            if self._drop_first_us is None:
+                self._drop_first_us = time_us
+            self._drop_last_us = time_us
+            return False
+        self._slots[head & self._mask] = (STEP, time_us, args, plan)
+        self._head = head + 1
+        return True
+
+    def _put(self, topic: int, time_us: int, values: Any, build: Callable | None) -> bool:
         try:
             if time_us < self._due[topic]:
                 return False
@@ -144,7 +175,7 @@ class Logger:
             self._drop_last_us = time_us
             return False
         self._due[topic] = time_us + self._interval_us[topic]
-        self._slots[head & self._mask] = (topic, time_us, values)
+        self._slots[head & self._mask] = (topic, time_us, values, build)
         self._head = head + 1
         return True
 
@@ -257,16 +288,31 @@ class Logger:
         return closed
 
     def _encode_until(self, limit: int) -> None:
+        """Encode the ring up to `limit` in bursts of about BURST samples (a step plan counts
+        its topics), giving the GIL back between bursts."""
         slots, mask, buf = self._slots, self._mask, self._sink.buffer
         i = self._tail
         while i < limit:
-            end = min(limit, i + BURST)
             session = self._session
-            for k in range(i, end):
-                topic, t, values = slots[k & mask]
-                slots[k & mask] = None
+            work = 0
+            while i < limit and work < BURST:
+                topic, t, values, build = slots[i & mask]
+                slots[i & mask] = None
+                i += 1
                 if session is None:
+                    work += 1
                     continue
+                if topic == STEP:
+                    work += len(build) if isinstance(build, (tuple, list)) else 1
+                    self._encode_step(session, buf, t, values, build)
+                    continue
+                work += 1
+                if build is not None:
+                    try:
+                        values = build(*values)
+                    except Exception:  # a builder that fails on odd values: that sample is lost
+                        self._rejected += 1
+                        continue
                 msg = session.sample(topic, t, values)
                 if msg is None:
                     self._rejected += 1
@@ -275,12 +321,33 @@ class Logger:
                     self._samples += 1
                     if t > self._last_time_us:
                         self._last_time_us = t
-            i = end
             self._tail = i
             if len(buf) >= FLUSH_BYTES:
                 self._flush(force=True)
             if i < limit:
                 time.sleep(0)  # give the GIL back between bursts
+
+    def _encode_step(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:
+        due, interval = self._step_due, self._step_interval_us
+        try:
+            for topic, build in plan:
+                if t < due[topic]:
+                    continue
+                due[topic] = t + interval[topic]
+                try:
+                    msg = session.sample(topic, t, build(*args))
+                except Exception:  # a builder failing on odd values: that sample is lost
+                    msg = None
+                if msg is None:
+                    self._rejected += 1
+                else:
+                    buf += msg
+                    self._samples += 1
+        except (TypeError, ValueError, IndexError):  # not a plan, or no usable time
+            self._rejected += 1
+            return
+        if isinstance(t, int) and t > self._last_time_us:
+            self._last_time_us = t
 
     def _note_dropouts(self) -> None:
         dropped = self._dropped
@@ -323,6 +390,10 @@ class Logger:
             return
         self._session = session
         self._last_time_us = start.time_us
+        for i, topic in enumerate(self.topics):
+            ms = topic.interval_ms(start.profile)
+            self._step_due[i] = NEVER if ms is None else 0
+            self._step_interval_us[i] = 0 if ms is None else ms * 1000
         self._notices.append((Severity.INFO, f"[logger] {path.relative_to(self.root).as_posix()}"[:50]))
 
     def _flush(self, force: bool = False) -> None:

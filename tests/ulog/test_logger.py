@@ -263,3 +263,59 @@ def test_a_failing_write_warns_and_the_flight_goes_on(tmp_path):
     assert done > 300  # 1.5 s at 250 Hz: the loop kept its pace after the failure
     d = ULog(str(_one_log(tmp_path))).get_dataset("vehicle_attitude").data
     assert 0 < len(d["timestamp"]) < done and os.path.getsize(_one_log(tmp_path)) <= 15000
+
+
+def test_samples_built_in_the_writer_thread_equal_samples_built_by_the_caller(tmp_path):
+    from autopilot.ulog import vehicle_topics as vt
+    from quadrotor.frames import quat_from_euler_zyx
+    from quadrotor.state import VehicleState
+
+    rng = np.random.default_rng(4)
+    states = [VehicleState(4000 * k, quat_from_euler_zyx(*rng.uniform(-1, 1, 3)), rng.normal(size=3),
+                           rng.normal(size=3), rng.normal(size=3)) for k in range(50)]
+    for deferred, root in ((False, tmp_path / "now"), (True, tmp_path / "later")):
+        logger = Logger(root, threaded=deferred)
+        logger.start(0, utc_us=UTC)
+        for s in states:
+            if deferred:
+                logger.write_with(TopicId.VEHICLE_LOCAL_POSITION, s.time_us, vt.local_position, s)
+            else:
+                logger.write(TopicId.VEHICLE_LOCAL_POSITION, s.time_us, vt.local_position(s))
+        logger.write_with(TopicId.VEHICLE_LOCAL_POSITION, 10**9, vt.local_position, None)  # builder raises
+        logger.close()
+        assert logger.stats().rejected == 1
+    a = ULog(str(_one_log(tmp_path / "now"))).get_dataset("vehicle_local_position").data
+    b = ULog(str(_one_log(tmp_path / "later"))).get_dataset("vehicle_local_position").data
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+
+
+def test_a_step_plan_logs_what_the_single_writes_log_with_the_profile_intervals(tmp_path):
+    from autopilot.ulog import vehicle_topics as vt
+    from quadrotor.frames import quat_from_euler_zyx
+    from quadrotor.state import VehicleState
+
+    plan = ((TopicId.VEHICLE_ATTITUDE, lambda s, c: vt.attitude(s)),
+            (TopicId.VEHICLE_ATTITUDE_SETPOINT, lambda s, c: vt.attitude_setpoint(0.1, 0.0, 0.2, s.q_ned_frd, 0.0, c)),
+            (TopicId.ACTUATOR_MOTORS, lambda s, c: vt.actuator_motors([c] * 4)),
+            (TopicId.ESTIMATOR_STATUS, lambda s, c: vt.estimator_status(None)))  # fails: counted, not raised
+    rng = np.random.default_rng(8)
+    states = [VehicleState(4000 * k, quat_from_euler_zyx(*rng.uniform(-1, 1, 3)), rng.normal(size=3),
+                           rng.normal(size=3), rng.normal(size=3)) for k in range(100)]
+    single = Logger(tmp_path / "single", threaded=False)
+    stepped = Logger(tmp_path / "step")
+    for logger in (single, stepped):
+        logger.start(0, utc_us=UTC, profile=LogProfile.DEFAULT)
+    for k, s in enumerate(states):
+        c = 0.5 + 0.001 * k
+        for topic, build in plan[:3]:
+            single.write(topic, s.time_us, build(s, c))
+        assert stepped.write_step(s.time_us, plan, s, c)
+    single.close()
+    stepped.close()
+    a, b = ULog(str(_one_log(tmp_path / "single"))), ULog(str(_one_log(tmp_path / "step")))
+    for topic, _ in plan[:3]:
+        da, db = a.get_dataset(TOPICS[topic].name).data, b.get_dataset(TOPICS[topic].name).data
+        assert all(np.array_equal(da[k], db[k], equal_nan=True) for k in da), TOPICS[topic].name
+    assert len(b.get_dataset("vehicle_attitude_setpoint").data["timestamp"]) == 8  # every 50 ms of 0.4 s
+    assert stepped.stats().rejected == 2  # estimator_status is due at 0 and 200 ms, and its builder fails
+    assert not stepped.write_step(10**9, plan, states[0], 0.5)  # not logging any more

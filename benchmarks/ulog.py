@@ -37,6 +37,7 @@ from autopilot.ulog import vehicle_topics as vt  # noqa: E402
 from autopilot.ulog.files import list_logs  # noqa: E402
 from autopilot.ulog.logger import Logger  # noqa: E402
 from autopilot.ulog.registry import ALL_PROFILES, TOPICS, TopicId  # noqa: E402
+from autopilot.ulog.step_plan import CONTROL_STEP_PLAN, StepContext  # noqa: E402
 from px4.modes import FlightMode  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from quadrotor import frames  # noqa: E402
@@ -52,6 +53,7 @@ class _Health:
     pos_horiz_accuracy_m = pos_vert_accuracy_m = 0.5
     mag_ratio = vel_ratio = pos_horiz_ratio = pos_vert_ratio = 0.1
     flags = 0x3F
+    innovations = (("baro_vpos", 0.01),)
 
 
 def _state(k: int, dt_s: float) -> VehicleState:
@@ -148,17 +150,19 @@ def bench_control_step(seconds: float, rate_hz: float, root: Path) -> None:
     c.reset(states[0], sp)
     box = (design.box.rho_lower.tolist(), design.box.rho_upper.tolist())
     now_us = time.time_ns() // 1000
-    loggers = {kind: Logger(root / kind) for kind in ("built", "deferred", "step")}
+    loggers = {kind: Logger(root / kind) for kind in ("built", "deferred", "step_args", "step")}
     built, deferred, stepped = loggers["built"], loggers["deferred"], loggers["step"]
     for logger in loggers.values():
         logger.start(0, utc_us=now_us, profile=ALL_PROFILES, reason="benchmark", box=box)
     x = np.zeros(12)
-    step: dict[str, list[float]] = {"none": [], "built": [], "deferred": [], "step": []}
-    logging_part: dict[str, list[float]] = {"built": [], "deferred": [], "step": []}
+    context = StepContext(True, FlightMode.OFFBOARD, 0, 0, 1, BRESCIANI.omega_max_rad_s, ORIGIN, 0, 4000.0, 0, 4000,
+                          True, False)
+    step: dict[str, list[float]] = {k: [] for k in ("none", "built", "deferred", "step_args", "step")}
+    logging_part: dict[str, list[float]] = {k: [] for k in ("built", "deferred", "step_args", "step")}
     clock = time.perf_counter
     t_next = clock()
     for k, st in enumerate(states):
-        kind = ("none", "built", "deferred", "step")[k % 4]
+        kind = ("none", "built", "deferred", "step_args", "step")[k % 5]
         t0 = clock()
         out = c.step(st, sp)
         t1 = clock()
@@ -166,8 +170,10 @@ def bench_control_step(seconds: float, rate_hz: float, root: Path) -> None:
             log_step(built, st.time_us, st, sp, out, BRESCIANI.omega_max_rad_s, x)
         elif kind == "deferred":
             log_step_deferred(deferred, st.time_us, st, sp, out, x)
+        elif kind == "step_args":
+            loggers["step_args"].write_step(st.time_us, DEFERRED, st, sp, out, x)
         elif kind == "step":
-            stepped.write_step(st.time_us, DEFERRED, st, sp, out, x)
+            stepped.write_step(st.time_us, CONTROL_STEP_PLAN, st, sp, out, None, _HEALTH, 60.0, 4000.0, context)
         t2 = clock()
         step[kind].append(t2 - t0)
         if kind != "none":
@@ -181,14 +187,15 @@ def bench_control_step(seconds: float, rate_hz: float, root: Path) -> None:
           f"median / p90 / p99 [µs]:")
     print(f"  step, no logging                       {_stats(step['none'])}")
     for kind, label in (("built", "write, tuples built on the step"), ("deferred", "write_with, built by the writer"),
-                        ("step", "write_step, one entry per step")):
+                        ("step_args", "write_step(18 builders, 4 args)"),
+                        ("step", "write_step(CONTROL_STEP_PLAN)")):
         st_ = loggers[kind].stats()
         size = sum(f.size_bytes for f in list_logs(root / kind))
         print(f"  step, {label:33s}{_stats(step[kind])}")
         print(f"    logging part of the step             {_stats(logging_part[kind])}"
               f"   (step median - no logging: {1e6 * (statistics.median(step[kind]) - base):6.2f})")
         print(f"    samples {st_.samples}, dropped {st_.dropped}, rejected {st_.rejected}, "
-              f"file {size / 1e3:.0f} kB = {size / (seconds / 4) / 1e3:.0f} kB/s of logging")
+              f"file {size / 1e3:.0f} kB = {size / (seconds / 5) / 1e3:.0f} kB/s of logging")
 
 
 def bench_service(root: Path) -> None:

@@ -145,8 +145,9 @@ class Logger:
 
     def write_step(self, time_us: int, plan: Sequence[tuple[int, Callable[..., Sequence[Any]]]], *args: Any) -> bool:
         """One entry for a whole control step: the writer thread builds `build(*args)` for each
-        (topic, build) of `plan` (profile and intervals applied there). The cheapest way to log
-        many topics per step; `args` must not change afterwards, as for `write_with`."""
+        (topic, build) of `plan` (profile and intervals applied there; a builder returning None
+        logs nothing for that step). The cheapest way to log many topics per step
+        (`autopilot.ulog.step_plan`); `args` must not change afterwards, as for `write_with`."""
         if not self._logging:
             return False
         head = self._head
@@ -313,6 +314,8 @@ class Logger:
                     except Exception:  # a builder that fails on odd values: that sample is lost
                         self._rejected += 1
                         continue
+                    if values is None:  # the builder had nothing to log
+                        continue
                 msg = session.sample(topic, t, values)
                 if msg is None:
                     self._rejected += 1
@@ -335,9 +338,14 @@ class Logger:
                     continue
                 due[topic] = t + interval[topic]
                 try:
-                    msg = session.sample(topic, t, build(*args))
+                    values = build(*args)
                 except Exception:  # a builder failing on odd values: that sample is lost
-                    msg = None
+                    values = msg = None
+                    self._rejected += 1
+                    continue
+                if values is None:  # nothing for this topic in this step
+                    continue
+                msg = session.sample(topic, t, values)
                 if msg is None:
                     self._rejected += 1
                 else:

@@ -34,7 +34,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from autopilot.ulog.registry import TOPICS
 from autopilot.ulog.session import LogIdentity, SessionEncoder, SessionStart
@@ -180,7 +180,8 @@ class Logger:
         self._head = head + 1
         return True
 
-    def start(self, time_us: int, utc_us: int | None = None, params: Sequence[tuple[str, int | float]] = (),
+    def start(self, time_us: int, utc_us: int | None = None,
+              params: Sequence[tuple[str, int | float]] | Mapping[str, int | float] = (),
               profile: int = 1, reason: str = "", box: tuple | None = None) -> bool:
         """Start a new file (stopping the current one). Returns False when logging is off (no root)."""
         if self.root is None or self._closed:
@@ -188,8 +189,8 @@ class Logger:
         if self._logging:
             self.stop(time_us)
         profile = int(profile) or 1  # PX4: no profile bit selected -> the default set
-        start = SessionStart(int(time_us), None if utc_us is None else int(utc_us), tuple(params), profile,
-                             reason, box)
+        items = tuple(params.items()) if isinstance(params, Mapping) else tuple(params)
+        start = SessionStart(int(time_us), None if utc_us is None else int(utc_us), items, profile, reason, box)
         self._control(_Control.START, start)
         for i, topic in enumerate(self.topics):
             ms = topic.interval_ms(profile)

@@ -96,7 +96,9 @@ class SessionEncoder:
         params = dict(s.params)
         params.setdefault("MAV_TYPE", ident.mav_type)
         for name, value in params.items():
-            out.append(ulog.parameter(name, value))
+            msg = self.parameter(name, value)  # a name or value ULog cannot hold is left out
+            if msg is not None:
+                out.append(msg)
         for index, msg_id in self.msg_ids.items():
             out.append(ulog.add_logged(msg_id, self.topics[index].name))
         if s.reason:

@@ -319,3 +319,13 @@ def test_a_step_plan_logs_what_the_single_writes_log_with_the_profile_intervals(
     assert len(b.get_dataset("vehicle_attitude_setpoint").data["timestamp"]) == 8  # every 50 ms of 0.4 s
     assert stepped.stats().rejected == 2  # estimator_status is due at 0 and 200 ms, and its builder fails
     assert not stepped.write_step(10**9, plan, states[0], 0.5)  # not logging any more
+
+
+def test_parameters_ulog_cannot_hold_are_left_out_and_a_mapping_is_accepted(tmp_path):
+    logger = Logger(tmp_path, threaded=False)
+    logger.start(0, utc_us=UTC, params={"GOOD": 1, "BAD NAME": 2, "HUGE": 2 ** 40, "F": 0.5})
+    logger.on_param_change("ALSO BAD", 1)
+    logger.stop()
+    logger.pump()
+    u = ULog(str(_one_log(tmp_path)))
+    assert u.initial_parameters == {"GOOD": 1, "F": 0.5, "MAV_TYPE": 2} and u.changed_parameters == []

@@ -56,6 +56,7 @@ def test_every_value_written_is_the_value_pyulog_reads(tmp_path):
         topic = TOPICS[tid]
         d = u.get_dataset(topic.name).data
         assert list(d["timestamp"]) == [t for t, _ in samples], topic.name
+        assert np.all(np.diff(d["timestamp"].astype(np.int64)) > 0), topic.name  # monotonic per topic
         for i, name in enumerate(topic.live_names):
             got = d[name]
             want = np.array([v[i] for _, v in samples], dtype=got.dtype)  # float32 fields: rounded

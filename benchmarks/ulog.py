@@ -43,7 +43,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from quadrotor import frames  # noqa: E402
 from quadrotor.frames import GeodeticOrigin  # noqa: E402
 from quadrotor.state import VehicleState  # noqa: E402
-from quadrotor.vehicle import BRESCIANI  # noqa: E402
+from quadrotor import BRESCIANI  # noqa: E402  (the package exports it before and after the airframe rename)
 from thesis.scenario import thesis_scenario  # noqa: E402
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)

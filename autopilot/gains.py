@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Mapping
 
 from autopilot.params.table import BOX_PRESETS
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 if TYPE_CHECKING:
     from autopilot.lpv.design import VerifiedDesign
@@ -102,10 +102,6 @@ class DesignManager:
             return self.failed[key]
         self.active_key, self.active_design = key, design
         return None
-
-    @property
-    def busy(self) -> bool:
-        return self._future is not None
 
     def verified_for(self, key: DesignKey) -> bool:
         return self.active_key == key and self.active_design is not None

@@ -3,14 +3,14 @@
 Given a design state x = [z', z, phi', phi, theta', theta, psi', psi] and wanted accelerations
 (z'', phi'', theta'', psi''), find the rotor speeds that produce them. Two models:
 
-* `DesignModelInverse` — the thesis' design model (3.23c–f corrected, DESIGN §3–§4), which takes
+* `DesignModelInverse` — the thesis' design model (3.23c–f corrected, docs/conventions.md §3), which takes
   the body rates p, q, r to be the Euler rates:
 
       tx = Ixx phi''   - (Iyy - Izz) theta' psi' + J_TP Or theta'
       ty = Iyy theta'' - (Izz - Ixx) phi' psi'   - J_TP Or phi'
       tz = Izz psi''   - (Ixx - Iyy) phi' theta'
 
-* `RigidBodyInverse` — the exact rigid-body inversion (Newton–Euler, DESIGN §3): body rates and
+* `RigidBodyInverse` — the exact rigid-body inversion (Newton–Euler, docs/conventions.md §3): body rates and
   their derivatives from the Euler kinematics, w = E(eta) eta', w' = E(eta) eta'' + E'(eta, eta') eta'
   (ZYX, E = T⁻¹), then
 
@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from quadrotor.vehicle import VehicleParams
+from quadrotor.airframe import VehicleParams
 
 MIN_CPHI_CTHETA = 0.05
 FEEDFORWARD_MODELS = ("rigid", "design")
@@ -63,7 +63,6 @@ class DesignModelInverse:
         self._m, self._g = v.mass_kg, v.gravity_m_s2
         self._ixx, self._iyy, self._izz, self._jtp = v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2, v.j_tp_n_m_s2
         self._minv = [[float(e) for e in row] for row in v.mixer_inv]
-        self._omax = v.omega_max_rad_s
         self._osq_max = v.omega_max_rad_s ** 2
         self.saturated = False
 

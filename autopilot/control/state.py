@@ -1,4 +1,4 @@
-"""The design state of the LPV model from the controller's `VehicleState` (DESIGN §2, §4)."""
+"""The design state of the LPV model from the controller's `VehicleState` (docs/conventions.md §1, docs/lpv_design.md §1)."""
 from __future__ import annotations
 
 import math
@@ -40,11 +40,18 @@ def design_state_values(state: VehicleState) -> list[float]:
     ]
 
 
+def scheduling_values(x: list[float], xu: list[float]) -> list[float]:
+    """rho = (O1, O2, O3, O4, cos(phi) cos(theta), phi', theta', psi') (thesis 3.28) from the
+    design state `x` and the prefilter state `xu` (the commanded rotor speeds), as 8 floats: the
+    control step's form of `autopilot.lpv.model.scheduling_vector`."""
+    return [*xu, math.cos(x[3]) * math.cos(x[5]), x[2], x[4], x[6]]
+
+
 def design_state_from_vehicle_state(state: VehicleState) -> np.ndarray:
     """x = [z', z, phi', phi, theta', theta, psi', psi] (thesis 3.29), z = altitude up.
 
     Euler rates from body rates, [phi', theta', psi'] = T(phi, theta) [p, q, r] (standard ZYX,
-    replacing the seed's garbled 3.6; `quadrotor.frames.euler_rates_from_body_rates`);
+    replacing the thesis text's garbled 3.6; `quadrotor.frames.euler_rates_from_body_rates`);
     z = -d_ned, z' = -v_d.
 
     Parameters

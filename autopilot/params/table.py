@@ -1,4 +1,4 @@
-"""The parameter table: every parameter of the autopilot, declared once (STYLE 5).
+"""The parameter table: every parameter of the autopilot, declared once (docs/architecture.md).
 
 The parameter protocol (`autopilot.mavlink.params_protocol`), validation and persistence
 (`autopilot.params.store`) and the documentation (`autopilot.params.doc` -> docs/mavlink.md) all
@@ -95,6 +95,10 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MIS_TAKEOFF_ALT", _F, 2.5, 0.3, 100.0, "m", "Takeoff altitude above home"),
     ParamSpec("COM_OF_LOSS_T", _F, 1.0, 0.1, 60.0, "s", "Offboard setpoint timeout (entry and loss)"),
     ParamSpec("COM_OBL_ACT", _I, 0, 0, 1, "", "Action on offboard loss", _R, ((0, "land"), (1, "hold"))),
+    ParamSpec("LPV_OFB_TRAJ", _I, 0, 0, 1, "",
+              "Offboard setpoints are samples of a smooth trajectory: time_boot_ms is the vehicle time each "
+              "is for; the vehicle interpolates value, rate and their derivatives (docs/mavlink.md)", _R,
+              ((0, "hold each setpoint (PX4)"), (1, "trajectory samples"))),
     ParamSpec("COM_DISARM_LAND", _F, 2.0, 0.0, 20.0, "s", "Disarm this long after touchdown (0: at once)"),
     ParamSpec("COM_DISARM_PRFLT", _F, 10.0, 0.0, 60.0, "s",
               "Disarm when armed this long without taking off (0: never)"),
@@ -114,8 +118,3 @@ PARAMS: tuple[ParamSpec, ...] = (
 BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
 if len(BY_NAME) != len(PARAMS):  # pragma: no cover - a table error, caught at import
     raise ValueError("duplicate parameter names in PARAMS")
-INDEX: dict[str, int] = {p.name: i for i, p in enumerate(PARAMS)}
-
-
-def spec(name: str) -> ParamSpec:
-    return BY_NAME[name]

@@ -1,7 +1,6 @@
 """Shared test fixtures for the control cores: the certified design, state builders, a small RK4."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -10,7 +9,7 @@ from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.model import design_vector_field
 from autopilot.lpv.polytope import Polytope
 from quadrotor import frames
-from quadrotor.vehicle import BRESCIANI, VehicleParams
+from quadrotor.airframe import BRESCIANI, VehicleParams
 
 
 def default_design():

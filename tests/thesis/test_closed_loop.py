@@ -4,10 +4,10 @@ import math
 
 import pytest
 
-from quadrotor.vehicle import BRESCIANI
+from quadrotor.airframe import BRESCIANI
 from thesis.cli import main
 from thesis.run import run_scenario
-from thesis.scenario import scenario_from_dict, thesis_scenario
+from thesis.scenario import thesis_scenario
 
 
 @pytest.fixture(scope="module")

@@ -121,6 +121,13 @@ PARAMS: tuple[ParamSpec, ...] = (
     # --- the EKF (LPV_EST = 1): PX4 EKF2 names, read when the estimator is (re)built ------------
     *(ParamSpec(name, _I if name == "EKF2_REQ_NSATS" else _F, default, lo, hi, unit, description, _C)
       for name, (_, default, _, description, unit, lo, hi) in EKF2_PARAMS.items()),
+    # --- flight log (ULog, docs/logs.md; PX4's SD logging parameters, read at each log start) ---
+    ParamSpec("SDLOG_MODE", _I, 0, -1, 4, "", "When a log file starts and stops", _R,
+              ((-1, "disabled"), (0, "from arming until disarm"), (1, "from boot until disarm"),
+               (2, "from boot until shutdown"), (4, "from the first arming until shutdown"))),
+    ParamSpec("SDLOG_PROFILE", _I, 1, 0, 4095, "",
+              "Logged topic groups, bitmask: 1 default set, 2 estimator replay, 8 system identification, "
+              "16 high rate, 32 debug (0: the default set)"),
 )
 
 BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

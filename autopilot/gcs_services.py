@@ -35,6 +35,11 @@ class GcsServices:
         self._param_queues: dict[Link, list[int]] = {}
         self._after_ack: list[tuple[Link, Any]] = []
         self._notice_sources: list[NoticeSource] = []
+        self._statustext_listeners: list[Callable[[Severity, str], None]] = []
+
+    def on_statustext(self, listener: Callable[[Severity, str], None]) -> None:
+        """Call `listener(severity, text)` for every STATUSTEXT sent (the flight log keeps them)."""
+        self._statustext_listeners.append(listener)
 
     def add_notice_source(self, source: NoticeSource) -> None:
         self._notice_sources.append(source)
@@ -42,6 +47,8 @@ class GcsServices:
     # ---- GcsOutput --------------------------------------------------------------------------
     def statustext(self, severity: Severity, text: str) -> None:
         self.broadcast(telemetry.statustext(severity, text))
+        for listener in self._statustext_listeners:
+            listener(severity, text)
 
     def broadcast(self, msg) -> None:
         for link in self.links:

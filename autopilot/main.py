@@ -63,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="autopilot's vehicle model override (model mismatch), e.g. m=1.1")
     p.add_argument("--flight-log", type=Path, default=None, help="write one JSON line per armed control step")
+    p.add_argument("--log-dir", type=Path, default=None,
+                   help="ULog flight logs go here as YYYY-MM-DD/HH_MM_SS.ulg (default: 'log' beside the parameters "
+                        "file; SDLOG_MODE = -1 turns logging off; docs/logs.md)")
     p.add_argument("--max-wall-s", type=float, default=float("inf"), help="exit after this much wall time")
     p.add_argument("-v", "--verbose", action="store_true")
     runner.add_arguments(p)
@@ -99,8 +102,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lpv-autopilot: {exc}", file=sys.stderr)
         return 2
     params = ParamStore(args.params_file)
+    log_dir = args.log_dir if args.log_dir is not None else args.params_file.parent / "log"
     config = VehicleConfig(sysid=args.sysid, compid=args.compid, lockstep=not args.realtime,
-                           vehicle_params=vehicle_params, flight_log=args.flight_log)
+                           vehicle_params=vehicle_params, flight_log=args.flight_log, log_dir=log_dir)
     period_us = 1e6 / params["LPV_RATE_HZ"]
     # lockstep: the meter also keeps a window of every step for the TIMING line (docs/timing.md)
     meter = LoopMeter(period_us, None if args.realtime else TimingWindow(int(round(period_us * 1000)), 65536))
@@ -116,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     ports = {link.name: link.transport.local_port for link in links if isinstance(link.transport, UdpTransport)}
     if plant is not None:
         ports["plant"] = plant.transport.local_port
-    info = {"ports": ports, "sysid": args.sysid, "compid": args.compid,
+    info = {"ports": ports, "sysid": args.sysid, "compid": args.compid, "log_dir": str(log_dir),
             "mode": "realtime" if args.realtime else "lockstep", "flight_ready": error is None,
             "error": error or ""}
     print("READY " + json.dumps(info), flush=True)

@@ -37,6 +37,17 @@ class OffboardIntake:
         self.attitude_mask = 0  # the type_mask of the last SET_ATTITUDE_TARGET (echoed in ATTITUDE_TARGET)
         self.trajectory = OffboardTrajectory()
         self._last_sample_us: int | None = None
+        self._attitude_in_use = False
+        self._position_listeners: list[Callable[[int, float, float, float], None]] = []
+
+    def on_position_target(self, listener: Callable[[int, float, float, float], None]) -> None:
+        """Call `listener(now_us, z_ned_m, vz_ned_m_s, yaw_rad)` for every accepted position target."""
+        self._position_listeners.append(listener)
+
+    @property
+    def kinds_in_use(self) -> tuple[bool, bool]:
+        """(attitude, altitude): which setpoint kinds the client is giving."""
+        return self._attitude_in_use, self.setpoint.altitude_m is not None
 
     def trajectory_mode(self) -> bool:
         return int(self._params["LPV_OFB_TRAJ"]) == 1
@@ -46,6 +57,7 @@ class OffboardIntake:
         res = parse_attitude_target(self.setpoint, q, body_rates, thrust, type_mask, offboard_limits(self._params))
         if self._take(res):
             self.attitude_mask = type_mask
+            self._attitude_in_use = not type_mask & 128
             if self.trajectory_mode() and not type_mask & 128:
                 # the sample as sent (finite, it was parsed): the trajectory's own rates, not the
                 # clipped feed-forward, or the interpolant's derivatives would contradict its values;
@@ -60,7 +72,11 @@ class OffboardIntake:
                         time_boot_ms: int = 0) -> None:
         res = parse_position_target(self.setpoint, self._now_us(), frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad,
                                     offboard_limits(self._params))
-        if self._take(res) and self.trajectory_mode() and not type_mask & POS_IGNORE_Z:
+        if not self._take(res):
+            return
+        for listener in self._position_listeners:
+            listener(self._now_us(), z_ned_m, vz_ned_m_s, yaw_rad)
+        if self.trajectory_mode() and not type_mask & POS_IGNORE_Z:
             rate = None if type_mask & POS_IGNORE_VZ else -float(vz_ned_m_s)  # as sent, as for the attitude
             self.trajectory.add_altitude(self._sample_time_us(time_boot_ms), self.setpoint.altitude_m, rate)
 

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import VehicleClock
 from autopilot.estimation.interface import Estimator
-from autopilot.estimation.samples import (GpsSample, gps_sample_from_hil_gps, imu_sample_from_hil_sensor,
+from autopilot.estimation.samples import (GpsSample, ImuSample, gps_sample_from_hil_gps, imu_sample_from_hil_sensor,
                                           normalised_quaternion, truth_sample_from_hil_state)
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link
@@ -54,6 +54,7 @@ class PlantLink:
         self.plant_step_us: int | None = None  # lockstep: time step between HIL_SENSOR samples
         self.last_imu_fields: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], float] | None = None
         self.last_gps: GpsSample | None = None
+        self.last_imu: ImuSample | None = None
         self.lockstep_resends = 0
         self._sensor_time_raw_us = 0  # echoed in the lockstep answer
         self._last_actuator_msg = None
@@ -120,6 +121,7 @@ class PlantLink:
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
             return False
+        self.last_imu = sample
         self.last_imu_fields = (sample.accel_frd_m_s2, sample.gyro_frd_rad_s,
                                 (float(msg.xmag), float(msg.ymag), float(msg.zmag)), float(msg.pressure_alt))
         self.sensor_steps += 1

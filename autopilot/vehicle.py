@@ -22,6 +22,7 @@ from autopilot.commander.types import Observation
 from autopilot.control_step import ControlStep
 from autopilot.estimation.interface import EstimatorHealth
 from autopilot.flight_config import ControllerFactory, FlightConfiguration, default_controller_factory
+from autopilot.flight_log import FlightLog
 from autopilot.gains import DesignManager
 from autopilot.gcs_services import GcsServices
 from autopilot.guidance import compose_setpoint
@@ -49,7 +50,8 @@ class VehicleConfig:
     compid: int = 1
     lockstep: bool = True
     vehicle_params: VehicleParams = field(default_factory=VehicleParams)
-    flight_log: Path | None = None
+    flight_log: Path | None = None  # one JSON line per armed control step (tests, replays)
+    log_dir: Path | None = None  # ULog flight logs (docs/logs.md); None: no logging
 
 
 class Vehicle:
@@ -88,9 +90,15 @@ class Vehicle:
                       if plant_link is not None else None)
         self._plant_heartbeat = StreamScheduler(LinkMode.PLANT)
         self._step_time_us = 0
+        self._health = EstimatorHealth()
+        self.log = FlightLog(config.log_dir, params, config.sysid, config.compid,
+                             config.vehicle_params.omega_max_rad_s, self.gcs.statustext)
+        self.gcs.on_statustext(self.log.on_statustext)
+        self.offboard.on_position_target(self.log.on_position_target)
+        params.add_listener(self.log.on_param_change)
         self.handler_context = HandlerContext(config.sysid, config.compid, self.now_us, self.commander, params,
-                                              self.faults, self.gcs, self.offboard, self.origin)
-        self.gcs.add_notice_source(lambda: ((n.severity, n.text) for n in self.commander.drain_notices()))
+                                              self.faults, self.gcs, self.offboard, self.origin, self.log.downloads)
+        self.gcs.add_notice_source(self._commander_notices)
         self.gcs.add_notice_source(lambda: ((Severity.WARNING, t) for t in self.faults.drain_reports()))
         self.gcs.add_notice_source(self.flight.drain_notices)
         self.flight.on_controller(self._set_controller)
@@ -104,6 +112,7 @@ class Vehicle:
         when the vehicle cannot fly yet (it still runs and says why)."""
         err = self.flight.start()
         self.gcs.flush_notices()
+        self.log.boot(self.now_us())
         return err
 
     # ---- what the pieces share ------------------------------------------------------------------
@@ -117,6 +126,12 @@ class Vehicle:
         """Home: the estimator's origin, or PX4 SITL's default until it has one (for commands that
         give altitudes AMSL; telemetry reports no home and no global position until it is known)."""
         return self.flight.estimator.origin or DEFAULT_ORIGIN
+
+    def _commander_notices(self):
+        """The commander's operator notices; an arming change reaches the flight log first, so a
+        new file holds the "Armed" text."""
+        self.log.armed_changed(self.commander.armed, self.now_us())
+        return [(n.severity, n.text) for n in self.commander.drain_notices()]
 
     def _set_controller(self, controller) -> None:
         self.control.controller = controller
@@ -139,7 +154,7 @@ class Vehicle:
 
     def observe(self, now_us: int) -> None:
         s = self.state()
-        h = self.flight.estimator.health()
+        h = self._health = self.flight.estimator.health()
         alive = self.plant_alive(now_us, h)
         alt = climb = phi = theta = psi = 0.0
         if s is not None:
@@ -179,11 +194,18 @@ class Vehicle:
         t0 = time.perf_counter_ns()
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
         trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
-        self.control.run(now, self.state(), self.commander.armed,
+        state, armed, mode = self.state(), self.commander.armed, self.commander.mode
+        self.control.run(now, state, armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
                                                   offboard_timeout_us, trajectory),
-                         self.commander.mode.name)
-        self.meter.record(now, (time.perf_counter_ns() - t0) / 1000.0)
+                         mode.name)
+        compute_us = (time.perf_counter_ns() - t0) / 1000.0
+        self.meter.record(now, compute_us)
+        if self.log.enabled:
+            self.log.on_step(now, state, self.control.setpoint, self.control.output if armed else None,
+                             self.plant.last_imu if self.plant is not None else None, self._health, compute_us, armed,
+                             mode, self.flight.estimator.origin, self.meter.period_us, self.meter.stats_overruns,
+                             self.offboard.kinds_in_use)
 
     def send_step(self) -> None:
         """HIL_ACTUATOR_CONTROLS with the commands of the last `compute_step`."""
@@ -202,9 +224,11 @@ class Vehicle:
                 self.plant.send(telemetry.heartbeat(frame or self.telemetry_frame())[0])
             self.plant.keepalive()
         self.gcs.send_param_lists()
+        self.log.service()
         self.gcs.flush_notices()
 
     def close(self) -> None:
+        self.log.close(self.now_us())
         self.control.close()
         self.flight.close()
         self.gcs.close()

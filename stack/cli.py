@@ -107,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="set an autopilot parameter before start, e.g. COM_OBL_ACT=1; repeatable")
     ap.add_argument("--ap-param", action="append", default=[], metavar="NAME=VALUE",
                     help="the autopilot's vehicle model override (its --param), e.g. m=1.1")
+    ap.add_argument("--log-dir", type=Path, default=None,
+                    help="ULog flight logs (default: 'log' beside the parameters file; docs/logs.md)")
     ap.add_argument("--params-file", type=Path, default=DEFAULT_PARAMS_FILE,
                     help=f"persisted autopilot parameters (default {DEFAULT_PARAMS_FILE})")
     ports = p.add_argument_group("ports (127.0.0.1; 0 = a free port, reported in the READY line)")
@@ -150,6 +152,8 @@ def autopilot_argv(args, plant_port: int) -> list[str]:
             "--gcs", f"{args.gcs_local_port}:127.0.0.1:{args.gcs_port}",
             "--offboard", f"{args.offboard_local_port}:127.0.0.1:{args.offboard_port}",
             "--params-file", str(args.params_file)]
+    if args.log_dir is not None:
+        argv += ["--log-dir", str(args.log_dir.resolve())]
     if args.realtime:
         argv.append("--realtime")
     for item in args.ap_param:

@@ -2,8 +2,9 @@
 `commands`, `params_protocol`) and the vehicle shell.
 
 Handlers get one `HandlerContext`: the pure cores they act on (the commander, the parameter
-store, the bad-input counter, vehicle time, home) and two small protocols for everything else,
-`GcsOutput` (what goes back to ground stations) and `OffboardInput` (where setpoints go). Tests
+store, the bad-input counter, vehicle time, home), two small protocols for everything else,
+`GcsOutput` (what goes back to ground stations) and `OffboardInput` (where setpoints go), and the
+log download service (`autopilot.mavlink.log_transfer.LogService`, tested on its own). Tests
 build a context from real pure cores and fakes of the two protocols (`tests/mavlink/`).
 """
 from __future__ import annotations
@@ -15,6 +16,7 @@ if TYPE_CHECKING:
     from autopilot.commander.commander import Commander
     from autopilot.mavlink.faults import FaultCounter
     from autopilot.mavlink.link import Link
+    from autopilot.mavlink.log_transfer import LogService
     from autopilot.mavlink.streams import StreamScheduler
     from autopilot.params.store import ParamStore
     from px4.wire import Severity
@@ -71,3 +73,4 @@ class HandlerContext:
     gcs: GcsOutput
     offboard: OffboardInput
     home: Callable[[], "GeodeticOrigin"]
+    logs: "LogService"  # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE

@@ -61,6 +61,12 @@ def on_mission_request_list(ctx: HandlerContext, link: "Link", msg) -> None:
                                                     getattr(msg, "mission_type", 0)))
 
 
+def on_log_message(ctx: HandlerContext, link: "Link", msg) -> None:
+    """LOG_REQUEST_LIST / LOG_REQUEST_DATA / LOG_REQUEST_END / LOG_ERASE: answered by the log
+    download service on the link they came on (in bounded batches from the service tick)."""
+    ctx.logs.handle(link, msg)
+
+
 def on_ignore(ctx: HandlerContext, link: "Link", msg) -> None:
     """Messages a ground station sends routinely that need no answer."""
 
@@ -77,6 +83,10 @@ GCS_HANDLERS: dict[str, Handler] = {
     "TIMESYNC": on_timesync,
     "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
     "MISSION_REQUEST_LIST": on_mission_request_list,
+    "LOG_REQUEST_LIST": on_log_message,
+    "LOG_REQUEST_DATA": on_log_message,
+    "LOG_REQUEST_END": on_log_message,
+    "LOG_ERASE": on_log_message,
     "HEARTBEAT": on_ignore,
     "REQUEST_DATA_STREAM": on_ignore,
     "SYSTEM_TIME": on_ignore,

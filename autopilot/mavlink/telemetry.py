@@ -62,6 +62,12 @@ def _boot_ms(f: TelemetryFrame) -> int:
     return int(f.time_us // 1000) & 0xFFFFFFFF
 
 
+def _state_ms(f: TelemetryFrame) -> int:
+    """The estimate's own time [ms] (the messages that report it are stamped with it, as PX4 does:
+    vehicle time may already be a sample ahead of the estimate)."""
+    return int(f.state.time_us // 1000) & 0xFFFFFFFF
+
+
 def heartbeat(f: TelemetryFrame) -> list:
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if f.armed else 0)
     return [mavlink.MAVLink_heartbeat_message(
@@ -124,7 +130,7 @@ def attitude(f: TelemetryFrame) -> list:
         return []
     phi, theta, psi = _euler(f)
     p, q, r = (float(v) for v in f.state.omega_frd_rad_s)
-    return [mavlink.MAVLink_attitude_message(_boot_ms(f), phi, theta, psi, p, q, r)]
+    return [mavlink.MAVLink_attitude_message(_state_ms(f), phi, theta, psi, p, q, r)]
 
 
 def attitude_quaternion(f: TelemetryFrame) -> list:
@@ -132,7 +138,7 @@ def attitude_quaternion(f: TelemetryFrame) -> list:
         return []
     w, x, y, z = (float(v) for v in f.state.q_ned_frd)
     p, q, r = (float(v) for v in f.state.omega_frd_rad_s)
-    return [mavlink.MAVLink_attitude_quaternion_message(_boot_ms(f), w, x, y, z, p, q, r, [0.0] * 4)]
+    return [mavlink.MAVLink_attitude_quaternion_message(_state_ms(f), w, x, y, z, p, q, r, [0.0] * 4)]
 
 
 def attitude_target(f: TelemetryFrame) -> list:
@@ -146,7 +152,7 @@ def local_position_ned(f: TelemetryFrame) -> list:
         return []
     x, y, z = (float(v) for v in f.state.pos_ned_m)
     vx, vy, vz = (float(v) for v in f.state.vel_ned_m_s)
-    return [mavlink.MAVLink_local_position_ned_message(_boot_ms(f), x, y, z, vx, vy, vz)]
+    return [mavlink.MAVLink_local_position_ned_message(_state_ms(f), x, y, z, vx, vy, vz)]
 
 
 def global_position_int(f: TelemetryFrame) -> list:
@@ -156,7 +162,7 @@ def global_position_int(f: TelemetryFrame) -> list:
     v = f.state.vel_ned_m_s
     hdg = int(round(math.degrees(_euler(f)[2]) % 360.0 * 100)) % 36000
     return [mavlink.MAVLink_global_position_int_message(
-        _boot_ms(f), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+        _state_ms(f), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
         int(round(-float(f.state.pos_ned_m[2]) * 1000)), *(int(np.clip(round(c * 100), -32768, 32767)) for c in v), hdg)]
 
 

@@ -89,6 +89,11 @@ class LoopMeter:
         if summary is not None:
             self._published = summary
 
+    @property
+    def stats_overruns(self) -> int:
+        """Deadline overruns the scheduler has published so far (0 in lockstep)."""
+        return self._overruns
+
     def stats(self) -> LoopStats:
         mean = self.compute_sum_us / self.compute_n if self.compute_n else 0.0
         load = int(1000 * mean / self.period_us) if self.period_us > 0 else 0

@@ -1,6 +1,7 @@
 """MAVProxy, headless, as a user types into it: connect, the mode shown, the parameter list
 (MAVProxy asks over MAVLink FTP first; the autopilot NAKs and it falls back to
-PARAM_REQUEST_LIST), param show/set, arm/disarm."""
+PARAM_REQUEST_LIST), param show/set, arm/disarm, and the flight log of that arming listed and
+downloaded with `log list` / `log download` byte for byte."""
 import json
 import os
 import queue
@@ -28,7 +29,7 @@ class MavProxy:
     def __init__(self, master: str, cwd: Path):
         exe = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or "mavproxy.py"
         self.proc = subprocess.Popen([sys.executable, exe, f"--master={master}", "--no-state",
-                                      "--default-modules=param,mode,arm,cmdlong"],
+                                      "--default-modules=param,mode,arm,cmdlong,log"],
                                      cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []
@@ -100,8 +101,15 @@ def test_mavproxy_headless_mode_params_arm_disarm(tmp_path):
             raise AssertionError("MAVProxy never saw ARMED:\n" + "\n".join(mp.lines[-20:]))
         mp.send("disarm")
         mp.expect(r"^DISARMED")
+        time.sleep(1.0)  # the logger closes the file of that arming
+        mp.send("log list")
+        size = int(mp.expect(r"Log 0\s+numLogs 1 lastLog 0 size (\d+)", 20).group(1))
+        mp.send(f"log download 0 {tmp_path / 'mavproxy.ulg'}")
+        mp.expect(r"Finished downloading", 120)
     finally:
         mp.close()
         stack.stop()
     assert json.loads(stack.params_file.read_text())["MIS_TAKEOFF_ALT"] == 4.0
+    (log,) = list((stack.params_file.parent / "log").rglob("*.ulg"))  # lpv-fly's default log directory
+    assert (tmp_path / "mavproxy.ulg").read_bytes() == log.read_bytes() and log.stat().st_size == size
     assert not any("FTP" in line and "rror" in line for line in mp.lines)

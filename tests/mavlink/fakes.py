@@ -10,7 +10,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.commander.commander import Commander
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter
+from autopilot.flight_log import NoLogs
 from autopilot.mavlink.link import LinkMode
+from autopilot.mavlink.log_transfer import LogService
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.params.store import ParamStore
 from quadrotor.frames import GeodeticOrigin
@@ -97,8 +99,9 @@ class Env:
         self.links = [FakeLink("gcs", LinkMode.NORMAL), FakeLink("offboard", LinkMode.ONBOARD)][:links]
         self.gcs = FakeGcs(self.links, available)
         self.offboard = FakeOffboard()
+        self.logs = LogService(NoLogs())
         self.ctx = HandlerContext(1, 1, self.clock, self.commander, self.params, self.faults, self.gcs,
-                                  self.offboard, lambda: HOME)
+                                  self.offboard, lambda: HOME, self.logs)
 
 
 _PARSER = mavlink.MAVLink(None, 0, 0)

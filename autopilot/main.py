@@ -3,6 +3,7 @@
     lpv-autopilot [--plant 127.0.0.1:14560] [--gcs 18570:127.0.0.1:14550]
                   [--offboard 14580:127.0.0.1:14540] [--serial serial:/dev/ttyUSB0:57600]
                   [--realtime] [--sysid 1] [--compid 1] [--params-file FILE]
+                  [--signing-key-file FILE]
 
 Once the gains are loaded (or synthesised: first run may take seconds) the process prints one
 line `READY {json}` on stdout with the bound ports, so scripts and tests can start talking.
@@ -18,11 +19,13 @@ from pathlib import Path
 
 from autopilot.gains import DesignManager
 from autopilot.mavlink.link import Link, LinkMode, SerialTransport, UdpTransport, parse_hostport, parse_serial_url
+from autopilot.mavlink.signing import CorruptSigningStore, SigningControl, SigningStore, store_path_for
 from autopilot.params.store import ParamStore
 from autopilot.timing import runner
 from autopilot.timing.meter import LoopMeter
 from autopilot.timing.stats import TimingWindow
 from autopilot.vehicle import Vehicle, VehicleConfig
+from px4.signing import key_file_argument
 from quadrotor.airframe import BRESCIANI, parse_param_overrides
 
 log = logging.getLogger("lpv-autopilot")
@@ -60,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sysid", type=int, default=1)
     p.add_argument("--compid", type=int, default=1)
     p.add_argument("--params-file", type=Path, default=DEFAULT_PARAMS_FILE, help="persisted parameters (JSON)")
+    p.add_argument("--signing-key-file", dest="signing_key", type=key_file_argument, default=None, metavar="FILE",
+                   help="MAVLink 2 signing: start with this key (64 hex characters); it replaces the stored one")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="autopilot's vehicle model override (model mismatch), e.g. m=1.1")
     p.add_argument("--flight-log", type=Path, default=None, help="write one JSON line per armed control step")
@@ -99,12 +104,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lpv-autopilot: {exc}", file=sys.stderr)
         return 2
     params = ParamStore(args.params_file)
+    try:
+        signing = SigningControl(SigningStore(store_path_for(args.params_file)))
+        if args.signing_key is not None:
+            signing.install_key(args.signing_key)
+    except (CorruptSigningStore, OSError) as exc:
+        hint = ("remove it to start without signing" if isinstance(exc, CorruptSigningStore)
+                else "the signing store cannot be written")
+        print(f"lpv-autopilot: {exc} ({hint})", file=sys.stderr)
+        for link in links + ([plant] if plant is not None else []):
+            link.close()
+        return 2
     config = VehicleConfig(sysid=args.sysid, compid=args.compid, lockstep=not args.realtime,
                            vehicle_params=vehicle_params, flight_log=args.flight_log)
     period_us = 1e6 / params["LPV_RATE_HZ"]
     # lockstep: the meter also keeps a window of every step for the TIMING line (docs/timing.md)
     meter = LoopMeter(period_us, None if args.realtime else TimingWindow(int(round(period_us * 1000)), 65536))
-    vehicle = Vehicle(config, params, links, plant, DesignManager(vehicle_params), meter)
+    vehicle = Vehicle(config, params, links, plant, DesignManager(vehicle_params), meter, signing=signing)
     error = vehicle.start()
     stop = [False]
 
@@ -118,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         ports["plant"] = plant.transport.local_port
     info = {"ports": ports, "sysid": args.sysid, "compid": args.compid,
             "mode": "realtime" if args.realtime else "lockstep", "flight_ready": error is None,
-            "error": error or ""}
+            "error": error or "", "signing": signing.active}
     print("READY " + json.dumps(info), flush=True)
     try:
         if args.realtime:

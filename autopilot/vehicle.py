@@ -29,6 +29,7 @@ from autopilot.mavlink import router, telemetry
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link, LinkMode
+from autopilot.mavlink.signing import SigningControl, SigningStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.offboard import OffboardIntake
 from autopilot.params.store import ParamStore
@@ -65,12 +66,14 @@ class Vehicle:
     meter : the loop meter the process's scheduler reads and publishes into (default: a plain one)
     controller_factory : how the controller is built (tests inject their own)
     wall_us : the wall clock [µs] (monotonic; tests inject their own)
+    signing : MAVLink 2 signing of the GCS links (default: off until a SETUP_SIGNING, not persisted)
     """
 
     def __init__(self, config: VehicleConfig, params: ParamStore, gcs_links: list[Link], plant_link: Link | None,
                  designs: DesignManager, meter: LoopMeter | None = None,
                  controller_factory: ControllerFactory = default_controller_factory,
-                 wall_us: Callable[[], int] = lambda: time.monotonic_ns() // 1000) -> None:
+                 wall_us: Callable[[], int] = lambda: time.monotonic_ns() // 1000,
+                 signing: SigningControl | None = None) -> None:
         self.config = config
         self.params = params
         self._wall_us = wall_us
@@ -88,8 +91,10 @@ class Vehicle:
                       if plant_link is not None else None)
         self._plant_heartbeat = StreamScheduler(LinkMode.PLANT)
         self._step_time_us = 0
+        self.signing = signing if signing is not None else SigningControl(SigningStore(None))
+        self.signing.attach(gcs_links, self.faults)  # the plant link stays unsigned
         self.handler_context = HandlerContext(config.sysid, config.compid, self.now_us, self.commander, params,
-                                              self.faults, self.gcs, self.offboard, self.origin)
+                                              self.faults, self.gcs, self.offboard, self.origin, self.signing)
         self.gcs.add_notice_source(lambda: ((n.severity, n.text) for n in self.commander.drain_notices()))
         self.gcs.add_notice_source(lambda: ((Severity.WARNING, t) for t in self.faults.drain_reports()))
         self.gcs.add_notice_source(self.flight.drain_notices)
@@ -203,8 +208,10 @@ class Vehicle:
             self.plant.keepalive()
         self.gcs.send_param_lists()
         self.gcs.flush_notices()
+        self.signing.service()
 
     def close(self) -> None:
+        self.signing.close()
         self.control.close()
         self.flight.close()
         self.gcs.close()

@@ -11,7 +11,9 @@ heartbeat, arm, modes, parameters, and a context manager that flies (crazyflie's
 
 API (every wait is bounded by a wall-clock timeout and raises `VehicleError` on failure):
 
-- `connect(url, timeout_s=30) -> VehicleConnection`; `VehicleConnection.close()` (also a context manager).
+- `connect(url, timeout_s=30, signing_key=None) -> VehicleConnection`; `VehicleConnection.close()` (also a
+  context manager). With a `signing_key` (32 bytes; `--signing-key-file` in every script) the connection
+  signs what it sends (MAVLink 2, pymavlink's `setup_signing`) and accepts only validly signed messages.
 - `VehicleConnection.recv(types, timeout_s, condition=None)`: the next message of `types`, or None.
 - `VehicleConnection.mode` (`px4.modes.FlightMode`, None before a HEARTBEAT), `.mode_name`, `.armed`,
   `.vehicle_time_s` (last timestamp seen, vehicle time), `.statustexts` (texts received so far),
@@ -39,6 +41,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from px4.modes import FlightMode  # noqa: E402
+from px4.signing import key_file_argument  # noqa: E402
 from px4.wire import FORCE_ARM_MAGIC, ParamType, decode_param, encode_param  # noqa: E402
 
 DEFAULT_GCS_URL = "udpin:127.0.0.1:14550"
@@ -65,10 +68,14 @@ def _time_s(msg) -> float | None:
 class VehicleConnection:
     """A pymavlink connection to one autopilot (the first system that sends a HEARTBEAT)."""
 
-    def __init__(self, url: str, source_system: int = 255, source_component: int = 190):
+    def __init__(self, url: str, source_system: int = 255, source_component: int = 190,
+                 signing_key: bytes | None = None):
         self.url = url
         self.conn = mavutil.mavlink_connection(url, source_system=source_system,
                                                source_component=source_component, dialect="common")
+        self.signed = signing_key is not None
+        if signing_key is not None:  # timestamp from the wall clock; unsigned messages are refused
+            self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.mav = self.conn.mav
         self.target_system = 0
         self.target_component = 0
@@ -131,7 +138,8 @@ class VehicleConnection:
         msg = self.recv("HEARTBEAT", timeout_s, lambda m: m.autopilot != mavlink.MAV_AUTOPILOT_INVALID
                         and (condition is None or condition(m)))
         if msg is None:
-            raise VehicleError(f"no matching HEARTBEAT from the vehicle within {timeout_s:g} s ({self.url})")
+            hint = "; signing: does the vehicle have this key?" if self.signed else ""
+            raise VehicleError(f"no matching HEARTBEAT from the vehicle within {timeout_s:g} s ({self.url}{hint})")
         if not self.target_system:
             self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
         return msg
@@ -291,10 +299,10 @@ class VehicleConnection:
         self.close()
 
 
-def connect(url: str, timeout_s: float = 30.0, source_system: int = 255,
-            source_component: int = 190) -> VehicleConnection:
+def connect(url: str, timeout_s: float = 30.0, source_system: int = 255, source_component: int = 190,
+            signing_key: bytes | None = None) -> VehicleConnection:
     """Open `url`, wait for the autopilot's HEARTBEAT (which fixes the target system)."""
-    vehicle = VehicleConnection(url, source_system, source_component)
+    vehicle = VehicleConnection(url, source_system, source_component, signing_key)
     try:
         vehicle.wait_heartbeat(timeout_s=timeout_s)
     except BaseException:
@@ -325,6 +333,9 @@ def flying(vehicle: VehicleConnection, altitude_m: float | None = None, takeoff_
 
 
 def add_connection_args(parser, default_url: str = DEFAULT_GCS_URL) -> None:
-    """`--url` (pymavlink connection string) and `--timeout` for every script."""
+    """`--url` (pymavlink connection string), `--timeout` and `--signing-key-file` (the key as
+    `args.signing_key`, bytes or None) for every script."""
     parser.add_argument("--url", default=default_url, help=f"pymavlink connection (default {default_url})")
     parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for the vehicle's heartbeat")
+    parser.add_argument("--signing-key-file", dest="signing_key", type=key_file_argument, default=None,
+                        metavar="FILE", help="MAVLink 2 signing key (64 hex characters): sign what is sent")

@@ -132,7 +132,7 @@ def pump(vehicle, until, wall_timeout_s: float, what: str, require: FlightMode |
 def fly(args, scenario) -> tuple:
     duration = scenario.duration_s if args.duration is None else min(args.duration, scenario.duration_s)
     rec = TelemetryRecorder(active=False)
-    with connect(args.url, args.timeout) as vehicle:
+    with connect(args.url, args.timeout, signing_key=args.signing_key) as vehicle:
         _log(f"connected to system {vehicle.target_system} ({args.url}), mode {vehicle.mode_name}")
         need_tilt = math.degrees(max(abs(r) for r in scenario.reference(
             [i * 0.01 for i in range(int(scenario.duration_s * 100))])[:, :2].ravel()))

@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("save", help="PREFLIGHT_STORAGE: persist the parameters")
     args = p.parse_args(argv)
     try:
-        with connect(args.url, args.timeout) as vehicle:
+        with connect(args.url, args.timeout, signing_key=args.signing_key) as vehicle:
             if args.action == "list":
                 params = vehicle.list_params()
                 shown = {n: v for n, v in params.items() if n.startswith(args.prefix.upper())}

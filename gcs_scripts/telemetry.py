@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="JSON objects instead of the console line")
     args = p.parse_args(argv)
     try:
-        vehicle = connect(args.url, args.timeout)
+        vehicle = connect(args.url, args.timeout, signing_key=args.signing_key)
     except VehicleError as exc:
         print(f"telemetry: error: {exc}", file=sys.stderr)
         return 1

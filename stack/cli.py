@@ -7,7 +7,7 @@
             [--scheme 1|2|3] [--region alpha=1,disk_r=300,disk_q=0,cone_deg=45] [--set NAME=VALUE]
             [--gcs-port 14550] [--offboard-port 14540] [--gcs-local-port 18570]
             [--offboard-local-port 14580] [--plant-port 14560] [--params-file FILE]
-            [-- COMMAND ...]
+            [--signing-key-file FILE] [-- COMMAND ...]
 
 Lockstep paced at real time by default (`--speed 1`): MAVSDK, MAVProxy and QGroundControl time
 out on the wall clock and see a vehicle that behaves like a real one. `--speed N|max` for scripted
@@ -83,6 +83,14 @@ def _region(text: str) -> list[tuple[str, float]]:
     return out
 
 
+def _signing_key_file(text: str) -> Path:
+    """A readable key file (checked here so a bad one is a usage error, exit 2), passed on as a path."""
+    from px4.signing import key_file_argument
+
+    key_file_argument(text)
+    return Path(text).resolve()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lpv-fly", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -109,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the autopilot's vehicle model override (its --param), e.g. m=1.1")
     ap.add_argument("--params-file", type=Path, default=DEFAULT_PARAMS_FILE,
                     help=f"persisted autopilot parameters (default {DEFAULT_PARAMS_FILE})")
+    ap.add_argument("--signing-key-file", type=_signing_key_file, default=None, metavar="FILE",
+                    help="MAVLink 2 signing: the autopilot starts with this key (64 hex characters)")
     ports = p.add_argument_group("ports (127.0.0.1; 0 = a free port, reported in the READY line)")
     ports.add_argument("--gcs-port", type=_port, default=14550, help="GCS port the autopilot sends to (QGC, MAVProxy)")
     ports.add_argument("--offboard-port", type=_port, default=14540, help="offboard API port (MAVSDK, fly_scenario)")
@@ -152,6 +162,8 @@ def autopilot_argv(args, plant_port: int) -> list[str]:
             "--params-file", str(args.params_file)]
     if args.realtime:
         argv.append("--realtime")
+    if args.signing_key_file is not None:
+        argv += ["--signing-key-file", str(args.signing_key_file)]
     for item in args.ap_param:
         argv += ["--param", item]
     return argv

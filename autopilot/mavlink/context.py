@@ -2,9 +2,10 @@
 `commands`, `params_protocol`) and the vehicle shell.
 
 Handlers get one `HandlerContext`: the pure cores they act on (the commander, the parameter
-store, the bad-input counter, vehicle time, home) and two small protocols for everything else,
-`GcsOutput` (what goes back to ground stations) and `OffboardInput` (where setpoints go). Tests
-build a context from real pure cores and fakes of the two protocols (`tests/mavlink/`).
+store, the bad-input counter, vehicle time, home) and small protocols for everything else,
+`GcsOutput` (what goes back to ground stations), `OffboardInput` (where setpoints go) and
+`SigningSetup` (SETUP_SIGNING). Tests build a context from real pure cores and fakes of the
+protocols (`tests/mavlink/`).
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ if TYPE_CHECKING:
     from autopilot.commander.commander import Commander
     from autopilot.mavlink.faults import FaultCounter
     from autopilot.mavlink.link import Link
+    from autopilot.mavlink.signing import SetupOutcome
     from autopilot.mavlink.streams import StreamScheduler
     from autopilot.params.store import ParamStore
     from px4.wire import Severity
@@ -60,6 +62,13 @@ class OffboardInput(Protocol):
         """SET_POSITION_TARGET_LOCAL_NED fields (the vertical ones and yaw)."""
 
 
+class SigningSetup(Protocol):
+    """The vehicle's signing key (implemented by `autopilot.mavlink.signing.SigningControl`)."""
+
+    def setup(self, secret_key: bytes, initial_timestamp: int) -> "SetupOutcome":
+        """Install `secret_key` (all zero: signing off) and persist it."""
+
+
 @dataclass(frozen=True)
 class HandlerContext:
     sysid: int
@@ -71,3 +80,4 @@ class HandlerContext:
     gcs: GcsOutput
     offboard: OffboardInput
     home: Callable[[], "GeodeticOrigin"]
+    signing: SigningSetup

@@ -16,6 +16,11 @@ class InputFault(enum.Enum):
     SANITISED_PLANT_SAMPLE = "plant quaternions normalised"
     BAD_COMMAND = "commands with bad parameters"
     BAD_PARAM_REQUEST = "bad parameter requests"
+    # signing on (autopilot.mavlink.signing): refused before any handler sees them
+    UNSIGNED = "unsigned messages rejected"
+    BAD_SIGNATURE = "messages with a wrong signature rejected"
+    REPLAYED = "replayed signed messages rejected"
+    STALE_TIMESTAMP = "stale signing timestamps rejected"
 
 
 # Faults too ordinary to announce (a GCS sends many message types we do not use).

@@ -30,6 +30,7 @@ class LinkCounters:
     frames_out: int = 0
     bytes_in: int = 0
     bad_frames: int = 0  # CRC errors, bad prefixes, truncated frames, unknown ids
+    unauthenticated: int = 0  # good frames the parser's signing check refused (autopilot.mavlink.signing)
     send_errors: int = 0
 
 
@@ -194,8 +195,15 @@ class Link:
 
     def __post_init__(self) -> None:
         self.encoder = mavlink.MAVLink(None, self.sysid, self.compid)
-        self.parser = mavlink.MAVLink(None, 0, 0)
-        self.parser.robust_parsing = True
+        self.set_parser(mavlink.MAVLink(None, 0, 0))
+
+    def set_parser(self, parser: mavlink.MAVLink) -> None:
+        """Decode with `parser` (a pymavlink `MAVLink`, e.g. one that checks signatures). The
+        encoder shares its signing state: what the link sends and what it accepts use one key and
+        one timestamp, as MAVLink 2 signing wants per link."""
+        parser.robust_parsing = True
+        self.parser = parser
+        self.encoder.signing = parser.signing
 
     def fileno(self) -> int:
         return self.transport.fileno()
@@ -229,15 +237,21 @@ class Link:
             self.counters.bytes_in += len(data)
             if not self.transport.stream:
                 self._reset_parser()
+            refused_before = self.parser.signing.reject_count
             try:
                 msgs = self.parser.parse_buffer(data) or []
             except Exception:  # pymavlink raises on some malformed payloads even when robust
                 self.counters.bad_frames += 1
                 self._reset_parser()
                 continue
+            refused = self.parser.signing.reject_count - refused_before  # each one came out as BAD_DATA
+            self.counters.unauthenticated += refused
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
-                    self.counters.bad_frames += 1
+                    if refused > 0:
+                        refused -= 1
+                    else:
+                        self.counters.bad_frames += 1
                 else:
                     self.counters.frames_in += 1
                     out.append(m)

@@ -14,6 +14,7 @@ from autopilot.mavlink import commands, ftp, params_protocol
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import InputFault
 from px4.modes import decode_custom_mode, describe_codes, mode_from_codes
+from px4.wire import Severity
 
 if TYPE_CHECKING:
     from autopilot.mavlink.link import Link
@@ -61,6 +62,16 @@ def on_mission_request_list(ctx: HandlerContext, link: "Link", msg) -> None:
                                                     getattr(msg, "mission_type", 0)))
 
 
+def on_setup_signing(ctx: HandlerContext, link: "Link", msg) -> None:
+    """SETUP_SIGNING reaches a handler only if the link let it through: unsigned while signing is
+    off, else signed with the current key (autopilot.mavlink.signing). Refused while armed."""
+    if ctx.commander.armed:
+        ctx.gcs.statustext(Severity.WARNING, "Signing setup refused: vehicle armed")
+        return
+    outcome = ctx.signing.setup(bytes(msg.secret_key), int(msg.initial_timestamp))
+    ctx.gcs.statustext(outcome.severity, outcome.text)
+
+
 def on_ignore(ctx: HandlerContext, link: "Link", msg) -> None:
     """Messages a ground station sends routinely that need no answer."""
 
@@ -77,6 +88,7 @@ GCS_HANDLERS: dict[str, Handler] = {
     "TIMESYNC": on_timesync,
     "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
     "MISSION_REQUEST_LIST": on_mission_request_list,
+    "SETUP_SIGNING": on_setup_signing,
     "HEARTBEAT": on_ignore,
     "REQUEST_DATA_STREAM": on_ignore,
     "SYSTEM_TIME": on_ignore,

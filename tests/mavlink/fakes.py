@@ -11,6 +11,7 @@ from autopilot.commander.commander import Commander
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter
 from autopilot.mavlink.link import LinkMode
+from autopilot.mavlink.signing import SigningControl, SigningStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.params.store import ParamStore
 from quadrotor.frames import GeodeticOrigin
@@ -89,7 +90,8 @@ class Clock:
 class Env:
     """A HandlerContext from real pure cores (commander, parameter store, fault counter) and fakes."""
 
-    def __init__(self, links: int = 2, available: dict[int, list] | None = None) -> None:
+    def __init__(self, links: int = 2, available: dict[int, list] | None = None,
+                 signing: SigningControl | None = None) -> None:
         self.clock = Clock()
         self.params = ParamStore(None)
         self.commander = Commander(self.clock, self.params)
@@ -97,8 +99,9 @@ class Env:
         self.links = [FakeLink("gcs", LinkMode.NORMAL), FakeLink("offboard", LinkMode.ONBOARD)][:links]
         self.gcs = FakeGcs(self.links, available)
         self.offboard = FakeOffboard()
+        self.signing = signing if signing is not None else SigningControl(SigningStore(None))
         self.ctx = HandlerContext(1, 1, self.clock, self.commander, self.params, self.faults, self.gcs,
-                                  self.offboard, lambda: HOME)
+                                  self.offboard, lambda: HOME, self.signing)
 
 
 _PARSER = mavlink.MAVLink(None, 0, 0)

@@ -1,6 +1,8 @@
 """MAVProxy, headless, as a user types into it: connect, the mode shown, the parameter list
 (MAVProxy asks over MAVLink FTP first; the autopilot NAKs and it falls back to
-PARAM_REQUEST_LIST), param show/set, arm/disarm."""
+PARAM_REQUEST_LIST), param show/set, arm/disarm; its signing module (`signing setup`, `signing
+key`, `signing remove`) with the vehicle's MAVLink 2 signing, and pymavlink's `setup_signing`
+through the gcs_scripts' `--signing-key-file`."""
 import json
 import os
 import queue
@@ -25,10 +27,10 @@ pytestmark = pytest.mark.process
 class MavProxy:
     """mavproxy.py on a pipe: `send` a command line, `expect` a regex in its output (bounded)."""
 
-    def __init__(self, master: str, cwd: Path):
+    def __init__(self, master: str, cwd: Path, modules: str = "param,mode,arm,cmdlong"):
         exe = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or "mavproxy.py"
         self.proc = subprocess.Popen([sys.executable, exe, f"--master={master}", "--no-state",
-                                      "--default-modules=param,mode,arm,cmdlong"],
+                                      f"--default-modules={modules}"],
                                      cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []
@@ -105,3 +107,68 @@ def test_mavproxy_headless_mode_params_arm_disarm(tmp_path):
         stack.stop()
     assert json.loads(stack.params_file.read_text())["MIS_TAKEOFF_ALT"] == 4.0
     assert not any("FTP" in line and "rror" in line for line in mp.lines)
+
+
+def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
+    import hashlib
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from autopilot.mavlink.signing import SigningStore, store_path_for
+    from tests.autopilot.conftest import Gcs
+    from tests.stack.helpers import run_script
+
+    passphrase = "lpv-quad-signing-test"  # one word: MAVProxy reads only the first
+    key = hashlib.sha256(passphrase.encode()).digest()  # what `signing setup` sends and `signing key` uses
+    key_file = tmp_path / "signing.key"
+    key_file.write_text(key.hex() + "\n")
+    stack = LiveStack(tmp_path, speed="1")
+    store = SigningStore(store_path_for(stack.params_file))
+    watcher = Gcs(stack.info["offboard_port"])  # no key: reads the vehicle's frames, its own are unsigned
+    mp = None
+    try:
+        assert watcher.heartbeat() is not None
+        mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path, "mode,arm,cmdlong,signing")
+        mp.expect(r"Detected vehicle 1:1")
+        mp.send(f"signing setup {passphrase}")
+        mp.expect(r"Signing enabled")  # the vehicle's STATUSTEXT, signed, accepted by MAVProxy
+        assert store.load().secret_key == key
+        mp.send("arm throttle")
+        mp.expect(r"^ARMED")
+        mp.send("disarm")
+        mp.expect(r"^DISARMED")
+        # an unsigned client is refused on every GCS link
+        assert watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=1.0) is None
+        mp.close()
+        mp = None
+
+        # pymavlink's setup_signing (gcs_scripts --signing-key-file) on the same port
+        url = f"udpin:127.0.0.1:{stack.info['gcs_port']}"
+        res = run_script("params.py", "--url", url, "--signing-key-file", str(key_file), "--timeout", "20",
+                         "set", "MIS_TAKEOFF_ALT", "3", timeout_s=60)
+        assert res.returncode == 0 and res.stdout.strip() == "MIS_TAKEOFF_ALT = 3", res.stderr
+
+        # a MAVProxy that only knows the passphrase (`signing key`), then removes signing
+        mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path, "mode,arm,cmdlong,signing")
+        mp.expect(r"Detected vehicle 1:1")
+        mp.send("arm throttle")  # no key yet: nothing happens
+        assert watcher.recv("HEARTBEAT", 2.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) is None
+        mp.send(f"signing key {passphrase}")
+        mp.expect(r"Setup signing key")
+        mp.send("arm throttle")
+        mp.expect(r"^ARMED")
+        mp.send("disarm")
+        mp.expect(r"^DISARMED")
+        mp.send(f"signing remove {passphrase}")  # all-zero key, signed: signing off
+        mp.expect(r"Removed signing")
+        assert watcher.recv("STATUSTEXT", 5.0, lambda m: m.text == "Signing disabled") is not None
+        assert not store.load().active
+        ack = watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED  # unsigned works again
+        assert watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        if mp is not None:
+            mp.close()
+        watcher.close()
+        stack.stop()
+    assert json.loads(stack.params_file.read_text())["MIS_TAKEOFF_ALT"] == 3.0

@@ -19,7 +19,8 @@ from pathlib import Path
 
 from autopilot.gains import DesignManager
 from autopilot.mavlink.link import Link, LinkMode, SerialTransport, UdpTransport, parse_hostport, parse_serial_url
-from autopilot.mavlink.signing import CorruptSigningStore, SigningControl, SigningStore, store_path_for
+from autopilot.mavlink.signing import SigningControl
+from autopilot.mavlink.signing_store import CorruptSigningStore, SigningStore, store_path_for
 from autopilot.params.store import ParamStore
 from autopilot.timing import runner
 from autopilot.timing.meter import LoopMeter

@@ -29,7 +29,8 @@ from autopilot.mavlink import router, telemetry
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link, LinkMode
-from autopilot.mavlink.signing import SigningControl, SigningStore
+from autopilot.mavlink.signing import SigningControl
+from autopilot.mavlink.signing_store import SigningStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.offboard import OffboardIntake
 from autopilot.params.store import ParamStore
@@ -208,7 +209,7 @@ class Vehicle:
             self.plant.keepalive()
         self.gcs.send_param_lists()
         self.gcs.flush_notices()
-        self.signing.service()
+        self.signing.service(may_write=not self.commander.armed)
 
     def close(self) -> None:
         self.signing.close()

@@ -255,7 +255,9 @@ class Link:
                 else:
                     self.counters.frames_in += 1
                     out.append(m)
-                    if not m.get_type().startswith("UNKNOWN_"):
+                    # with a signing key, only a validly signed frame may pick the UDP partner
+                    if not m.get_type().startswith("UNKNOWN_") and (self.parser.signing.secret_key is None
+                                                                    or m.get_signed()):
                         self.transport.adopt_sender()
             if not self.transport.stream and self.parser.buf_len() > 0:
                 self.counters.bad_frames += 1  # truncated frame at the end of the datagram

@@ -6,9 +6,8 @@ Three pieces, from pure to shell:
   pass, except the few in `ACCEPTED_UNSIGNED`;
 - `SigningParser`: pymavlink's parser, which verifies signature and timestamp itself
   (`MAVLink.signing`), plus the outcome of that check for the policy and the fault counts;
-- `SigningStore` (key and timestamp in a 0600 file, written atomically) and `SigningControl`
-  (the vehicle's key and timestamp applied to every ground-station link, SETUP_SIGNING, the
-  timestamp kept and persisted).
+- `SigningControl`: the vehicle's key and timestamp applied to every ground-station link,
+  SETUP_SIGNING, the timestamp kept and persisted (in `autopilot.mavlink.signing_store`).
 
 The plant link is never signed: it is the simulator's private loopback link.
 """
@@ -16,19 +15,15 @@ from __future__ import annotations
 
 import enum
 import logging
-import os
-import stat
-import struct
-import tempfile
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.faults import InputFault
-from px4.signing import SECRET_KEY_BYTES, is_zero_key, timestamp_from_unix
+from autopilot.mavlink.signing_store import OFF, SigningState, SigningStore
+from px4.signing import timestamp_from_unix
 from px4.wire import Severity
 
 if TYPE_CHECKING:
@@ -37,7 +32,10 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_S = 30.0  # the timestamp is persisted at least this often while signing is on (spec: once a minute)
+# While signing is on and the vehicle is disarmed, the timestamp is persisted this often (the spec
+# asks for about once a minute). A write with its two fsyncs takes ~10 ms, so none is made in the
+# air, where it would stall the real-time loop; `close` writes one at exit.
+CHECKPOINT_S = 30.0
 
 
 class SignatureCheck(enum.Enum):
@@ -107,99 +105,6 @@ class SigningParser(mavlink.MAVLink):
         return ok
 
 
-# ---- persistence --------------------------------------------------------------------------------
-
-class CorruptSigningStore(ValueError):
-    """The signing store exists but cannot be read as a key and a timestamp."""
-
-
-@dataclass(frozen=True)
-class SigningState:
-    """A secret key (all zero: signing off) and a signing timestamp [10 µs ticks since 2015]."""
-
-    secret_key: bytes = field(repr=False)  # never printed or logged
-    timestamp: int
-
-    def __post_init__(self) -> None:
-        if len(self.secret_key) != SECRET_KEY_BYTES:
-            raise ValueError(f"a signing key has {SECRET_KEY_BYTES} bytes, got {len(self.secret_key)}")
-        if not 0 <= self.timestamp < 1 << 48:
-            raise ValueError(f"signing timestamp {self.timestamp} outside 48 bits")
-
-    @property
-    def active(self) -> bool:
-        return not is_zero_key(self.secret_key)
-
-
-OFF = SigningState(bytes(SECRET_KEY_BYTES), 0)
-
-# PX4's layout: the 32-byte key, then the timestamp as a little-endian uint64.
-STORE_LAYOUT = struct.Struct("<32sQ")
-
-
-def store_path_for(params_file: Path) -> Path:
-    """The signing store beside the parameters file: `autopilot-params.json` -> `autopilot-params.signing`."""
-    return params_file.with_suffix(".signing")
-
-
-class SigningStore:
-    """Key and timestamp in one file of mode 0600, replaced atomically (temp file, fsync, rename).
-
-    `path` None: nothing is read or written (in-memory vehicles)."""
-
-    def __init__(self, path: Path | None) -> None:
-        self.path = path
-
-    def load(self) -> SigningState | None:
-        """The stored state; None when there is no file. `CorruptSigningStore` when the file is
-        not 40 bytes or holds an impossible timestamp (signing is never silently dropped)."""
-        if self.path is None:
-            return None
-        try:
-            raw = self.path.read_bytes()
-            mode = stat.S_IMODE(self.path.stat().st_mode)
-        except FileNotFoundError:
-            return None
-        except OSError as exc:
-            raise CorruptSigningStore(f"signing store {self.path} unreadable: {exc.strerror or exc}") from None
-        if len(raw) != STORE_LAYOUT.size:
-            raise CorruptSigningStore(f"signing store {self.path} has {len(raw)} bytes, expected {STORE_LAYOUT.size}")
-        key, timestamp = STORE_LAYOUT.unpack(raw)
-        try:
-            state = SigningState(key, timestamp)
-        except ValueError as exc:
-            raise CorruptSigningStore(f"signing store {self.path}: {exc}") from None
-        if mode & 0o077:
-            log.warning("signing store %s was readable by others (mode %o); set to 0600", self.path, mode)
-            os.chmod(self.path, 0o600)
-        return state
-
-    def save(self, state: SigningState) -> None:
-        """Replace the file with `state` (mode 0600); OSError on failure, the old file then stays."""
-        if self.path is None:
-            return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=self.path.name + ".", suffix=".tmp", dir=self.path.parent)
-        try:
-            os.fchmod(fd, 0o600)  # mkstemp's mode already; said again so no umask or platform changes it
-            with os.fdopen(fd, "wb") as f:
-                f.write(STORE_LAYOUT.pack(state.secret_key, state.timestamp))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
-        dir_fd = os.open(self.path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)  # the rename itself survives a power loss
-        finally:
-            os.close(dir_fd)
-
-
 # ---- the vehicle's signing ------------------------------------------------------------------------
 
 class SetupResult(enum.Enum):
@@ -230,7 +135,7 @@ class SigningControl:
     `accepts`), signs what it sends, and all links share one stream table (a frame recorded on one
     link cannot be replayed on another). The timestamp is the largest of the stored one, the wall
     clock's, and those the links reached (pymavlink adds one per frame sent and takes a good
-    incoming frame's if larger); it is persisted every `CHECKPOINT_S` and on `close`.
+    incoming frame's if larger); it is persisted every `CHECKPOINT_S` on the ground and on `close`.
 
     Parameters
     ----------
@@ -244,7 +149,7 @@ class SigningControl:
         stored = store.load() or OFF
         self._key: bytes | None = stored.secret_key if stored.active else None
         self._timestamp = max(stored.timestamp, timestamp_from_unix(unix_time_s()))
-        self._links: list[tuple[Link, SigningParser]] = []
+        self._parsers: list[SigningParser] = []  # one per attached link, in link-id order
         self._streams: dict[tuple[int, int, int], int] = {}
         self._faults: FaultCounter | None = None
         self._saved_at_s = unix_time_s()
@@ -257,19 +162,19 @@ class SigningControl:
     def timestamp(self) -> int:
         """The vehicle's signing timestamp now [10 µs ticks since 2015] (never decreases)."""
         self._timestamp = max([self._timestamp, timestamp_from_unix(self._unix_time_s())]
-                              + [parser.signing.timestamp for _, parser in self._links])
+                              + [parser.signing.timestamp for parser in self._parsers])
         return self._timestamp
 
     def attach(self, links: list["Link"], faults: "FaultCounter") -> None:
         """Check and sign on `links` (link id = position in the list); rejections go to `faults`."""
         self._faults = faults
-        for link_id, link in enumerate(links, start=len(self._links)):
+        for link_id, link in enumerate(links, start=len(self._parsers)):
             parser = SigningParser()
             parser.signing.link_id = link_id
             parser.signing.stream_timestamps = self._streams
             parser.signing.allow_unsigned_callback = self._accept_unverified
             link.set_parser(parser)
-            self._links.append((link, parser))
+            self._parsers.append(parser)
         self._apply()
 
     def install_key(self, secret_key: bytes) -> None:
@@ -293,10 +198,11 @@ class SigningControl:
             return SetupOutcome(SetupResult.ENABLED)
         return SetupOutcome(SetupResult.KEY_CHANGED if state.secret_key != old_key else SetupResult.ENABLED)
 
-    def service(self) -> None:
-        """Keep the links' timestamps at the vehicle's; persist it every `CHECKPOINT_S` while signing is on."""
+    def service(self, may_write: bool = True) -> None:
+        """Keep the links' timestamps at the vehicle's; while signing is on and `may_write`
+        (disarmed), persist it every `CHECKPOINT_S`."""
         self._apply()
-        if self.active and self._unix_time_s() - self._saved_at_s >= CHECKPOINT_S:
+        if may_write and self.active and self._unix_time_s() - self._saved_at_s >= CHECKPOINT_S:
             self._checkpoint()
 
     def close(self) -> None:
@@ -313,7 +219,7 @@ class SigningControl:
 
     def _apply(self) -> None:
         timestamp = self.timestamp()
-        for _, parser in self._links:
+        for parser in self._parsers:
             s = parser.signing
             s.secret_key = self._key
             s.sign_outgoing = self._key is not None

@@ -14,15 +14,17 @@ station's own socket, so they arrive from the address the vehicle answers.
 """
 import os
 import stat
+import subprocess
+import sys
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.signing import SigningStore, store_path_for
+from autopilot.mavlink.signing_store import SigningStore, store_path_for
 from gcs_scripts.common import connect, flying
 from px4.signing import ONE_MINUTE_TICKS, timestamp_from_unix
-from tests.autopilot.conftest import Autopilot, Gcs, Sitl, free_udp_port
+from tests.autopilot.conftest import ROOT, Autopilot, Gcs, Sitl, free_udp_port
 
 pytestmark = pytest.mark.process
 
@@ -202,3 +204,27 @@ def test_first_setup_enables_signing_which_survives_a_restart(tmp_path):
         if gcs is not None:
             gcs.close()
         ap.stop()
+
+
+# ---- the command lines ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv", [["-m", "autopilot.main", "--no-gcs", "--no-offboard", "--plant", "none"],
+                                  ["-m", "stack.cli"], ["gcs_scripts/params.py"]],
+                         ids=["lpv-autopilot", "lpv-fly", "gcs_scripts"])
+def test_a_bad_key_file_is_a_usage_error(tmp_path, argv):
+    bad = tmp_path / "bad.key"
+    bad.write_text(KEY.hex()[:-2] + "\n")  # 62 hexadecimal characters
+    res = subprocess.run([sys.executable, *argv, "--signing-key-file", str(bad)]
+                         + (["list"] if argv[0].endswith(".py") else ["--params-file", str(tmp_path / "p.json")]),
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "argument --signing-key-file" in res.stderr, res.stderr
+    assert "holds 62 characters" in res.stderr and KEY.hex()[:16] not in res.stderr + res.stdout
+
+
+def test_a_corrupt_signing_store_stops_the_autopilot(tmp_path):
+    params_file = tmp_path / "params.json"
+    store_path_for(params_file).write_bytes(KEY)  # 32 bytes: the timestamp is missing
+    res = subprocess.run([sys.executable, "-m", "autopilot.main", "--no-gcs", "--no-offboard", "--plant", "none",
+                          "--params-file", str(params_file)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "has 32 bytes, expected 40" in res.stderr and "remove it" in res.stderr, res.stderr
+    assert "READY" not in res.stdout and KEY.hex()[:16] not in res.stderr

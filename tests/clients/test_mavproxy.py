@@ -114,7 +114,7 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
 
     from pymavlink.dialects.v20 import common as mavlink
 
-    from autopilot.mavlink.signing import SigningStore, store_path_for
+    from autopilot.mavlink.signing_store import SigningStore, store_path_for
     from tests.autopilot.conftest import Gcs
     from tests.stack.helpers import run_script
 

@@ -11,7 +11,8 @@ from autopilot.commander.commander import Commander
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter
 from autopilot.mavlink.link import LinkMode
-from autopilot.mavlink.signing import SigningControl, SigningStore
+from autopilot.mavlink.signing import SigningControl
+from autopilot.mavlink.signing_store import SigningStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.params.store import ParamStore
 from quadrotor.frames import GeodeticOrigin

@@ -6,7 +6,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.types import Observation
 from autopilot.mavlink import router
-from autopilot.mavlink.signing import SigningControl, SigningState, SigningStore
+from autopilot.mavlink.signing import SigningControl
+from autopilot.mavlink.signing_store import SigningState, SigningStore
 from px4.signing import ONE_MINUTE_TICKS, timestamp_from_unix
 from px4.wire import Severity
 from tests.mavlink.fakes import Env, wire

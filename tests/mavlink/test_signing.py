@@ -4,15 +4,13 @@ on real `Link`s with in-memory transports (what is refused, how it is counted, w
 import collections
 import hashlib
 import itertools
-import struct
 
-import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link, LinkMode, Transport
-from autopilot.mavlink.signing import (ACCEPTED_UNSIGNED, SignatureCheck, SigningControl, SigningParser, SigningStore,
-                                       accepts)
+from autopilot.mavlink.signing import ACCEPTED_UNSIGNED, SignatureCheck, SigningControl, SigningParser, accepts
+from autopilot.mavlink.signing_store import SigningStore
 from px4.signing import EPOCH_UNIX_S, ONE_MINUTE_TICKS, timestamp_from_unix
 
 KEY = bytes(range(1, 33))
@@ -156,6 +154,10 @@ class MemoryTransport(Transport):
     def __init__(self) -> None:
         self.inbox: collections.deque[bytes] = collections.deque()
         self.sent: list[bytes] = []
+        self.adopted = 0  # times the link let the last sender become its partner
+
+    def adopt_sender(self) -> None:
+        self.adopted += 1
 
     def read(self):
         return self.inbox.popleft() if self.inbox else None
@@ -213,7 +215,8 @@ def test_with_a_key_only_signed_messages_reach_the_handlers_and_rejections_are_c
 
 def test_unsigned_setup_signing_is_refused_once_a_key_is_set(tmp_path):
     rig = Rig(tmp_path)
-    setup = mavlink.MAVLink_setup_signing_message(1, 1, list(OTHER_KEY), NOW_TICKS).pack(mavlink.MAVLink(None, 255, 190))
+    setup = mavlink.MAVLink_setup_signing_message(1, 1, list(OTHER_KEY), NOW_TICKS).pack(
+        mavlink.MAVLink(None, 255, 190))
     assert rig.deliver(setup) == [] and rig.faults.counts[InputFault.UNSIGNED] == 1
     off = Rig(tmp_path / "off", key=None)
     assert off.deliver(setup) == ["SETUP_SIGNING"]  # no key yet: the first one gets through
@@ -257,3 +260,15 @@ def test_the_vehicle_timestamp_follows_the_wall_clock_and_good_frames_and_never_
     assert rig.links[1].encoder.signing.timestamp == ahead  # every link, not only the one it came on
     rig.unix_s -= 3600.0  # the wall clock stepped back
     assert rig.control.timestamp() == ahead
+
+
+def test_with_a_key_only_a_validly_signed_frame_picks_the_links_partner(tmp_path):
+    rig = Rig(tmp_path)
+    transport = rig.links[0].transport
+    assert rig.deliver(heartbeat_frame(mavlink.MAVLink(None, 255, 190))) == ["HEARTBEAT"]
+    assert rig.deliver(heartbeat_frame(signer(key=OTHER_KEY))) == ["HEARTBEAT"]
+    assert transport.adopted == 0  # accepted, but an unauthenticated sender does not take the link
+    assert rig.deliver(heartbeat_frame(signer())) == ["HEARTBEAT"] and transport.adopted == 1
+    off = Rig(tmp_path / "off", key=None)
+    assert off.deliver(heartbeat_frame(mavlink.MAVLink(None, 255, 190))) == ["HEARTBEAT"]
+    assert off.links[0].transport.adopted == 1

@@ -6,8 +6,8 @@ import struct
 
 import pytest
 
-from autopilot.mavlink.signing import (CHECKPOINT_S, CorruptSigningStore, SigningControl, SigningState, SigningStore,
-                                       store_path_for)
+from autopilot.mavlink.signing import CHECKPOINT_S, SigningControl
+from autopilot.mavlink.signing_store import CorruptSigningStore, SigningState, SigningStore, store_path_for
 from px4.signing import timestamp_from_unix
 
 KEY = bytes(range(1, 33))
@@ -91,13 +91,16 @@ def test_an_installed_key_and_its_timestamp_survive_a_restart(tmp_path):
     clock[0] += 1
     control.service()
     assert store.load().timestamp == timestamp_from_unix(NOW_UNIX_S + CHECKPOINT_S)
+    clock[0] += CHECKPOINT_S
+    control.service(may_write=False)  # armed: no write in the air
+    assert store.load().timestamp == timestamp_from_unix(NOW_UNIX_S + CHECKPOINT_S)
     clock[0] += 5
     control.close()
-    assert store.load().timestamp == timestamp_from_unix(NOW_UNIX_S + CHECKPOINT_S + 5)
+    assert store.load().timestamp == timestamp_from_unix(NOW_UNIX_S + 2 * CHECKPOINT_S + 5)
     # restarted with a clock that is behind: the stored timestamp wins
     clock[0] = NOW_UNIX_S - 3600
     again = SigningControl(store, lambda: clock[0])
-    assert again.active and again.timestamp() == timestamp_from_unix(NOW_UNIX_S + CHECKPOINT_S + 5)
+    assert again.active and again.timestamp() == timestamp_from_unix(NOW_UNIX_S + 2 * CHECKPOINT_S + 5)
 
 
 def test_a_key_that_cannot_be_stored_is_not_used(tmp_path):

@@ -30,6 +30,14 @@ def test_plant_and_autopilot_argv_pass_the_options_through():
     assert "--realtime" not in ap
     default = build_parser().parse_args([])
     assert plant_argv(default)[plant_argv(default).index("--speed") + 1] == "1"  # real time by default
+    assert "--signing-key-file" not in autopilot_argv(default, 40000)
+
+
+def test_a_signing_key_file_is_checked_and_handed_to_the_autopilot_as_an_absolute_path(tmp_path, monkeypatch):
+    (tmp_path / "k.hex").write_text(bytes(range(1, 33)).hex() + "\n")
+    monkeypatch.chdir(tmp_path)
+    ap = autopilot_argv(build_parser().parse_args(["--signing-key-file", "k.hex"]), 40000)
+    assert ap[ap.index("--signing-key-file") + 1] == str(tmp_path / "k.hex")  # the children run elsewhere
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

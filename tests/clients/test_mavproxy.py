@@ -124,7 +124,8 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
     key_file.write_text(key.hex() + "\n")
     stack = LiveStack(tmp_path, speed="1")
     store = SigningStore(store_path_for(stack.params_file))
-    watcher = Gcs(stack.info["offboard_port"])  # no key: reads the vehicle's frames, its own are unsigned
+    off_port = stack.info["offboard_port"]
+    watcher = Gcs(off_port)  # no key: reads the vehicle's frames, its own are unsigned
     mp = None
     try:
         assert watcher.heartbeat() is not None
@@ -139,19 +140,11 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
         mp.expect(r"^DISARMED")
         # an unsigned client is refused on every GCS link
         assert watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=1.0) is None
-        mp.close()
-        mp = None
 
-        # pymavlink's setup_signing (gcs_scripts --signing-key-file) on the same port
-        url = f"udpin:127.0.0.1:{stack.info['gcs_port']}"
-        res = run_script("params.py", "--url", url, "--signing-key-file", str(key_file), "--timeout", "20",
-                         "set", "MIS_TAKEOFF_ALT", "3", timeout_s=60)
-        assert res.returncode == 0 and res.stdout.strip() == "MIS_TAKEOFF_ALT = 3", res.stderr
-
-        # a MAVProxy that only knows the passphrase (`signing key`), then removes signing
-        mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path, "mode,arm,cmdlong,signing")
-        mp.expect(r"Detected vehicle 1:1")
-        mp.send("arm throttle")  # no key yet: nothing happens
+        # MAVProxy stops signing (locally): refused; then it knows only the passphrase (`signing key`)
+        mp.send("signing disable")
+        mp.expect(r"Disabled signing")
+        mp.send("arm throttle")
         assert watcher.recv("HEARTBEAT", 2.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) is None
         mp.send(f"signing key {passphrase}")
         mp.expect(r"Setup signing key")
@@ -159,6 +152,14 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
         mp.expect(r"^ARMED")
         mp.send("disarm")
         mp.expect(r"^DISARMED")
+
+        # pymavlink's setup_signing (gcs_scripts --signing-key-file), on the offboard link
+        watcher.close()
+        res = run_script("params.py", "--url", f"udpin:127.0.0.1:{off_port}", "--signing-key-file", str(key_file),
+                         "--timeout", "20", "set", "MIS_TAKEOFF_ALT", "3", timeout_s=60)
+        assert res.returncode == 0 and res.stdout.strip() == "MIS_TAKEOFF_ALT = 3", res.stderr
+        watcher = Gcs(off_port)
+
         mp.send(f"signing remove {passphrase}")  # all-zero key, signed: signing off
         mp.expect(r"Removed signing")
         assert watcher.recv("STATUSTEXT", 5.0, lambda m: m.text == "Signing disabled") is not None

@@ -59,6 +59,17 @@ class MavProxy:
                 return m
         raise AssertionError(f"MAVProxy never printed /{pattern}/; output:\n" + "\n".join(self.lines[-40:]))
 
+    def arm(self, tries: int = 30) -> None:
+        """`arm throttle` until MAVProxy prints ARMED (a user retries while the estimator aligns)."""
+        for _ in range(tries):
+            self.send("arm throttle")
+            try:
+                self.expect(r"^ARMED", 1.0)
+                return
+            except AssertionError:
+                continue
+        raise AssertionError("MAVProxy never saw ARMED:\n" + "\n".join(self.lines[-20:]))
+
     def close(self) -> None:
         if self.proc.poll() is None:
             try:
@@ -134,8 +145,7 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
         mp.send(f"signing setup {passphrase}")
         mp.expect(r"Signing enabled")  # the vehicle's STATUSTEXT, signed, accepted by MAVProxy
         assert store.load().secret_key == key
-        mp.send("arm throttle")
-        mp.expect(r"^ARMED")
+        mp.arm()
         mp.send("disarm")
         mp.expect(r"^DISARMED")
         # an unsigned client is refused on every GCS link
@@ -148,8 +158,7 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
         assert watcher.recv("HEARTBEAT", 2.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) is None
         mp.send(f"signing key {passphrase}")
         mp.expect(r"Setup signing key")
-        mp.send("arm throttle")
-        mp.expect(r"^ARMED")
+        mp.arm()
         mp.send("disarm")
         mp.expect(r"^DISARMED")
 

@@ -1,7 +1,9 @@
 """MAVProxy, headless, as a user types into it: connect, the mode shown, the parameter list
 (MAVProxy asks over MAVLink FTP first; the autopilot NAKs and it falls back to
 PARAM_REQUEST_LIST), param show/set, arm/disarm, and the flight log of that arming listed and
-downloaded with `log list` / `log download` byte for byte."""
+downloaded with `log list` / `log download` byte for byte; its signing module (`signing setup`,
+`signing key`, `signing remove`) with the vehicle's MAVLink 2 signing, and pymavlink's
+`setup_signing` through the gcs_scripts' `--signing-key-file`."""
 import json
 import os
 import queue
@@ -26,10 +28,10 @@ pytestmark = pytest.mark.process
 class MavProxy:
     """mavproxy.py on a pipe: `send` a command line, `expect` a regex in its output (bounded)."""
 
-    def __init__(self, master: str, cwd: Path):
+    def __init__(self, master: str, cwd: Path, modules: str = "param,mode,arm,cmdlong,log"):
         exe = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or "mavproxy.py"
         self.proc = subprocess.Popen([sys.executable, exe, f"--master={master}", "--no-state",
-                                      "--default-modules=param,mode,arm,cmdlong,log"],
+                                      f"--default-modules={modules}"],
                                      cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []
@@ -57,6 +59,17 @@ class MavProxy:
             if m:
                 return m
         raise AssertionError(f"MAVProxy never printed /{pattern}/; output:\n" + "\n".join(self.lines[-40:]))
+
+    def arm(self, tries: int = 30) -> None:
+        """`arm throttle` until MAVProxy prints ARMED (a user retries while the estimator aligns)."""
+        for _ in range(tries):
+            self.send("arm throttle")
+            try:
+                self.expect(r"^ARMED", 1.0)
+                return
+            except AssertionError:
+                continue
+        raise AssertionError("MAVProxy never saw ARMED:\n" + "\n".join(self.lines[-20:]))
 
     def close(self) -> None:
         if self.proc.poll() is None:
@@ -113,3 +126,67 @@ def test_mavproxy_headless_mode_params_arm_disarm(tmp_path):
     (log,) = list((stack.params_file.parent / "log").rglob("*.ulg"))  # lpv-fly's default log directory
     assert (tmp_path / "mavproxy.ulg").read_bytes() == log.read_bytes() and log.stat().st_size == size
     assert not any("FTP" in line and "rror" in line for line in mp.lines)
+
+
+def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
+    import hashlib
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from autopilot.mavlink.signing_store import SigningStore, store_path_for
+    from tests.autopilot.conftest import Gcs
+    from tests.stack.helpers import run_script
+
+    passphrase = "lpv-quad-signing-test"  # one word: MAVProxy reads only the first
+    key = hashlib.sha256(passphrase.encode()).digest()  # what `signing setup` sends and `signing key` uses
+    key_file = tmp_path / "signing.key"
+    key_file.write_text(key.hex() + "\n")
+    stack = LiveStack(tmp_path, speed="1")
+    store = SigningStore(store_path_for(stack.params_file))
+    off_port = stack.info["offboard_port"]
+    watcher = Gcs(off_port)  # no key: reads the vehicle's frames, its own are unsigned
+    mp = None
+    try:
+        assert watcher.heartbeat() is not None
+        mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path, "mode,arm,cmdlong,signing")
+        mp.expect(r"Detected vehicle 1:1")
+        mp.send(f"signing setup {passphrase}")
+        mp.expect(r"Signing enabled")  # the vehicle's STATUSTEXT, signed, accepted by MAVProxy
+        assert store.load().secret_key == key
+        mp.arm()
+        mp.send("disarm")
+        mp.expect(r"^DISARMED")
+        # an unsigned client is refused on every GCS link
+        assert watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=1.0) is None
+
+        # MAVProxy stops signing (locally): refused; then it knows only the passphrase (`signing key`)
+        mp.send("signing disable")
+        mp.expect(r"Disabled signing")
+        mp.send("arm throttle")
+        assert watcher.recv("HEARTBEAT", 2.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED) is None
+        mp.send(f"signing key {passphrase}")
+        mp.expect(r"Setup signing key")
+        mp.arm()
+        mp.send("disarm")
+        mp.expect(r"^DISARMED")
+
+        # pymavlink's setup_signing (gcs_scripts --signing-key-file), on the offboard link
+        watcher.close()
+        res = run_script("params.py", "--url", f"udpin:127.0.0.1:{off_port}", "--signing-key-file", str(key_file),
+                         "--timeout", "20", "set", "MIS_TAKEOFF_ALT", "3", timeout_s=60)
+        assert res.returncode == 0 and res.stdout.strip() == "MIS_TAKEOFF_ALT = 3", res.stderr
+        watcher = Gcs(off_port)
+
+        mp.send(f"signing remove {passphrase}")  # all-zero key, signed: signing off
+        mp.expect(r"Removed signing")
+        assert watcher.recv("STATUSTEXT", 5.0, lambda m: m.text == "Signing disabled") is not None
+        assert not store.load().active
+        ack = watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED  # unsigned works again
+        assert watcher.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        if mp is not None:
+            mp.close()
+        watcher.close()
+        stack.stop()
+    assert json.loads(stack.params_file.read_text())["MIS_TAKEOFF_ALT"] == 3.0

@@ -13,6 +13,8 @@ from autopilot.mavlink.faults import FaultCounter
 from autopilot.flight_log import NoLogs
 from autopilot.mavlink.link import LinkMode
 from autopilot.mavlink.log_transfer import LogService
+from autopilot.mavlink.signing import SigningControl
+from autopilot.mavlink.signing_store import SigningStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.params.store import ParamStore
 from quadrotor.frames import GeodeticOrigin
@@ -91,7 +93,8 @@ class Clock:
 class Env:
     """A HandlerContext from real pure cores (commander, parameter store, fault counter) and fakes."""
 
-    def __init__(self, links: int = 2, available: dict[int, list] | None = None) -> None:
+    def __init__(self, links: int = 2, available: dict[int, list] | None = None,
+                 signing: SigningControl | None = None) -> None:
         self.clock = Clock()
         self.params = ParamStore(None)
         self.commander = Commander(self.clock, self.params)
@@ -100,8 +103,9 @@ class Env:
         self.gcs = FakeGcs(self.links, available)
         self.offboard = FakeOffboard()
         self.logs = LogService(NoLogs())
+        self.signing = signing if signing is not None else SigningControl(SigningStore(None))
         self.ctx = HandlerContext(1, 1, self.clock, self.commander, self.params, self.faults, self.gcs,
-                                  self.offboard, lambda: HOME, self.logs)
+                                  self.offboard, lambda: HOME, self.logs, self.signing)
 
 
 _PARSER = mavlink.MAVLink(None, 0, 0)

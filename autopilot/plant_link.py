@@ -2,6 +2,9 @@
 
 In: HIL_SENSOR, HIL_GPS and HIL_STATE_QUATERNION are decoded into typed samples (SI units,
 vehicle time from the `VehicleClock`) and handed to the estimator; rejected samples are counted.
+Every HIL_SENSOR also goes to the IMU monitor (a HIL_SENSOR without its accel or gyro group, a
+failed sensor, is not given to the estimator); BATTERY_STATUS goes to the battery monitor and
+COMMAND_ACK to the failure-injection relay (`on_battery`, `on_command_ack`).
 Out: HIL_ACTUATOR_CONTROLS (`controls[0..3]` = rotor commands 0..1, `flags` = lockstep bit in
 lockstep) and the 1 Hz HEARTBEAT.
 
@@ -18,9 +21,12 @@ from typing import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import VehicleClock
+from autopilot.battery import BatteryReading, battery_reading_from_mavlink
+from autopilot.estimation.imu_health import ImuMonitor
 from autopilot.estimation.interface import Estimator
-from autopilot.estimation.samples import (GpsSample, ImuSample, gps_sample_from_hil_gps, imu_sample_from_hil_sensor,
-                                          normalised_quaternion, truth_sample_from_hil_state)
+from autopilot.estimation.samples import (HIL_SENSOR_ACCEL, HIL_SENSOR_GYRO, GpsSample, ImuSample,
+                                          gps_sample_from_hil_gps, imu_sample_from_hil_sensor, normalised_quaternion,
+                                          truth_sample_from_hil_state)
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link
 
@@ -60,7 +66,12 @@ class PlantLink:
         self._last_actuator_msg = None
         self._last_sensor_wall_us: int | None = None
         self._last_resend_wall_us = 0
-        self._handlers = {"HIL_STATE_QUATERNION": self._on_hil_state, "HIL_GPS": self._on_hil_gps}
+        self.imu_monitor = ImuMonitor()
+        self.on_battery: Callable[[BatteryReading], None] = lambda reading: None
+        self.on_command_ack: Callable[[object], None] = lambda msg: None
+        self._handlers = {"HIL_STATE_QUATERNION": self._on_hil_state, "HIL_GPS": self._on_hil_gps,
+                          "BATTERY_STATUS": self._on_battery_status,
+                          "COMMAND_ACK": lambda msg: self.on_command_ack(msg)}
 
     def set_estimator(self, estimator: Estimator) -> None:
         self.estimator = estimator
@@ -109,6 +120,13 @@ class PlantLink:
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
 
+    def _on_battery_status(self, msg) -> None:
+        reading = battery_reading_from_mavlink(msg, self.clock.now(self._wall_us()))
+        if reading is None:
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, "battery without a voltage")
+            return
+        self.on_battery(reading)
+
     def _on_hil_sensor(self, msg) -> bool:
         raw = int(msg.time_usec)
         if raw > self._sensor_time_raw_us:  # the plant's lockstep step (a restart goes backwards)
@@ -116,8 +134,15 @@ class PlantLink:
         self._sensor_time_raw_us = raw
         t = self._vehicle_time_us(raw)
         sample = imu_sample_from_hil_sensor(msg, t)
-        rejection = self.estimator.on_imu(sample)
+        fields = int(msg.fields_updated)
+        accel_ok = fields & HIL_SENSOR_ACCEL == HIL_SENSOR_ACCEL
+        gyro_ok = fields & HIL_SENSOR_GYRO == HIL_SENSOR_GYRO
+        self.imu_monitor.update(accel_ok, sample.accel_frd_m_s2, gyro_ok, sample.gyro_frd_rad_s)
         self._last_sensor_wall_us = self._wall_us()
+        if not (accel_ok and gyro_ok):
+            self.faults.record(InputFault.BAD_PLANT_SAMPLE, "HIL_SENSOR without accel or gyro")
+            return False
+        rejection = self.estimator.on_imu(sample)
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
             return False

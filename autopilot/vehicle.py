@@ -16,10 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
 from autopilot.commander.types import Observation
 from autopilot.control_step import ControlStep
+from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
 from autopilot.flight_config import ControllerFactory, FlightConfiguration, default_controller_factory
 from autopilot.flight_log import FlightLog
@@ -102,9 +104,14 @@ class Vehicle:
         params.add_listener(self.log.on_param_change)
         self.signing = signing if signing is not None else SigningControl(SigningStore(None))
         self.signing.attach(gcs_links, self.faults)  # the plant link stays unsigned
+        self.battery = BatteryMonitor(params)
+        self.failures = FailureRelay(self.plant.send if self.plant is not None else None, self.gcs.statustext)
+        if self.plant is not None:
+            self.plant.on_battery = lambda reading: self.battery.on_reading(reading, self.commander.armed)
+            self.plant.on_command_ack = self.failures.on_plant_ack
         self.handler_context = HandlerContext(config.sysid, config.compid, self.now_us, self.commander, params,
                                               self.faults, self.gcs, self.offboard, self.origin,
-                                              self.log.downloads, self.signing)
+                                              self.log.downloads, self.signing, self.failures)
         self.gcs.add_notice_source(self._commander_notices)
         self.gcs.add_notice_source(lambda: ((Severity.WARNING, t) for t in self.faults.drain_reports()))
         self.gcs.add_notice_source(self.flight.drain_notices)
@@ -230,6 +237,7 @@ class Vehicle:
             if self._plant_heartbeat.due(now):
                 self.plant.send(telemetry.heartbeat(frame or self.telemetry_frame())[0])
             self.plant.keepalive()
+        self.failures.service(now)
         self.gcs.send_param_lists()
         self.log.service()
         self.gcs.flush_notices()
@@ -278,4 +286,5 @@ class Vehicle:
             sensors_healthy=self.plant_alive(now, health), estimator=health,
             gps=self.plant.last_gps if self.plant is not None else None,
             prearm_ok=not self.commander.prearm_failures(),
+            battery=self.battery.current(now),
             control_healthy=self.control.controller is not None and self.flight.gains_verified())

@@ -7,7 +7,9 @@ import signal
 import sys
 
 from quadrotor.airframe import BRESCIANI, parse_param_overrides
+from sitl.battery import Battery, BatteryConfig
 from sitl.environment import Environment, Wind
+from sitl.failures import FailureInjector
 from sitl.hil_bridge import HilCodec
 from sitl.initial import parse_initial_condition
 from sitl.model import MODELS
@@ -77,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reset-on-reconnect", action=argparse.BooleanOptionalAction, default=True,
                    help="a new session restarts the flight from the initial state at t=0 (default on)")
     p.add_argument("--max-wall-s", type=float, default=math.inf, help="exit after this much wall time")
+    p.add_argument("--battery-cells", type=int, default=3, help="flight battery: LiPo cells in series")
+    p.add_argument("--battery-capacity-mah", type=float, default=2200.0, help="flight battery capacity [mAh]")
+    p.add_argument("--battery-soc", type=float, default=1.0, help="flight battery charge at the start (0..1]")
+    p.add_argument("--no-battery", action="store_true", help="no battery (no BATTERY_STATUS)")
     p.add_argument("--sysid", type=int, default=1)
     p.add_argument("--compid", type=int, default=25)
     return p
@@ -96,8 +102,13 @@ def build_server(args: argparse.Namespace) -> SitlServer:
     sensors = SensorSuite(config, seed=args.seed)
     codec = HilCodec(config.home, vehicle.omega_max_rad_s, args.sysid, args.compid)
     rates = SampleRates(args.imu_hz, args.mag_hz, args.baro_hz, args.gps_hz, args.state_hz)
+    battery = None if args.no_battery else Battery(
+        BatteryConfig(cells=args.battery_cells, capacity_mah=args.battery_capacity_mah, start_soc=args.battery_soc),
+        vehicle.drag_coeff_n_m_s2)
+    failures = FailureInjector(config.imu.gyro_range_rad_s, config.imu.accel_range_m_s2, seed=args.seed)
     sampler = Sampler(plant, sensors, codec, rates, imu_every_sample=args.mode == "lockstep",
-                      ground_truth=not args.no_ground_truth, gps_outages=args.gps_outage)
+                      ground_truth=not args.no_ground_truth, gps_outages=args.gps_outage,
+                      failures=failures, battery=battery)
     options = ServerOptions(
         mode=args.mode, host=args.host, port=args.port, control_hz=args.control_hz, speed=args.speed,
         peer_timeout_s=args.peer_timeout, reset_on_reconnect=args.reset_on_reconnect,

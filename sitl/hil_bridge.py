@@ -10,6 +10,8 @@ PX4's:
 - HIL_GPS: lat/lon degE7, alt mm (MSL), eph/epv cm, velocities cm/s, cog cdeg.
 - HIL_STATE_QUATERNION: quaternion (w, x, y, z, NED->FRD attitude), body rates rad/s,
   lat/lon degE7, alt mm, NED velocity cm/s, specific force in mG.
+- BATTERY_STATUS (10 Hz): pack voltage in cell 0 [mV], current [cA], consumed [mAh].
+- COMMAND_LONG MAV_CMD_INJECT_FAILURE from the autopilot, answered by COMMAND_ACK.
 - HIL_ACTUATOR_CONTROLS: `controls[0..3]` in [0, 1] for rotors 1..4, rotor speed command
   `controls * OMEGA_MAX`; NaN, inf and out-of-range values are clipped (NaN -> 0) and counted.
 """
@@ -23,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from quadrotor.state import VehicleState
 from quadrotor import frames
+from sitl.battery import BatteryReading
 from sitl.sensors import BaroSample, GpsSample, Home, ImuSample, MagSample
 
 FIELDS_ACCEL = 0x7
@@ -33,6 +36,7 @@ G0_M_S2 = 9.80665
 
 MSG_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 MSG_HIL_ACTUATOR_CONTROLS = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
+MSG_COMMAND_LONG = mavlink.MAVLINK_MSG_ID_COMMAND_LONG
 MSG_BAD_DATA = -1
 
 
@@ -101,9 +105,11 @@ class HilCodec:
             mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
         ).pack(self.mav)
 
-    def hil_sensor(self, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> bytes:
-        """HIL_SENSOR at `imu.time_us`; mag/baro groups flagged only when a new sample is given."""
-        fields = FIELDS_ACCEL | FIELDS_GYRO
+    def hil_sensor(self, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None,
+                   accel_ok: bool = True, gyro_ok: bool = True) -> bytes:
+        """HIL_SENSOR at `imu.time_us`; mag/baro groups flagged only when a new sample is given,
+        accel/gyro groups unless the sensor is off (a failure)."""
+        fields = (FIELDS_ACCEL if accel_ok else 0) | (FIELDS_GYRO if gyro_ok else 0)
         if mag is not None:
             self._last_mag = mag.field_frd_gauss
             fields |= FIELDS_MAG
@@ -141,6 +147,18 @@ class HilCodec:
             _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), speed_cm_s, speed_cm_s,
             _i16(fx), _i16(fy), _i16(fz),
         ).pack(self.mav)
+
+    def battery_status(self, reading: BatteryReading) -> bytes:
+        """BATTERY_STATUS as a power module measures it: the pack voltage in cell 0 (mV), current
+        (cA), charge drawn (mAh); remaining unknown (-1), estimated by the autopilot."""
+        mv = max(0, min(65534, int(round(reading.voltage_v * 1000.0))))
+        return self.mav.battery_status_encode(
+            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, [mv] + [65535] * 9,
+            max(-1, min(32767, int(round(reading.current_a * 100.0)))), int(round(reading.consumed_mah)), -1, -1,
+        ).pack(self.mav)
+
+    def command_ack(self, command: int, result: int, target_system: int, target_component: int) -> bytes:
+        return self.mav.command_ack_encode(command, result, 0, 0, target_system, target_component).pack(self.mav)
 
     # -- incoming -----------------------------------------------------------------------------
     def parse(self, data: bytes) -> list:

@@ -10,6 +10,10 @@ with the first sample at or after t_k + `GpsNoise.latency_s`, stamped with its d
 the HIL_GPS at time t carries the solution of t - latency, as a real receiver's). GPS outages
 (`gps_outages`, sim-time intervals [start, end) in s) drop the solutions due for delivery then.
 `samples()` gives the typed bundle (for in-process flights); `messages()` packs it.
+
+Failures (`sitl.failures.FailureInjector`, when given) act on the samples as they leave the
+sensors; the battery (when given) is drained at every sample instant by the rotors' power and
+read at `battery_hz` (BATTERY_STATUS before HIL_SENSOR).
 """
 from __future__ import annotations
 
@@ -17,6 +21,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from sitl.battery import Battery, BatteryReading
+from sitl.failures import FailureInjector
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant
 from sitl.sensors import BaroSample, GpsSample, ImuSample, MagSample, SensorSuite
@@ -32,9 +38,10 @@ class SampleRates:
     baro_hz: float = 50.0
     gps_hz: float = 10.0
     state_hz: float | None = None
+    battery_hz: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("imu_hz", "mag_hz", "baro_hz", "gps_hz", "state_hz"):
+        for name in ("imu_hz", "mag_hz", "baro_hz", "gps_hz", "state_hz", "battery_hz"):
             v = getattr(self, name)
             if v is None and name == "state_hz":
                 continue
@@ -67,7 +74,8 @@ class RateGate:
 @dataclass(frozen=True, slots=True)
 class SampleBundle:
     """What one sample instant sends: the truth (when HIL_STATE_QUATERNION is due), a delivered
-    GPS solution, and the IMU with the mag/baro readings that are new in it (None otherwise)."""
+    GPS solution, the IMU with the mag/baro readings that are new in it (None otherwise) and which
+    of its accel/gyro groups are present, and a battery reading when one is due."""
 
     truth: PlantTruth
     state_due: bool
@@ -75,6 +83,9 @@ class SampleBundle:
     imu: ImuSample | None
     mag: MagSample | None
     baro: BaroSample | None
+    accel_ok: bool = True
+    gyro_ok: bool = True
+    battery: BatteryReading | None = None
 
 
 def parse_outages(text: str) -> tuple[tuple[float, float], ...]:
@@ -102,11 +113,17 @@ class Sampler:
     imu_every_sample : lockstep: an IMU sample (HIL_SENSOR) at every call
     ground_truth : send HIL_STATE_QUATERNION (False: the autopilot must fly on its sensors)
     gps_outages : sim-time intervals [start, end) [s] in which no GPS solution is delivered
+    failures : the plant's injected failures (None: none can be injected)
+    battery : the flight battery (None: no BATTERY_STATUS)
     """
 
     def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, rates: SampleRates, imu_every_sample: bool,
-                 *, ground_truth: bool = True, gps_outages: tuple[tuple[float, float], ...] = ()) -> None:
+                 *, ground_truth: bool = True, gps_outages: tuple[tuple[float, float], ...] = (),
+                 failures: FailureInjector | None = None, battery: Battery | None = None) -> None:
         self.plant, self.sensors, self.codec, self.rates = plant, sensors, codec, rates
+        self.failures, self.battery = failures, battery
+        self.battery_gate = RateGate(rates.battery_hz)
+        self._battery_t_us = 0
         self.ground_truth = ground_truth
         self.gps_outages_us = tuple((int(round(a * 1e6)), int(round(b * 1e6))) for a, b in gps_outages)
         self.gps_latency_us = int(round(sensors.config.gps.latency_s * 1e6))
@@ -119,9 +136,14 @@ class Sampler:
         self.counts = {"state": 0, "gps": 0, "sensor": 0}
 
     def reset(self) -> None:
-        for g in (self.imu, self.state, self.gps, self.mag, self.baro):
+        for g in (self.imu, self.state, self.gps, self.mag, self.baro, self.battery_gate):
             g.reset()
         self._gps_pending.clear()
+        self._battery_t_us = 0
+        if self.failures is not None:
+            self.failures.reset()
+        if self.battery is not None:
+            self.battery.reset()
 
     def _gps_delivered(self, t_us: int, truth: PlantTruth, gps_due: bool) -> GpsSample | None:
         if gps_due:
@@ -142,17 +164,30 @@ class Sampler:
         """The samples due now (None when nothing is due)."""
         t_us = self.plant.time_us
         state_due, gps_due, imu_due = self.state.due(t_us), self.gps.due(t_us), self.imu.due(t_us)
+        battery_due = self.battery is not None and self.battery_gate.due(t_us)
         release_due = bool(self._gps_pending) and self._gps_pending[0][0] <= t_us
-        if not (state_due or gps_due or imu_due or release_due):
+        if not (state_due or gps_due or imu_due or release_due or battery_due):
             return None
         truth = self.plant.truth()
         gps = self._gps_delivered(t_us, truth, gps_due) if (gps_due or release_due) else None
         imu = mag = baro = None
+        accel_ok = gyro_ok = True
         if imu_due:
             mag = self.sensors.mag(truth) if self.mag.due(t_us) else None
             baro = self.sensors.baro(truth) if self.baro.due(t_us) else None
             imu = self.sensors.imu(truth)
-        return SampleBundle(truth, state_due and self.ground_truth, gps, imu, mag, baro)
+        f = self.failures
+        if f is not None:
+            gps, mag, baro = f.gps(gps), f.mag(mag), f.baro(baro)
+            if imu is not None:
+                imu, accel_ok, gyro_ok = f.imu(imu)
+        battery = None
+        if self.battery is not None:
+            self.battery.step((t_us - self._battery_t_us) * 1e-6, truth.rotor_omega_rad_s)
+            self._battery_t_us = t_us
+            if battery_due and not (f is not None and f.battery_off):
+                battery = self.battery.reading(t_us)
+        return SampleBundle(truth, state_due and self.ground_truth, gps, imu, mag, baro, accel_ok, gyro_ok, battery)
 
     def messages(self) -> list[bytes]:
         """Datagrams due now (state, gps, sensor order); empty when nothing is due."""
@@ -166,7 +201,9 @@ class Sampler:
         if b.gps is not None:
             out.append(self.codec.hil_gps(b.gps))
             self.counts["gps"] += 1
+        if b.battery is not None:
+            out.append(self.codec.battery_status(b.battery))
         if b.imu is not None:
-            out.append(self.codec.hil_sensor(b.imu, b.mag, b.baro))
+            out.append(self.codec.hil_sensor(b.imu, b.mag, b.baro, b.accel_ok, b.gyro_ok))
             self.counts["sensor"] += 1
         return out

@@ -14,6 +14,11 @@ and is answered by one sample (HIL_STATE_QUATERNION, HIL_GPS when due, HIL_SENSO
 Real time: the physics follows the wall clock; sensors go out at their rates to the peer, the
 last actuator command is held; the achieved real-time factor is reported.
 
+Failure injection: a COMMAND_LONG MAV_CMD_INJECT_FAILURE from the peer (the autopilot relays a
+ground station's, docs/safety.md) starts or ends a failure in `sampler.failures` and is answered
+by COMMAND_ACK (ACCEPTED, or UNSUPPORTED for a failure the plant does not simulate); a motor
+failure scales the rotor command the plant flies.
+
 Every wait is a `select` with a short timeout, so SIGINT/SIGTERM (which set `stop`) end the
 loop within ~0.1 s.
 """
@@ -26,7 +31,10 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from sitl.hil_bridge import MSG_HEARTBEAT, MSG_HIL_ACTUATOR_CONTROLS, HilCodec
+from pymavlink.dialects.v20 import common as mavlink
+
+from px4.failure import InvalidFailure, decode_failure
+from sitl.hil_bridge import MSG_COMMAND_LONG, MSG_HEARTBEAT, MSG_HIL_ACTUATOR_CONTROLS, HilCodec
 from sitl.plant import Plant, substeps_per_period
 from sitl.sampler import Sampler
 from sitl.sensors import SensorSuite
@@ -69,6 +77,7 @@ class ServerStats:
     ignored_types: int = 0
     foreign: int = 0
     clipped_controls: int = 0
+    failures_injected: int = 0
     tx_datagrams: int = 0
     steps_total: int = 0
     skipped_s: float = 0.0
@@ -103,6 +112,7 @@ class SitlServer:
         self._handlers = {
             MSG_HEARTBEAT: self._on_heartbeat,
             MSG_HIL_ACTUATOR_CONTROLS: self._on_actuator_controls,
+            MSG_COMMAND_LONG: self._on_command_long,
         }
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -186,12 +196,31 @@ class SitlServer:
         cmd = self.codec.rotor_command(msg)
         self.stats.actuator_msgs += 1
         self.stats.clipped_controls += cmd.n_clipped
-        self.plant.set_command(cmd.rotor_omega_cmd_rad_s)
+        failures = self.sampler.failures
+        self.plant.set_command(cmd.rotor_omega_cmd_rad_s if failures is None
+                               else failures.rotor_command(cmd.rotor_omega_cmd_rad_s))
         if self.options.mode == "lockstep":
             self.plant.step(self.substeps)
             self.stats.steps_total += self.substeps
             self._pace()
             self._send(self.sampler.messages())
+
+    def _on_command_long(self, msg, addr) -> None:
+        if addr != self.peer:
+            self.stats.foreign += 1
+            return
+        if int(msg.command) != mavlink.MAV_CMD_INJECT_FAILURE:
+            result = mavlink.MAV_RESULT_UNSUPPORTED
+        elif self.sampler.failures is None:
+            result = mavlink.MAV_RESULT_DENIED
+        else:
+            try:
+                self.sampler.failures.apply(decode_failure(msg.param1, msg.param2, msg.param3, msg.param4))
+                result = mavlink.MAV_RESULT_ACCEPTED
+                self.stats.failures_injected += 1
+            except InvalidFailure:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
+        self._send([self.codec.command_ack(int(msg.command), result, msg.get_srcSystem(), msg.get_srcComponent())])
 
     def _pace(self) -> None:
         if math.isinf(self.options.speed):

@@ -88,6 +88,8 @@ class TruthSample:
 
 
 # HIL_SENSOR `fields_updated` bits (HIL_SENSOR_UPDATED_FLAGS): x/y/z mag, pressure altitude
+HIL_SENSOR_ACCEL = 0x7
+HIL_SENSOR_GYRO = 0x38
 HIL_SENSOR_MAG = 0x1C0
 HIL_SENSOR_BARO_ALT = 0x800
 

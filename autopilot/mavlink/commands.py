@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.types import Decision, Verdict
+from px4.failure import InvalidFailure, decode_failure
 from px4.modes import FlightMode, describe_codes, mode_from_codes
 from px4.wire import FORCE_ARM_MAGIC, Severity
 from autopilot.mavlink.context import HandlerContext
@@ -138,6 +139,24 @@ def cmd_preflight_storage(ctx: HandlerContext, req: CommandRequest, link: "Link"
     return Decision(Verdict.ACCEPTED)
 
 
+def cmd_inject_failure(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    """MAV_CMD_INJECT_FAILURE (PX4: only with SYS_FAILURE_EN = 1): checked against what the plant
+    simulates, acknowledged, relayed to the plant (autopilot.failure_injection)."""
+    if int(ctx.params["SYS_FAILURE_EN"]) != 1:
+        reason = "Failure injection disabled (SYS_FAILURE_EN = 0)"
+        ctx.gcs.statustext(Severity.WARNING, reason)
+        return Decision(Verdict.DENIED, reason)
+    try:
+        request = decode_failure(req.p(1), req.p(2), req.p(3), req.p(4))
+    except InvalidFailure as exc:
+        ctx.gcs.statustext(Severity.WARNING, f"Failure injection: {exc}")
+        return Decision(Verdict.UNSUPPORTED, str(exc))
+    if not ctx.failures.plant_present:
+        return Decision(Verdict.FAILED, "no plant to inject the failure into")
+    ctx.failures.request(request, ctx.now_us())
+    return Decision(Verdict.ACCEPTED)
+
+
 COMMAND_HANDLERS: dict[int, Handler] = {
     mavlink.MAV_CMD_COMPONENT_ARM_DISARM: cmd_arm_disarm,
     mavlink.MAV_CMD_DO_SET_MODE: cmd_do_set_mode,
@@ -149,6 +168,7 @@ COMMAND_HANDLERS: dict[int, Handler] = {
     mavlink.MAV_CMD_REQUEST_MESSAGE: cmd_request_message,
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: cmd_request_autopilot_capabilities,
     mavlink.MAV_CMD_PREFLIGHT_STORAGE: cmd_preflight_storage,
+    mavlink.MAV_CMD_INJECT_FAILURE: cmd_inject_failure,
 }
 
 

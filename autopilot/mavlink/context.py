@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Callable, Protocol
 
 if TYPE_CHECKING:
     from autopilot.commander.commander import Commander
+    from autopilot.failure_injection import FailureRelay
     from autopilot.mavlink.faults import FaultCounter
     from autopilot.mavlink.link import Link
     from autopilot.mavlink.log_transfer import LogService
@@ -84,3 +85,4 @@ class HandlerContext:
     home: Callable[[], "GeodeticOrigin"]
     logs: "LogService"  # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE
     signing: SigningSetup
+    failures: "FailureRelay"  # MAV_CMD_INJECT_FAILURE, relayed to the plant

@@ -3,6 +3,7 @@
 The frame is a snapshot the vehicle shell fills once per service tick; builders are pure.
 DEBUG_FLOAT_ARRAY "LPV" layout (array_id 1) and NAMED_VALUE_FLOAT names are listed in
 `LPV_DEBUG_LAYOUT` / `NAMED_VALUES` and in docs/mavlink.md.
+(Past 300 lines: one small builder per streamed message, and they share the frame.)
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.battery import BatteryStatus, ChargeState
 from autopilot.commander.types import LandedState, SystemStatus
 from autopilot.estimation.interface import EstimatorHealth
 from autopilot.estimation.samples import GpsSample
@@ -53,6 +55,7 @@ class TelemetryFrame:
     estimator: EstimatorHealth | None = None
     gps: GpsSample | None = None  # the last HIL_GPS
     prearm_ok: bool = False  # every pre-arm check passes
+    battery: BatteryStatus = field(default_factory=BatteryStatus)
 
 
 Builder = Callable[[TelemetryFrame], "list[mavlink.MAVLink_message]"]
@@ -81,23 +84,53 @@ _CONTROL = (mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mavlink.MAV_SYS
 
 
 _GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+_BATTERY = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 
 
 def sys_status(f: TelemetryFrame) -> list:
     """SYS_STATUS as PX4 fills it and MAVSDK / QGroundControl read it: sensors present, enabled and
     healthy (the IMU, magnetometer and barometer while plant data arrives; GPS while the estimator
-    uses it for a global position), the control bits, and the pre-arm bit when every check passes."""
-    present = _SENSORS | _GPS | _CONTROL | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    uses it for a global position; the battery while readings arrive and it is above its critical
+    level), the control bits, the pre-arm bit when every check passes, and the battery's voltage,
+    current and charge left."""
+    b = f.battery
+    present = _SENSORS | _GPS | _CONTROL | mavlink.MAV_SYS_STATUS_PREARM_CHECK | (_BATTERY if b.time_us else 0)
     gps_ok = f.estimator is not None and f.estimator.global_position_ok
     health = (_SENSORS if f.sensors_healthy else 0) | (_GPS if f.sensors_healthy and gps_ok else 0)
     health |= _CONTROL if f.control_healthy else 0
+    health |= _BATTERY if b.healthy and b.state < ChargeState.CRITICAL else 0
     if f.sensors_healthy and f.control_healthy and f.prearm_ok:
         health |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    enabled = present if f.armed else (_SENSORS | _GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+    enabled = present if f.armed else (_SENSORS | _GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK | (present & _BATTERY))
     errors = min(f.bad_frames, UINT16_MAX)
+    volts_mv, amps_ca, remaining = _battery_fields(b)
     return [mavlink.MAVLink_sys_status_message(
-        present, enabled, health, min(f.loop.load_permille, 1000), UINT16_MAX, -1, -1, 0, errors,
+        present, enabled, health, min(f.loop.load_permille, 1000), volts_mv, amps_ca, remaining, 0, errors,
         min(f.rejected_inputs, UINT16_MAX), 0, 0, 0)]
+
+
+def _battery_fields(b: BatteryStatus) -> tuple[int, int, int]:
+    """(voltage mV, current cA, remaining %) with MAVLink's unknowns (UINT16_MAX, -1, -1)."""
+    if not b.healthy:
+        return UINT16_MAX, -1, -1
+    volts = min(int(round(b.voltage_v * 1000)), UINT16_MAX - 1)
+    amps = int(round(b.current_a * 100)) if math.isfinite(b.current_a) and b.current_a >= 0 else -1
+    return volts, min(amps, 32767), int(round(b.remaining * 100))
+
+
+def battery_status(f: TelemetryFrame) -> list:
+    """BATTERY_STATUS as PX4 sends it: cell voltages (the pack's voltage split over BAT1_N_CELLS),
+    current, charge drawn, remaining and the warning level."""
+    b = f.battery
+    if not b.healthy:
+        return []
+    volts_mv, amps_ca, remaining = _battery_fields(b)
+    n = max(min(b.cells, 10), 1)
+    cell_mv = min(int(round(volts_mv / n)), UINT16_MAX - 1)
+    consumed = int(round(b.consumed_mah)) if math.isfinite(b.consumed_mah) and b.consumed_mah >= 0 else -1
+    return [mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
+        [cell_mv] * n + [UINT16_MAX] * (10 - n), amps_ca, consumed, -1, remaining, 0, int(b.state))]
 
 
 def gps_raw_int(f: TelemetryFrame) -> list:
@@ -298,6 +331,7 @@ BUILDERS: dict[str, Builder] = {
     "VFR_HUD": vfr_hud,
     "ESTIMATOR_STATUS": estimator_status,
     "GPS_RAW_INT": gps_raw_int,
+    "BATTERY_STATUS": battery_status,
     "DEBUG_FLOAT_ARRAY": debug_float_array,
     "NAMED_VALUE_FLOAT": named_value_float,
 }

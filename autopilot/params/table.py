@@ -128,6 +128,31 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("SDLOG_PROFILE", _I, 1, 0, 4095, "",
               "Logged topic groups, bitmask: 1 default set, 2 estimator replay, 8 system identification, "
               "16 high rate, 32 debug (0: the default set)"),
+    # --- safety: battery, data link, geofence, failure injection and detection (docs/safety.md) ---
+    ParamSpec("BAT1_N_CELLS", _I, 3, 1, 14, "", "Battery: cells in series"),
+    ParamSpec("BAT1_V_EMPTY", _F, 3.6, 2.5, 4.0, "V", "Battery: cell voltage counted as empty (load-compensated)"),
+    ParamSpec("BAT1_V_CHARGED", _F, 4.05, 3.8, 4.4, "V", "Battery: cell voltage counted as full"),
+    ParamSpec("BAT1_R_INTERNAL", _F, 0.005, 0.0, 0.2, "Ohm", "Battery: internal resistance per cell (load compensation)"),
+    ParamSpec("BAT1_CAPACITY", _F, -1.0, -1.0, 100000.0, "mAh",
+              "Battery: capacity for coulomb counting (-1: charge from the voltage alone)"),
+    ParamSpec("BAT_LOW_THR", _F, 0.15, 0.12, 0.5, "", "Battery: low level (warning)"),
+    ParamSpec("BAT_CRIT_THR", _F, 0.07, 0.05, 0.25, "", "Battery: critical level (COM_LOW_BAT_ACT)"),
+    ParamSpec("BAT_EMERGEN_THR", _F, 0.05, 0.03, 0.1, "", "Battery: emergency level (land)"),
+    ParamSpec("COM_LOW_BAT_ACT", _I, 0, 0, 3, "", "Action at the critical battery level", _R,
+              ((0, "warning"), (2, "land"), (3, "return at critical, land at emergency"))),
+    ParamSpec("COM_BAT_ACT_T", _F, 5.0, 0.0, 25.0, "s", "Delay between a battery level and its action"),
+    ParamSpec("COM_DL_LOSS_T", _I, 10, 5, 300, "s", "Data link loss: no ground-station HEARTBEAT for this long"),
+    ParamSpec("NAV_DLL_ACT", _I, 0, 0, 6, "", "Action on data link loss (in the air)", _R,
+              ((0, "disabled"), (1, "hold"), (2, "return"), (3, "land"), (5, "terminate"), (6, "disarm"))),
+    ParamSpec("GF_ACTION", _I, 2, 0, 5, "", "Action on a geofence breach", _R,
+              ((0, "none"), (1, "warning"), (2, "hold"), (3, "return"), (4, "terminate"), (5, "land"))),
+    ParamSpec("GF_MAX_HOR_DIST", _F, 0.0, 0.0, 10000.0, "m", "Geofence: largest horizontal distance from home (0: off)"),
+    ParamSpec("GF_MAX_VER_DIST", _F, 0.0, 0.0, 10000.0, "m", "Geofence: largest height above home (0: off)"),
+    ParamSpec("SYS_FAILURE_EN", _I, 0, 0, 1, "", "Accept MAV_CMD_INJECT_FAILURE (simulation only)", _R,
+              ((0, "disabled"), (1, "enabled"))),
+    ParamSpec("COM_ACT_FAIL_ACT", _I, 2, 0, 4, "",
+              "Action when the rotor monitor finds a failed motor (PX4's default is 0)", _R,
+              ((0, "disabled"), (1, "hold"), (2, "land"), (3, "return"), (4, "terminate"))),
 )
 
 BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

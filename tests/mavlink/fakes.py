@@ -10,6 +10,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.commander.commander import Commander
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter
+from autopilot.failure_injection import FailureRelay
 from autopilot.flight_log import NoLogs
 from autopilot.mavlink.link import LinkMode
 from autopilot.mavlink.log_transfer import LogService
@@ -103,9 +104,11 @@ class Env:
         self.gcs = FakeGcs(self.links, available)
         self.offboard = FakeOffboard()
         self.logs = LogService(NoLogs())
+        self.plant_sent: list = []  # what the failure relay sent to the (absent) plant
+        self.failures = FailureRelay(self.plant_sent.append, self.gcs.statustext)
         self.signing = signing if signing is not None else SigningControl(SigningStore(None))
         self.ctx = HandlerContext(1, 1, self.clock, self.commander, self.params, self.faults, self.gcs,
-                                  self.offboard, lambda: HOME, self.logs, self.signing)
+                                  self.offboard, lambda: HOME, self.logs, self.signing, self.failures)
 
 
 _PARSER = mavlink.MAVLink(None, 0, 0)

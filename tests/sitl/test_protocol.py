@@ -26,8 +26,12 @@ def test_first_sample_has_px4_units_bits_and_order(sitl_process, peer_factory):
     peer = peer_factory(plant.address)
     peer.heartbeat()
     msgs = peer.sample()
-    assert [m.get_type() for m in msgs] == ["HIL_STATE_QUATERNION", "HIL_GPS", "HIL_SENSOR"]
-    state, gps, sensor = msgs
+    assert [m.get_type() for m in msgs] == ["HIL_STATE_QUATERNION", "HIL_GPS", "BATTERY_STATUS", "HIL_SENSOR"]
+    state, gps, battery, sensor = msgs
+    # a full 3S pack at rest: 4.2 V per cell less the avionics' draw across the cells' resistance
+    assert battery.voltages[0] == pytest.approx(3 * (4.2 - 0.005 * 0.5) * 1000, abs=1)  # mV, pack voltage in cell 0
+    assert list(battery.voltages[1:]) == [65535] * 9 and battery.current_battery == 50  # cA
+    assert battery.battery_remaining == -1  # a power module: the autopilot estimates what is left
     assert sensor.time_usec == gps.time_usec == state.time_usec == 0
     # on the ground at rest: specific force -g along body z, no rotation
     assert (sensor.xacc, sensor.yacc) == pytest.approx((0.0, 0.0), abs=1e-9)
@@ -61,7 +65,7 @@ def test_lockstep_one_sample_per_actuator_message_time_advances_by_control_perio
         assert types[0] == "HIL_STATE_QUATERNION" and types[-1] == "HIL_SENSOR" and types.count("HIL_SENSOR") == 1
         gps_seen += types.count("HIL_GPS")
         s = msgs[-1]
-        assert len({m.time_usec for m in msgs}) == 1
+        assert len({m.time_usec for m in msgs if m.get_type() != "BATTERY_STATUS"}) == 1
         times.append(s.time_usec)
         bits = s.fields_updated
         assert bits & 0x3F == 0x3F  # accel + gyro every tick
@@ -109,7 +113,7 @@ def test_garbage_wrong_types_and_nan_controls_do_not_crash(sitl_process, peer_fa
         chunk = rng_bytes[i * 100:(i + 1) * 100]
         peer.send_raw((b"\xfd" + chunk) if i % 2 else chunk)
     peer.send_raw(b"")
-    peer.send(peer.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    peer.send(peer.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))  # answered UNSUPPORTED
     peer.send(peer.mav.param_request_list_encode(1, 1))
     peer.heartbeat()
     assert peer.sample()[-1].time_usec == 0
@@ -127,7 +131,7 @@ def test_garbage_wrong_types_and_nan_controls_do_not_crash(sitl_process, peer_fa
     counts = summary_counts(out)
     assert code == 0
     assert counts["clipped"] == "9" and counts["actuator_msgs"] == "4"
-    assert int(counts["bad"]) >= 1 and int(counts["ignored"]) >= 2
+    assert int(counts["bad"]) >= 1 and int(counts["ignored"]) >= 1
 
 
 def test_a_new_autopilot_restarts_the_session(sitl_process, peer_factory):

@@ -1,0 +1,127 @@
+"""IMU failure detection: a gyro or accelerometer that is off, stuck or producing garbage
+(docs/safety.md, "Sensor failures").
+
+The vehicle has one IMU, so a failed IMU cannot be voted out (PX4 votes between several); what can
+be done is to see it and stop flying on it. Per sensor, on every HIL_SENSOR:
+
+- **off**: the sample's `fields_updated` lacks the sensor's group for `OFF_SAMPLES` samples in a row;
+- **stuck**: the same reading, bit for bit, for `STUCK_SAMPLES` samples in a row while the other
+  sensor's readings change (accelerometer spread over those samples above `ACCEL_MOTION_M_S2` for
+  the gyro, gyro spread above `GYRO_MOTION_RAD_S` for the accelerometer): a noiseless simulated
+  IMU repeats itself at rest and in a converged hover, both sensors at once; a stuck sensor
+  repeats itself while the other one still moves;
+- **garbage**: at least `GARBAGE_JUMPS` jumps between consecutive samples larger than a rigid
+  quadrotor can produce (`GYRO_JUMP_RAD_S`, `ACCEL_JUMP_M_S2` per sample) within the last
+  `GARBAGE_WINDOW` samples (one touchdown shock is one jump).
+
+A sensor that has been good for `RECOVER_SAMPLES` samples is good again. A wrong (biased) sensor
+is not detected here: the EKF estimates the bias. Pure: per-sample values in, `ImuHealth` out.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from collections import deque
+from dataclasses import dataclass
+
+OFF_SAMPLES = 5
+STUCK_SAMPLES = 25  # 0.1 s at 250 Hz
+ACCEL_MOTION_M_S2 = 0.01  # a BMI088's noise alone spreads 25 samples over ~0.08 m/s^2
+GYRO_MOTION_RAD_S = 0.001  # and ~0.01 rad/s
+GARBAGE_JUMPS = 3
+GARBAGE_WINDOW = 25
+GYRO_JUMP_RAD_S = 10.0  # 2500 rad/s^2 over a 4 ms sample: beyond any rotor torque
+ACCEL_JUMP_M_S2 = 100.0  # ~10 g in one sample
+RECOVER_SAMPLES = 250
+
+
+class ImuFault(enum.Enum):
+    OFF = "off"
+    STUCK = "stuck"
+    GARBAGE = "garbage"
+
+
+@dataclass(frozen=True)
+class ImuHealth:
+    gyro: ImuFault | None = None
+    accel: ImuFault | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.gyro is None and self.accel is None
+
+    def describe(self) -> str:
+        parts = [f"{name} {fault.value}" for name, fault in (("gyro", self.gyro), ("accel", self.accel)) if fault]
+        return ", ".join(parts) or "ok"
+
+
+class _SensorWatch:
+    """One sensor's recent readings and its verdict."""
+
+    def __init__(self, jump: float) -> None:
+        self._jump = jump
+        self.fault: ImuFault | None = None
+        self._missing = 0
+        self.window: deque[tuple[float, float, float]] = deque(maxlen=STUCK_SAMPLES)
+        self._jumps: deque[bool] = deque(maxlen=GARBAGE_WINDOW)
+        self._good = 0
+        self._run = 0  # consecutive readings equal to the previous one
+
+    def add(self, present: bool, value: tuple[float, float, float]) -> None:
+        if not present:
+            self._missing += 1
+            self.window.clear()
+            self._run = 0
+            return
+        self._missing = 0
+        if self.window:
+            last = self.window[-1]
+            self._run = self._run + 1 if value == last else 0
+            d = math.sqrt(sum((a - b) ** 2 for a, b in zip(value, last)))
+            self._jumps.append(not d <= self._jump)  # NaN counts as a jump
+        self.window.append(value)
+
+    def identical(self) -> bool:
+        return self._run >= STUCK_SAMPLES - 1
+
+    def spread(self) -> float:
+        w = self.window
+        if len(w) < 2:
+            return 0.0
+        return max(max(v[i] for v in w) - min(v[i] for v in w) for i in range(3))
+
+    def judge(self, stuck: bool) -> ImuFault | None:
+        fault = None
+        if self._missing >= OFF_SAMPLES:
+            fault = ImuFault.OFF
+        elif stuck:
+            fault = ImuFault.STUCK
+        elif sum(self._jumps) >= GARBAGE_JUMPS:
+            fault = ImuFault.GARBAGE
+        if fault is not None:
+            self.fault, self._good = fault, 0
+        elif self.fault is not None:
+            self._good += 1
+            if self._good >= RECOVER_SAMPLES:
+                self.fault = None
+        return self.fault
+
+
+class ImuMonitor:
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._gyro = _SensorWatch(GYRO_JUMP_RAD_S)
+        self._accel = _SensorWatch(ACCEL_JUMP_M_S2)
+        self.health = ImuHealth()
+
+    def update(self, accel_present: bool, accel_frd_m_s2, gyro_present: bool, gyro_frd_rad_s) -> ImuHealth:
+        gw, aw = self._gyro, self._accel
+        gw.add(gyro_present, tuple(float(v) for v in gyro_frd_rad_s))
+        aw.add(accel_present, tuple(float(v) for v in accel_frd_m_s2))
+        g = gw.judge(gw.identical() and aw.spread() > ACCEL_MOTION_M_S2)
+        a = aw.judge(aw.identical() and gw.spread() > GYRO_MOTION_RAD_S)
+        if (g, a) != (self.health.gyro, self.health.accel):
+            self.health = ImuHealth(g, a)
+        return self.health

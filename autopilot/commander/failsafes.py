@@ -1,0 +1,176 @@
+"""The safety failsafes: data link loss, battery, geofence, a failed motor, a failed IMU
+(docs/safety.md). What triggers each, after how long, and which action it asks for; the commander
+carries the action out (mode change, motors off) and reports it.
+
+| failsafe | trigger (armed, in the air) | action |
+| --- | --- | --- |
+| data link | no ground-station HEARTBEAT for COM_DL_LOSS_T (after one was seen) | NAV_DLL_ACT |
+| battery low | the battery monitor's level LOW | warning |
+| battery critical | level CRITICAL for COM_BAT_ACT_T | COM_LOW_BAT_ACT: warning / land / return |
+| battery emergency | level EMERGENCY for COM_BAT_ACT_T | COM_LOW_BAT_ACT: warning / land / land |
+| geofence | beyond GF_MAX_HOR_DIST from home or GF_MAX_VER_DIST above it (0: off) | GF_ACTION |
+| motor | the rotor monitor finds a failed motor | COM_ACT_FAIL_ACT |
+| IMU | the IMU monitor finds the gyro or accelerometer off, stuck or garbage | terminate |
+
+Each fires once when its condition starts (a new trigger needs the condition to clear first);
+the battery levels fire once per level. Pure: values in, `Trigger`s out.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Mapping
+
+from autopilot.battery import ChargeState
+from autopilot.commander.monitors import Persistence
+from px4.wire import Severity
+
+
+class FailsafeAction(enum.IntEnum):
+    """What a failsafe asks for, in increasing severity (the commander never steps down to a
+    milder one while a more severe one is in force)."""
+
+    NONE = 0
+    WARN = 1
+    HOLD = 2
+    RETURN = 3
+    LAND = 4
+    DISARM = 5
+    TERMINATE = 6
+
+
+class SafetyFailsafe(enum.Enum):
+    DATA_LINK = "data link lost"
+    BATTERY_LOW = "low battery"
+    BATTERY_CRITICAL = "critical battery"
+    BATTERY_EMERGENCY = "emergency battery"
+    GEOFENCE = "geofence breached"
+    MOTOR = "motor failure"
+    IMU = "IMU failure"
+
+
+# parameter value -> action (PX4's numbering of each parameter)
+NAV_DLL_ACT = {0: FailsafeAction.NONE, 1: FailsafeAction.HOLD, 2: FailsafeAction.RETURN, 3: FailsafeAction.LAND,
+               5: FailsafeAction.TERMINATE, 6: FailsafeAction.DISARM}
+GF_ACTION = {0: FailsafeAction.NONE, 1: FailsafeAction.WARN, 2: FailsafeAction.HOLD, 3: FailsafeAction.RETURN,
+             4: FailsafeAction.TERMINATE, 5: FailsafeAction.LAND}
+COM_ACT_FAIL_ACT = {0: FailsafeAction.NONE, 1: FailsafeAction.HOLD, 2: FailsafeAction.LAND, 3: FailsafeAction.RETURN,
+                    4: FailsafeAction.TERMINATE}
+COM_LOW_BAT_ACT = {  # (critical, emergency)
+    0: (FailsafeAction.WARN, FailsafeAction.WARN),
+    2: (FailsafeAction.LAND, FailsafeAction.LAND),
+    3: (FailsafeAction.RETURN, FailsafeAction.LAND),
+}
+ACTION_WORDS = {FailsafeAction.WARN: "", FailsafeAction.HOLD: "holding", FailsafeAction.RETURN: "returning",
+                FailsafeAction.LAND: "landing", FailsafeAction.DISARM: "disarming",
+                FailsafeAction.TERMINATE: "motors off"}
+
+
+@dataclass(frozen=True)
+class Trigger:
+    failsafe: SafetyFailsafe
+    action: FailsafeAction
+    text: str  # the operator's STATUSTEXT
+
+    @property
+    def severity(self) -> Severity:
+        if self.action is FailsafeAction.NONE:  # a condition cleared
+            return Severity.INFO
+        if self.action >= FailsafeAction.TERMINATE:
+            return Severity.EMERGENCY
+        return Severity.CRITICAL if self.action > FailsafeAction.WARN else Severity.WARNING
+
+
+@dataclass(frozen=True)
+class SafetyInputs:
+    """What the failsafes watch, once per observation."""
+
+    now_us: int
+    flying: bool  # armed and in the air
+    gcs_heartbeat_us: int | None = None  # vehicle time of the last ground-station HEARTBEAT
+    battery: ChargeState = ChargeState.UNDEFINED
+    distance_from_home_m: float | None = None  # horizontal; None without a position estimate
+    height_above_home_m: float = 0.0
+    failed_motor: int | None = None  # 1..4
+    motor_loss: float = 0.0  # the failed motor's thrust-loss estimate
+    imu_fault: str | None = None  # e.g. "gyro stuck"
+
+
+def _action(table: Mapping[int, FailsafeAction], value: float) -> FailsafeAction:
+    return table.get(int(value), FailsafeAction.NONE)
+
+
+def _text(what: str, action: FailsafeAction) -> str:
+    words = ACTION_WORDS.get(action, "")
+    return f"Failsafe: {what}, {words}" if words else f"Warning: {what}"
+
+
+class SafetyMonitor:
+    """Parameters read: COM_DL_LOSS_T, NAV_DLL_ACT, COM_LOW_BAT_ACT, COM_BAT_ACT_T, GF_ACTION,
+    GF_MAX_HOR_DIST, GF_MAX_VER_DIST, COM_ACT_FAIL_ACT."""
+
+    def __init__(self, params: Mapping[str, float]) -> None:
+        self._p = params
+        self._active: set[SafetyFailsafe] = set()
+        self._battery_wait = {ChargeState.CRITICAL: Persistence(), ChargeState.EMERGENCY: Persistence()}
+
+    @property
+    def active(self) -> frozenset[SafetyFailsafe]:
+        return frozenset(self._active)
+
+    def reset(self) -> None:
+        """A new flight (arming): every failsafe may fire again."""
+        self._active.clear()
+        for p in self._battery_wait.values():
+            p.reset()
+
+    def update(self, s: SafetyInputs) -> list[Trigger]:
+        if not s.flying:
+            for p in self._battery_wait.values():
+                p.reset()
+            self._active.discard(SafetyFailsafe.DATA_LINK)
+            self._active.discard(SafetyFailsafe.GEOFENCE)
+            return []
+        out: list[Trigger] = []
+        p = self._p
+        # data link: silence from every ground station (only once one has been heard)
+        lost = (s.gcs_heartbeat_us is not None
+                and s.now_us - s.gcs_heartbeat_us > int(float(p["COM_DL_LOSS_T"]) * 1e6))
+        self._edge(out, SafetyFailsafe.DATA_LINK, lost, _action(NAV_DLL_ACT, p["NAV_DLL_ACT"]), "data link lost",
+                   regained="Data link regained")
+        # battery: one trigger per level, the actions after COM_BAT_ACT_T
+        if s.battery >= ChargeState.LOW:
+            self._edge(out, SafetyFailsafe.BATTERY_LOW, True, FailsafeAction.WARN, "low battery level")
+        critical, emergency = COM_LOW_BAT_ACT.get(int(p["COM_LOW_BAT_ACT"]), COM_LOW_BAT_ACT[0])
+        hold_us = int(float(p["COM_BAT_ACT_T"]) * 1e6)
+        for level, fs, act, what in ((ChargeState.CRITICAL, SafetyFailsafe.BATTERY_CRITICAL, critical,
+                                      "critical battery level"),
+                                     (ChargeState.EMERGENCY, SafetyFailsafe.BATTERY_EMERGENCY, emergency,
+                                      "emergency battery level")):
+            due = self._battery_wait[level].update(s.battery >= level, s.now_us, hold_us)
+            if due:
+                self._edge(out, fs, True, act, what)
+        # geofence (against home; PX4 also predicts the breach, this checks where the vehicle is)
+        hor, ver = float(p["GF_MAX_HOR_DIST"]), float(p["GF_MAX_VER_DIST"])
+        outside_h = hor > 0 and s.distance_from_home_m is not None and s.distance_from_home_m > hor
+        outside_v = ver > 0 and s.height_above_home_m > ver
+        what = (f"geofence breached ({'horizontal' if outside_h else 'vertical'} limit "
+                f"{hor if outside_h else ver:g} m)")
+        self._edge(out, SafetyFailsafe.GEOFENCE, outside_h or outside_v, _action(GF_ACTION, p["GF_ACTION"]), what,
+                   regained="Geofence: back inside")
+        # a failed motor, a failed IMU
+        self._edge(out, SafetyFailsafe.MOTOR, s.failed_motor is not None, _action(COM_ACT_FAIL_ACT, p["COM_ACT_FAIL_ACT"]),
+                   f"motor {s.failed_motor} failed ({s.motor_loss:.0%} thrust lost)")
+        self._edge(out, SafetyFailsafe.IMU, s.imu_fault is not None, FailsafeAction.TERMINATE,
+                   f"IMU failure ({s.imu_fault})")
+        return out
+
+    def _edge(self, out: list[Trigger], fs: SafetyFailsafe, condition: bool, action: FailsafeAction, what: str,
+              regained: str | None = None) -> None:
+        if condition and fs not in self._active:
+            self._active.add(fs)
+            if action is not FailsafeAction.NONE:
+                out.append(Trigger(fs, action, _text(what, action)))
+        elif not condition and fs in self._active and regained is not None:
+            self._active.discard(fs)
+            out.append(Trigger(fs, FailsafeAction.NONE, regained))

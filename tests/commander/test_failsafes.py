@@ -15,7 +15,6 @@ def monitor(**params):
     return SafetyMonitor(dict(DEFAULTS, **params))
 
 
-
 def test_data_link_loss_after_com_dl_loss_t_with_nav_dll_act():
     for value, action in ((0, None), (1, FailsafeAction.HOLD), (2, FailsafeAction.RETURN), (3, FailsafeAction.LAND),
                           (5, FailsafeAction.TERMINATE), (6, FailsafeAction.DISARM)):

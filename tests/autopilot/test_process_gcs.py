@@ -151,7 +151,8 @@ def test_message_interval_changes_stream_rate(gcs):
     assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, -1).result == 0
     gcs.drain()
     assert gcs.collect(1.5, "ATTITUDE_TARGET") == []
-    ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, 100000)
+    # A message the vehicle has no stream for (it measures no vibration) is refused.
+    ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_VIBRATION, 100000)
     assert ack.result == mavlink.MAV_RESULT_DENIED
 
 

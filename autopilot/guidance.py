@@ -1,39 +1,96 @@
 """The controller setpoint of the moment: the flight mode's guidance (`Commander.guidance()`) and,
-in OFFBOARD, the offboard client's setpoint, turned into one `AttitudeAltitudeSetpoint`.
+in OFFBOARD, the offboard client's setpoint, turned into one `AttitudeAltitudeSetpoint`. Where the
+guidance (or a fresh offboard position target) has a horizontal target, the horizontal position
+loop (`autopilot.navigation.position_control`) gives roll and pitch; otherwise they are the
+setpoint's own (level in the automatic modes).
 
-Pure: guidance, offboard setpoint and vehicle time in, setpoint out.
+Pure: guidance, offboard setpoint, vehicle time and the horizontal loop of the step in, setpoint out.
 """
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 from autopilot.commander.types import Guidance, GuidanceKind
 from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.mavlink.setpoints import OffboardSetpoint
+from autopilot.navigation.position_control import HorizontalCommand, PositionController
+from autopilot.navigation.types import HorizontalTarget, PositionGains, PositionLimits
 from autopilot.offboard_trajectory import OffboardTrajectory, finite_rows
+from quadrotor.state import VehicleState
+
+
+@dataclass
+class HorizontalLoop:
+    """The horizontal loop for one control step: its controller, the estimate, the gains and
+    limits of the moment and the period. `command` is what it gave this step (None: not used,
+    and the shell then resets the controller's integrator)."""
+
+    controller: PositionController
+    state: VehicleState | None
+    gains: PositionGains
+    limits: PositionLimits
+    dt_s: float
+    command: HorizontalCommand | None = None
+
+    def attitude(self, target: HorizontalTarget, psi_rad: float, acc_up_m_s2: float = 0.0) -> tuple[float, float] | None:
+        s = self.state
+        if s is None:
+            return None
+        cmd = self.controller.update((float(s.pos_ned_m[0]), float(s.pos_ned_m[1])),
+                                     (float(s.vel_ned_m_s[0]), float(s.vel_ned_m_s[1])), psi_rad, target, self.gains,
+                                     self.limits, self.dt_s, acc_up_m_s2)
+        self.command = cmd
+        return None if cmd is None else (cmd.phi_rad, cmd.theta_rad)
+
+
+def _fresh(t_us: int | None, now_us: int, timeout_us: int) -> bool:
+    return t_us is not None and now_us - t_us <= timeout_us
 
 
 def compose_setpoint(g: Guidance, offboard: OffboardSetpoint, now_us: int, offboard_timeout_us: int,
-                     trajectory: OffboardTrajectory | None = None) -> AttitudeAltitudeSetpoint:
+                     trajectory: OffboardTrajectory | None = None,
+                     horizontal: HorizontalLoop | None = None) -> AttitudeAltitudeSetpoint:
     """The controller setpoint for the mode's guidance. In offboard, an altitude target counts
     while it is fresh (within COM_OF_LOSS_T), otherwise the thrust field's climb command does.
     With a `trajectory` (LPV_OFB_TRAJ = 1) its reconstructed value and derivatives at `now_us`
     are handed on as the reference of each channel it has samples for."""
     if g.kind is GuidanceKind.OFFBOARD:
-        o = offboard
-        fresh_alt = (o.altitude_m is not None and o.altitude_time_us is not None
-                     and now_us - o.altitude_time_us <= offboard_timeout_us)
-        psi = g.psi_rad if o.psi_rad is None else o.psi_rad
-        att_ref = alt_ref = None
-        if trajectory is not None:
-            att_ref = trajectory.attitude_rows(now_us)
-            alt_ref = trajectory.altitude_row(now_us) if fresh_alt else None
-            att_ref, alt_ref = (att_ref if finite_rows(att_ref) else None), (alt_ref if finite_rows([alt_ref]) else None)
-        if fresh_alt:  # extrapolated along its feed-forward rate (vz with z, else 0) since it arrived
-            rate = o.altitude_rate_ff_m_s
-            alt = o.altitude_m + rate * (now_us - o.altitude_time_us) * 1e-6
-            return AttitudeAltitudeSetpoint(o.phi_rad, o.theta_rad, psi, alt, rate, o.body_rate_ff_rad_s,
-                                            att_ref, alt_ref)
-        return AttitudeAltitudeSetpoint(o.phi_rad, o.theta_rad, psi, None, o.climb_rate_m_s, o.body_rate_ff_rad_s,
-                                        att_ref)
+        return _offboard(g, offboard, now_us, offboard_timeout_us, trajectory, horizontal)
+    phi = theta = 0.0
+    if g.horizontal is not None and horizontal is not None:
+        tilt = horizontal.attitude(g.horizontal, g.psi_rad)
+        if tilt is not None:
+            phi, theta = tilt
     if g.kind is GuidanceKind.LAND:
-        return AttitudeAltitudeSetpoint(0.0, 0.0, g.psi_rad, None, g.climb_rate_m_s)
-    return AttitudeAltitudeSetpoint(0.0, 0.0, g.psi_rad, g.altitude_m, 0.0)
+        return AttitudeAltitudeSetpoint(phi, theta, g.psi_rad, None, g.climb_rate_m_s)
+    return AttitudeAltitudeSetpoint(phi, theta, g.psi_rad, g.altitude_m, g.altitude_rate_ff_m_s)
+
+
+def _offboard(g: Guidance, o: OffboardSetpoint, now_us: int, timeout_us: int, trajectory: OffboardTrajectory | None,
+              horizontal: HorizontalLoop | None) -> AttitudeAltitudeSetpoint:
+    fresh_alt = o.altitude_m is not None and _fresh(o.altitude_time_us, now_us, timeout_us)
+    fresh_pos = _fresh(o.position_time_us, now_us, timeout_us)
+    psi = g.psi_rad if o.psi_rad is None else o.psi_rad
+    rates = o.body_rate_ff_rad_s
+    since_s = (now_us - o.position_time_us) * 1e-6 if o.position_time_us is not None else 0.0
+    if o.yaw_rate_rad_s is not None and fresh_pos:  # yaw-rate control: the heading integrates the rate
+        psi = math.remainder(psi + o.yaw_rate_rad_s * since_s, math.tau)
+        rates = (0.0, 0.0, o.yaw_rate_rad_s)
+    phi, theta = o.phi_rad, o.theta_rad
+    if o.horizontal is not None and fresh_pos:
+        tilt = horizontal.attitude(o.horizontal, psi) if horizontal is not None else None
+        phi, theta = tilt if tilt is not None else (0.0, 0.0)
+    att_ref = alt_ref = None
+    if trajectory is not None and o.horizontal is None:
+        att_ref = trajectory.attitude_rows(now_us)
+        alt_ref = trajectory.altitude_row(now_us) if fresh_alt else None
+        att_ref, alt_ref = (att_ref if finite_rows(att_ref) else None), (alt_ref if finite_rows([alt_ref]) else None)
+    if fresh_alt:  # extrapolated along its feed-forward rate (vz with z, else 0) since it arrived
+        rate = o.altitude_rate_ff_m_s
+        alt = o.altitude_m + rate * (now_us - o.altitude_time_us) * 1e-6
+        return AttitudeAltitudeSetpoint(phi, theta, psi, alt, rate, rates, att_ref, alt_ref)
+    climb = o.climb_rate_m_s
+    if o.climb_accel_m_s2 is not None and fresh_pos:  # vertical acceleration control
+        climb += o.climb_accel_m_s2 * since_s
+    return AttitudeAltitudeSetpoint(phi, theta, psi, None, climb, rates, att_ref)

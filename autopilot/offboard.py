@@ -15,9 +15,12 @@ from typing import Callable, Mapping
 
 from autopilot.commander.commander import Commander
 from autopilot.mavlink.faults import FaultCounter, InputFault
+from autopilot.mavlink.position_targets import PositionTargetMessage, parse_position_target_full
 from autopilot.mavlink.setpoints import (POS_IGNORE_VZ, POS_IGNORE_Z, OffboardLimits, OffboardSetpoint, ParseResult,
                                          parse_attitude_target, parse_position_target)
 from autopilot.offboard_trajectory import OffboardTrajectory
+from quadrotor.frames import GeodeticOrigin
+from quadrotor.state import VehicleState
 
 
 def offboard_limits(p: Mapping[str, float]) -> OffboardLimits:
@@ -27,12 +30,20 @@ def offboard_limits(p: Mapping[str, float]) -> OffboardLimits:
 
 
 class OffboardIntake:
+    """Parameters: `state`, `origin` and `home_up_m` give the estimate, the local frame's geodetic
+    origin and home's altitude above it, for position targets in the body and global frames."""
+
     def __init__(self, params: Mapping[str, float], commander: Commander, faults: FaultCounter,
-                 now_us: Callable[[], int]) -> None:
+                 now_us: Callable[[], int], state: Callable[[], VehicleState | None] = lambda: None,
+                 origin: Callable[[], GeodeticOrigin | None] = lambda: None,
+                 home_up_m: Callable[[], float] = lambda: 0.0) -> None:
         self._params = params
         self._commander = commander
         self._faults = faults
         self._now_us = now_us
+        self._state = state
+        self._origin = origin
+        self._home_up_m = home_up_m
         self.setpoint = OffboardSetpoint()
         self.attitude_mask = 0  # the type_mask of the last SET_ATTITUDE_TARGET (echoed in ATTITUDE_TARGET)
         self.trajectory = OffboardTrajectory()
@@ -47,7 +58,7 @@ class OffboardIntake:
     @property
     def kinds_in_use(self) -> tuple[bool, bool]:
         """(attitude, altitude): which setpoint kinds the client is giving."""
-        return self._attitude_in_use, self.setpoint.altitude_m is not None
+        return self._attitude_in_use and self.setpoint.horizontal is None, self.setpoint.altitude_m is not None
 
     def trajectory_mode(self) -> bool:
         return int(self._params["LPV_OFB_TRAJ"]) == 1
@@ -80,6 +91,14 @@ class OffboardIntake:
             rate = None if type_mask & POS_IGNORE_VZ else -float(vz_ned_m_s)  # as sent, as for the attitude
             self.trajectory.add_altitude(self._sample_time_us(time_boot_ms), self.setpoint.altitude_m, rate)
 
+    def position_target_full(self, message: PositionTargetMessage) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED with horizontal content (or in the body frame) and
+        SET_POSITION_TARGET_GLOBAL_INT (`autopilot.mavlink.position_targets`)."""
+        res = parse_position_target_full(self.setpoint, self._now_us(), message, self._state(), self._origin(),
+                                         self._home_up_m(), offboard_limits(self._params))
+        h = res.setpoint.horizontal if res.setpoint is not None else None
+        self._take(res, needs_position=h is not None and (h.pos_ne_m is not None or h.vel_ne_m_s is not None))
+
     def _sample_time_us(self, time_boot_ms: int) -> int:
         """The vehicle time a trajectory sample is for: its `time_boot_ms` when that is within
         COM_OF_LOSS_T of vehicle time, else its arrival. A gap longer than COM_OF_LOSS_T since the
@@ -94,7 +113,7 @@ class OffboardIntake:
         self._last_sample_us = t
         return t
 
-    def _take(self, res: ParseResult) -> bool:
+    def _take(self, res: ParseResult, needs_position: bool = False) -> bool:
         if res.setpoint is None:
             assert res.rejection is not None
             self._faults.record(InputFault.BAD_SETPOINT, res.rejection.value)
@@ -102,5 +121,5 @@ class OffboardIntake:
         for fix in res.sanitised:
             self._faults.record(InputFault.SANITISED_SETPOINT, fix.value)
         self.setpoint = res.setpoint
-        self._commander.offboard_setpoint_received()
+        self._commander.offboard_setpoint_received(needs_position)
         return True

@@ -25,12 +25,16 @@ from autopilot.flight_config import ControllerFactory, FlightConfiguration, defa
 from autopilot.flight_log import FlightLog
 from autopilot.gains import DesignManager
 from autopilot.gcs_services import GcsServices
-from autopilot.guidance import compose_setpoint
+from autopilot.guidance import HorizontalLoop, compose_setpoint
 from autopilot.mavlink import router, telemetry
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link, LinkMode
+from autopilot.mavlink.mission_protocol import MissionService
 from autopilot.mavlink.streams import StreamScheduler
+from autopilot.navigation.mission import MissionStore
+from autopilot.navigation.position_control import PositionController
+from autopilot.navigation.types import PositionGains, PositionLimits
 from autopilot.offboard import OffboardIntake
 from autopilot.params.store import ParamStore
 from autopilot.plant_link import PlantLink
@@ -78,13 +82,17 @@ class Vehicle:
         self._wall_us = wall_us
         timeout_us = int(params["LPV_PLANT_TO"] * 1e6)
         self.clock: VehicleClock = LockstepClock(wall_us(), timeout_us) if config.lockstep else RealtimeClock(wall_us())
-        self.commander = Commander(self.now_us, params)
+        self.missions = MissionStore()
+        self.commander = Commander(self.now_us, params, missions=self.missions)
+        self.position = PositionController(config.vehicle_params.gravity_m_s2)
         self.faults = FaultCounter()
         self.meter = meter if meter is not None else LoopMeter(1e6 / params["LPV_RATE_HZ"])
         self.flight = FlightConfiguration(params, config.vehicle_params, designs, lambda: self.commander.armed,
                                           controller_factory)
         self.control = ControlStep(config.vehicle_params.omega_max_rad_s, config.flight_log)
-        self.offboard = OffboardIntake(params, self.commander, self.faults, self.now_us)
+        self.offboard = OffboardIntake(params, self.commander, self.faults, self.now_us, self.state,
+                                       lambda: self.flight.estimator.origin,
+                                       lambda: -self.commander.navigator.home_ned_m[2])
         self.gcs = GcsServices(gcs_links, params, config.sysid, self.telemetry_frame)
         self.plant = (PlantLink(plant_link, config.lockstep, self.clock, wall_us, self.flight.estimator, self.faults)
                       if plant_link is not None else None)
@@ -96,8 +104,11 @@ class Vehicle:
         self.gcs.on_statustext(self.log.on_statustext)
         self.offboard.on_position_target(self.log.on_position_target)
         params.add_listener(self.log.on_param_change)
+        self.mission_service = MissionService(self.missions, self.commander, params, self.faults, self.gcs.statustext,
+                                              self.gcs.broadcast, wall_us)
         self.handler_context = HandlerContext(config.sysid, config.compid, self.now_us, self.commander, params,
-                                              self.faults, self.gcs, self.offboard, self.origin, self.log.downloads)
+                                              self.faults, self.gcs, self.offboard, self.origin, self.log.downloads,
+                                              self.mission_service)
         self.gcs.add_notice_source(self._commander_notices)
         self.gcs.add_notice_source(lambda: ((Severity.WARNING, t) for t in self.faults.drain_reports()))
         self.gcs.add_notice_source(self.flight.drain_notices)
@@ -162,9 +173,14 @@ class Vehicle:
             phi, theta, psi = euler_zyx_from_quat(s.q_ned_frd)
         failing = s is not None and (not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok)
                                      or h.pos_vert_ratio > 1.0)
+        pos_ne = vel_ne = (0.0, 0.0)
+        if s is not None:
+            pos_ne, vel_ne = (float(s.pos_ned_m[0]), float(s.pos_ned_m[1])), (float(s.vel_ned_m_s[0]), float(s.vel_ned_m_s[1]))
+        horizontal_ok = s is not None and alive and h.position_horiz_ok and h.velocity_horiz_ok
         self.commander.observe(Observation(alt, climb, psi, alive, s is not None and alive and h.converged,
                                            self.flight.gains_verified(), self.control.controller is not None,
-                                           self.plant_rate_ok(), failing, phi, theta))
+                                           self.plant_rate_ok(), failing, phi, theta, pos_ne, vel_ne, horizontal_ok,
+                                           self.flight.estimator.origin))
 
     # ---- the loop's entry points ----------------------------------------------------------------
     def poll_plant(self) -> int:
@@ -195,10 +211,15 @@ class Vehicle:
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
         trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
         state, armed, mode = self.state(), self.commander.armed, self.commander.mode
+        p = self.params
+        loop = HorizontalLoop(self.position, state, PositionGains.from_params(p), PositionLimits.from_params(p),
+                              1.0 / p["LPV_RATE_HZ"])
         self.control.run(now, state, armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
-                                                  offboard_timeout_us, trajectory),
+                                                  offboard_timeout_us, trajectory, loop),
                          mode.name)
+        if loop.command is None:  # no horizontal control this step: the next one starts afresh
+            self.position.reset()
         compute_us = (time.perf_counter_ns() - t0) / 1000.0
         self.meter.record(now, compute_us)
         if self.log.enabled:
@@ -224,6 +245,7 @@ class Vehicle:
                 self.plant.send(telemetry.heartbeat(frame or self.telemetry_frame())[0])
             self.plant.keepalive()
         self.gcs.send_param_lists()
+        self.mission_service.service(now)
         self.log.service()
         self.gcs.flush_notices()
 
@@ -243,7 +265,7 @@ class Vehicle:
         health = self.flight.estimator.health()
         c = self.control
         out = c.output if self.commander.armed else None
-        if self.commander.mode.name == "OFFBOARD":
+        if self.commander.mode.name == "OFFBOARD" and self.offboard.setpoint.horizontal is None:
             o = self.offboard.setpoint
             q_t, rates, thrust = o.q_ned_frd, o.body_rate_ff_rad_s or (0.0, 0.0, 0.0), o.thrust
         else:
@@ -269,4 +291,5 @@ class Vehicle:
             sensors_healthy=self.plant_alive(now, health), estimator=health,
             gps=self.plant.last_gps if self.plant is not None else None,
             prearm_ok=not self.commander.prearm_failures(),
-            control_healthy=self.control.controller is not None and self.flight.gains_verified())
+            control_healthy=self.control.controller is not None and self.flight.gains_verified(),
+            home_ned_m=self.commander.navigator.home_ned_m)

@@ -3,22 +3,27 @@
 A pure state machine: no sockets, no wall clock. Time comes from the injected `clock` (vehicle
 time in µs: sensor time in lockstep), parameters from a read-only mapping, the vehicle's condition
 from `observe()`. Requests return a `Decision`; messages meant for the operator are queued as
-`Notice`s and drained by the shell (which sends them as STATUSTEXT).
+`Notice`s and drained by the shell (which sends them as STATUSTEXT). What each mode asks of the
+loops is the navigator's (`autopilot.navigation.navigator`), the land detector its own module.
 """
 from __future__ import annotations
 
 import math
 from typing import Callable, Mapping
 
+from autopilot.commander.land_detector import LandDetector
 from autopilot.commander.modes import SUPPORTED_MODES
-from autopilot.commander.monitors import Persistence
-from autopilot.commander.types import (ACCEPTED, Decision, Failsafe, Guidance, GuidanceKind, LandedState, Notice,
-                                       Observation, OffboardLossAction, PrearmFailure, SystemStatus, Verdict)
+from autopilot.commander.monitors import FailureMonitors
+from autopilot.commander.types import (ACCEPTED, Decision, Failsafe, Guidance, LandedState, Notice, Observation,
+                                       OffboardLossAction, PrearmFailure, SystemStatus, Verdict)
+from autopilot.navigation.legs import Ned
+from autopilot.navigation.mission import MissionStore
+from autopilot.navigation.navigator import PLAN_MODES, NavEvent, Navigator
 from px4.modes import FlightMode
 from px4.wire import Severity
 
-
-ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF, FlightMode.OFFBOARD})
+ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF,
+                           FlightMode.AUTO_MISSION, FlightMode.OFFBOARD})
 
 
 class Commander:
@@ -26,12 +31,11 @@ class Commander:
 
     Parameters read (from `params`, by PX4 name): COM_OF_LOSS_T, COM_OBL_ACT, COM_DISARM_LAND,
     COM_DISARM_PRFLT, COM_EKF_FAIL_T, FD_FAIL_R, FD_FAIL_P, FD_FAIL_R_TTRI, FD_FAIL_P_TTRI,
-    MIS_TAKEOFF_ALT, MIS_TKO_ACC_RAD, MPC_TKO_SPEED, MPC_LAND_SPEED, LNDMC_TRIG_TIME, LNDMC_ALT_MAX,
-    LNDMC_Z_VEL_MAX.
+    MIS_TAKEOFF_ALT, LNDMC_TRIG_TIME, LNDMC_ALT_MAX, LNDMC_Z_VEL_MAX (and the navigator's).
     """
 
     def __init__(self, clock: Callable[[], int], params: Mapping[str, float],
-                 initial_mode: FlightMode = FlightMode.ALTCTL) -> None:
+                 initial_mode: FlightMode = FlightMode.ALTCTL, missions: MissionStore | None = None) -> None:
         self._clock = clock
         self._p = params
         self._mode = initial_mode
@@ -40,19 +44,13 @@ class Commander:
         self._notices: list[Notice] = []
         self._failsafes: set[Failsafe] = set()
         self._last_offboard_us: int | None = None
-        self._hold_alt_m = 0.0
-        self._hold_psi_rad = 0.0
-        self._takeoff_alt_m = float(params["MIS_TAKEOFF_ALT"])
-        self._in_air = False
+        self._offboard_needs_position = False
+        self.navigator = Navigator(clock, params, missions if missions is not None else MissionStore())
+        self._land = LandDetector(params)
         self._took_off_since_arm = False
         self._arm_time_us = 0
-        self._still_since_us: int | None = None
         self._landed_since_us: int | None = None
-        self._takeoff_start_us = 0
-        self._takeoff_start_alt_m = 0.0
-        self._estimator_bad = Persistence()
-        self._roll_bad = Persistence()
-        self._pitch_bad = Persistence()
+        self._monitors = FailureMonitors(params)
 
     # ---- state -----------------------------------------------------------------------------
     @property
@@ -64,49 +62,41 @@ class Commander:
         return self._mode
 
     @property
+    def in_air(self) -> bool:
+        return self._land.in_air
+
+    @property
+    def observation(self) -> Observation:
+        return self._obs
+
+    @property
     def failsafes(self) -> frozenset[Failsafe]:
         return frozenset(self._failsafes)
 
     @property
     def system_status(self) -> SystemStatus:
-        if self._failsafes:
-            return SystemStatus.CRITICAL
-        return SystemStatus.ACTIVE if self._armed else SystemStatus.STANDBY
+        return SystemStatus.CRITICAL if self._failsafes else SystemStatus.ACTIVE if self._armed else SystemStatus.STANDBY
 
     @property
     def landed_state(self) -> LandedState:
-        if not self._in_air:
+        if not self.in_air:
             return LandedState.ON_GROUND
-        if self._mode is FlightMode.AUTO_TAKEOFF:
+        if self._mode is FlightMode.AUTO_TAKEOFF or self.navigator.taking_off:
             return LandedState.TAKEOFF
-        if self._mode is FlightMode.AUTO_LAND:
+        if self._mode is FlightMode.AUTO_LAND or self.navigator.landing:
             return LandedState.LANDING
         return LandedState.IN_AIR
 
     def offboard_fresh(self) -> bool:
-        if self._last_offboard_us is None:
-            return False
-        return self._clock() - self._last_offboard_us <= self._timeout_us("COM_OF_LOSS_T")
+        last = self._last_offboard_us
+        return last is not None and self._clock() - last <= self._timeout_us("COM_OF_LOSS_T")
 
     def drain_notices(self) -> list[Notice]:
         out, self._notices = self._notices, []
         return out
 
     def guidance(self) -> Guidance:
-        if not self._armed:
-            return Guidance(GuidanceKind.IDLE, altitude_m=self._obs.altitude_m, psi_rad=self._obs.psi_rad)
-        if self._mode is FlightMode.OFFBOARD:
-            return Guidance(GuidanceKind.OFFBOARD, psi_rad=self._hold_psi_rad)
-        if self._mode is FlightMode.AUTO_TAKEOFF:
-            # an altitude ramp at MPC_TKO_SPEED from where the climb started, up to the target
-            speed = float(self._p["MPC_TKO_SPEED"])
-            ramp = self._takeoff_start_alt_m + speed * (self._clock() - self._takeoff_start_us) * 1e-6
-            return Guidance(GuidanceKind.TAKEOFF, altitude_m=min(self._takeoff_alt_m, ramp),
-                            climb_rate_m_s=speed, psi_rad=self._hold_psi_rad)
-        if self._mode is FlightMode.AUTO_LAND:
-            return Guidance(GuidanceKind.LAND, altitude_m=None,
-                            climb_rate_m_s=-float(self._p["MPC_LAND_SPEED"]), psi_rad=self._hold_psi_rad)
-        return Guidance(GuidanceKind.HOLD, altitude_m=self._hold_alt_m, psi_rad=self._hold_psi_rad)
+        return self.navigator.guidance(self._mode, self._armed, self._obs)
 
     # ---- inputs ------------------------------------------------------------------------------
     def observe(self, obs: Observation) -> None:
@@ -116,22 +106,22 @@ class Commander:
         self._update_failure_detector()
         self._update_estimator_failsafe()
         self._update_land_detector()
-        self._update_takeoff()
+        for event in self.navigator.update(self._mode, obs, self._armed, self.in_air):
+            self._on_navigation(event)
         self._update_offboard_loss()
         self._update_auto_disarm()
 
-    def offboard_setpoint_received(self) -> None:
+    def offboard_setpoint_received(self, needs_position: bool = False) -> None:
+        """An offboard setpoint arrived; `needs_position` when it asks for position or velocity
+        control (then OFFBOARD also needs the horizontal position estimate)."""
         self._last_offboard_us = self._clock()
+        self._offboard_needs_position = needs_position
 
     def prearm_failures(self) -> list[PrearmFailure]:
         o = self._obs
-        checks = (
-            (o.plant_alive, PrearmFailure.PLANT_LINK),
-            (o.estimator_valid, PrearmFailure.ESTIMATOR),
-            (o.gains_verified, PrearmFailure.GAINS),
-            (o.controller_ready, PrearmFailure.CONTROLLER),
-            (o.plant_rate_ok, PrearmFailure.PLANT_RATE),
-        )
+        checks = ((o.plant_alive, PrearmFailure.PLANT_LINK), (o.estimator_valid, PrearmFailure.ESTIMATOR),
+                  (o.gains_verified, PrearmFailure.GAINS), (o.controller_ready, PrearmFailure.CONTROLLER),
+                  (o.plant_rate_ok, PrearmFailure.PLANT_RATE))
         return [failure for ok, failure in checks if not ok]
 
     def arm(self, force: bool = False) -> Decision:
@@ -149,20 +139,22 @@ class Commander:
             return self._refuse(Verdict.DENIED, f"Arming denied: not armable in {self._mode.name}")
         if self._mode is FlightMode.OFFBOARD and not self.offboard_fresh():
             return self._refuse(Verdict.TEMPORARILY_REJECTED, "Arming denied: no offboard setpoint")
+        reason = self.navigator.refusal(self._mode, self._obs, True, False)
+        if reason is not None:
+            return self._refuse(Verdict.DENIED, reason)
         self._armed = True
         self._arm_time_us = self._clock()
-        self._failsafes -= {Failsafe.ESTIMATOR, Failsafe.ATTITUDE}  # a new flight
+        self._failsafes -= {Failsafe.ESTIMATOR, Failsafe.ATTITUDE, Failsafe.POSITION_LOSS}  # a new flight
         self._took_off_since_arm = False
         self._landed_since_us = None
-        self._capture_hold()
-        self._start_takeoff_ramp()
+        self.navigator.enter(self._mode, self._obs, self.in_air)
         self._notify(Severity.INFO, "Armed by external command" + (" (forced)" if force else ""))
         return ACCEPTED
 
     def disarm(self, force: bool = False) -> Decision:
         if not self._armed:
             return ACCEPTED
-        if self._in_air and not force:
+        if self.in_air and not force:
             return self._refuse(Verdict.DENIED, "Disarming denied: not landed")
         self._do_disarm("Disarmed by external command")
         return ACCEPTED
@@ -175,8 +167,13 @@ class Commander:
             return ACCEPTED
         if mode is FlightMode.OFFBOARD and not self.offboard_fresh():
             return self._refuse(Verdict.TEMPORARILY_REJECTED, "Offboard denied: no setpoint within COM_OF_LOSS_T")
+        if mode is FlightMode.OFFBOARD and self._offboard_needs_position and not self._obs.horizontal_ok:
+            return self._refuse(Verdict.TEMPORARILY_REJECTED, "Offboard denied: no position estimate")
+        reason = self.navigator.refusal(mode, self._obs, self._armed, self.in_air)
+        if reason is not None:
+            return self._refuse(Verdict.DENIED, reason)
         if mode is FlightMode.AUTO_TAKEOFF:
-            self._takeoff_alt_m = float(self._p["MIS_TAKEOFF_ALT"])
+            self.navigator.set_takeoff_altitude(float(self._p["MIS_TAKEOFF_ALT"]))
         self._enter(mode)
         return ACCEPTED
 
@@ -186,7 +183,7 @@ class Commander:
             altitude_m = float(self._p["MIS_TAKEOFF_ALT"])
         if altitude_m <= 0.0:
             return self._refuse(Verdict.DENIED, f"Takeoff denied: altitude {altitude_m:.1f} m below home")
-        self._takeoff_alt_m = float(altitude_m)
+        self.navigator.set_takeoff_altitude(altitude_m)
         if self._mode is not FlightMode.AUTO_TAKEOFF:
             self._enter(FlightMode.AUTO_TAKEOFF)
         return ACCEPTED
@@ -195,6 +192,23 @@ class Commander:
         if self._mode is not FlightMode.AUTO_LAND:
             self._enter(FlightMode.AUTO_LAND)
         return ACCEPTED
+
+    def reposition(self, target_ned_m: Ned, speed_xy_m_s: float | None = None, psi_rad: float | None = None) -> Decision:
+        """DO_REPOSITION: AUTO LOITER at `target_ned_m` (flown to at `speed_xy_m_s`, heading `psi_rad`)."""
+        if not (self._armed and self.in_air):
+            return self._refuse(Verdict.DENIED, "Reposition denied: not flying")
+        if not self._obs.horizontal_ok:
+            return self._refuse(Verdict.DENIED, "Reposition denied: no position estimate")
+        if self._mode is not FlightMode.AUTO_LOITER:
+            self._enter(FlightMode.AUTO_LOITER)
+        self.navigator.reposition(target_ned_m, speed_xy_m_s, psi_rad, self._obs)
+        return ACCEPTED
+
+    def start_mission(self, first_seq: int | None = None) -> Decision:
+        """MISSION_START: AUTO MISSION from item `first_seq` (None: the current item)."""
+        if first_seq is not None and not self.navigator.set_mission_current(first_seq):
+            return self._refuse(Verdict.DENIED, f"Mission denied: no item {first_seq}")
+        return self.set_mode(FlightMode.AUTO_MISSION)
 
     # ---- internals ---------------------------------------------------------------------------
     def _timeout_us(self, name: str) -> int:
@@ -207,27 +221,33 @@ class Commander:
         self._notify(Severity.CRITICAL, reason)
         return Decision(verdict, reason)
 
-    def _capture_hold(self) -> None:
-        self._hold_alt_m = self._obs.altitude_m
-        self._hold_psi_rad = self._obs.psi_rad
-
-    def _start_takeoff_ramp(self) -> None:
-        self._takeoff_start_us = self._clock()
-        self._takeoff_start_alt_m = self._obs.altitude_m
-
     def _enter(self, mode: FlightMode) -> None:
         self._mode = mode
-        if mode is FlightMode.AUTO_TAKEOFF:
-            self._start_takeoff_ramp()
-        self._failsafes.discard(Failsafe.OFFBOARD_LOSS)  # the operator (or the failsafe) chose a mode
-        if mode in (FlightMode.ALTCTL, FlightMode.AUTO_LOITER):
-            self._hold_alt_m = self._obs.altitude_m
-        if mode is not FlightMode.OFFBOARD:
-            self._hold_psi_rad = self._obs.psi_rad
+        self._failsafes -= {Failsafe.OFFBOARD_LOSS, Failsafe.POSITION_LOSS}  # the operator (or the failsafe) chose
+        self.navigator.enter(mode, self._obs, self.in_air)
 
     def _do_disarm(self, why: str, severity: Severity = Severity.INFO) -> None:
         self._armed = False
         self._notify(severity, why)
+
+    def _on_navigation(self, event: NavEvent) -> None:
+        if event is NavEvent.TAKEOFF_DONE and self._mode is FlightMode.AUTO_TAKEOFF:
+            self._enter(FlightMode.AUTO_LOITER)
+            self._notify(Severity.INFO, "Takeoff complete, holding")
+        elif event is NavEvent.POSITION_LOST:
+            if self._mode in PLAN_MODES:
+                self._enter(FlightMode.AUTO_LAND)
+                self._failsafes.add(Failsafe.POSITION_LOSS)
+                self._notify(Severity.CRITICAL, "Failsafe: position lost, landing")
+            else:
+                self._notify(Severity.WARNING, "Position lost: holding altitude, level")
+        elif event is NavEvent.POSITION_REGAINED:
+            self._notify(Severity.INFO, "Position regained")
+        elif event is NavEvent.MISSION_RTL:
+            self._enter(FlightMode.AUTO_RTL)
+            self._notify(Severity.INFO, "Mission: returning to launch")
+        elif event is NavEvent.MISSION_DONE:
+            self._notify(Severity.INFO, "Mission finished")
 
     def _update_plant_failsafe(self) -> None:
         lost = not self._obs.plant_alive
@@ -239,62 +259,30 @@ class Commander:
             self._notify(Severity.INFO, "Plant data regained")
 
     def _update_failure_detector(self) -> None:
-        """PX4's failure detector: roll beyond FD_FAIL_R or pitch beyond FD_FAIL_P for their trigger
-        times, in the air -> motors off (the vehicle is lost; stopping the rotors is the safe end)."""
-        o, now = self._obs, self._clock()
-        if not (self._armed and self._in_air):
-            self._roll_bad.reset()
-            self._pitch_bad.reset()
-            return
-        roll = self._roll_bad.update(abs(o.roll_rad) > math.radians(float(self._p["FD_FAIL_R"])), now,
-                                     self._timeout_us("FD_FAIL_R_TTRI"))
-        pitch = self._pitch_bad.update(abs(o.pitch_rad) > math.radians(float(self._p["FD_FAIL_P"])), now,
-                                       self._timeout_us("FD_FAIL_P_TTRI"))
-        if roll or pitch:
+        """Motors off when the failure detector trips (the vehicle is lost; stopping is the safe end)."""
+        axis = self._monitors.attitude_failure(self._obs.roll_rad, self._obs.pitch_rad, self._armed and self.in_air,
+                                               self._clock())
+        if axis is not None:
             self._failsafes.add(Failsafe.ATTITUDE)
-            self._in_air = False
-            self._do_disarm(f"Failure detector: {'roll' if roll else 'pitch'} beyond "
-                            f"{'FD_FAIL_R' if roll else 'FD_FAIL_P'}, motors off", Severity.EMERGENCY)
+            self._land.reset_on_ground()
+            limit = "FD_FAIL_R" if axis == "roll" else "FD_FAIL_P"
+            self._do_disarm(f"Failure detector: {axis} beyond {limit}, motors off", Severity.EMERGENCY)
 
     def _update_estimator_failsafe(self) -> None:
-        """The attitude or height estimate unusable for COM_EKF_FAIL_T in the air -> land."""
-        if not (self._armed and self._in_air):
-            self._estimator_bad.reset()
-            return
-        if (self._estimator_bad.update(self._obs.estimator_failing, self._clock(), self._timeout_us("COM_EKF_FAIL_T"))
+        if (self._monitors.estimator_failed(self._obs.estimator_failing, self._armed and self.in_air, self._clock())
                 and Failsafe.ESTIMATOR not in self._failsafes):
             self._failsafes.add(Failsafe.ESTIMATOR)
             self._enter(FlightMode.AUTO_LAND)
             self._notify(Severity.CRITICAL, "Failsafe: estimator failed, landing")
 
     def _update_land_detector(self) -> None:
-        o, now = self._obs, self._clock()
-        near_ground = o.altitude_m < float(self._p["LNDMC_ALT_MAX"])
-        if not self._in_air:
-            if self._armed and not near_ground:
-                self._in_air = True
-                self._took_off_since_arm = True
-                self._still_since_us = None
-            return
-        still = near_ground and abs(o.climb_rate_m_s) < float(self._p["LNDMC_Z_VEL_MAX"])
-        if not still:
-            self._still_since_us = None
-            return
-        if self._still_since_us is None:
-            self._still_since_us = now
-        if now - self._still_since_us >= self._timeout_us("LNDMC_TRIG_TIME"):
-            self._in_air = False
-            self._still_since_us = None
+        now = self._clock()
+        change = self._land.update(self._armed, self._obs.altitude_m, self._obs.climb_rate_m_s, now)
+        if change == "liftoff":
+            self._took_off_since_arm = True
+        elif change == "landed":
             self._landed_since_us = now
             self._notify(Severity.INFO, "Landing detected")
-
-    def _update_takeoff(self) -> None:
-        if not (self._armed and self._mode is FlightMode.AUTO_TAKEOFF):
-            return
-        if self._obs.altitude_m >= self._takeoff_alt_m - float(self._p["MIS_TKO_ACC_RAD"]):
-            self._enter(FlightMode.AUTO_LOITER)
-            self._hold_alt_m = self._takeoff_alt_m
-            self._notify(Severity.INFO, "Takeoff complete, holding")
 
     def _update_offboard_loss(self) -> None:
         if self._mode is not FlightMode.OFFBOARD or self.offboard_fresh():
@@ -310,7 +298,7 @@ class Commander:
         self._notify(Severity.CRITICAL, f"Failsafe: offboard lost, {'landing' if target is FlightMode.AUTO_LAND else 'holding'}")
 
     def _update_auto_disarm(self) -> None:
-        if not self._armed or self._in_air:
+        if not self._armed or self.in_air:
             return
         now = self._clock()
         if self._took_off_since_arm and self._landed_since_us is not None:
@@ -318,5 +306,6 @@ class Commander:
                 self._do_disarm("Disarmed after landing")
             return
         prflt = float(self._p["COM_DISARM_PRFLT"])
-        if prflt > 0 and self._mode is not FlightMode.AUTO_TAKEOFF and now - self._arm_time_us >= int(prflt * 1e6):
+        climbing = self._mode is FlightMode.AUTO_TAKEOFF or self.navigator.taking_off
+        if prflt > 0 and not climbing and now - self._arm_time_us >= int(prflt * 1e6):
             self._do_disarm("Disarmed: no takeoff within COM_DISARM_PRFLT")

@@ -7,5 +7,6 @@ from __future__ import annotations
 
 from px4.modes import FlightMode
 
-SUPPORTED_MODES = frozenset({FlightMode.ALTCTL, FlightMode.OFFBOARD, FlightMode.AUTO_TAKEOFF,
-                             FlightMode.AUTO_LOITER, FlightMode.AUTO_LAND})
+SUPPORTED_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.OFFBOARD, FlightMode.AUTO_TAKEOFF,
+                             FlightMode.AUTO_LOITER, FlightMode.AUTO_LAND, FlightMode.AUTO_MISSION,
+                             FlightMode.AUTO_RTL})

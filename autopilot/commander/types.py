@@ -6,7 +6,9 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from autopilot.navigation.types import HorizontalTarget, Vec2
 from px4.wire import Severity
+from quadrotor.frames import GeodeticOrigin
 
 
 class Verdict(enum.Enum):
@@ -73,6 +75,7 @@ class Failsafe(enum.Enum):
     PLANT_LOSS = "plant data lost"
     ESTIMATOR = "estimator failed"
     ATTITUDE = "attitude failure (failure detector)"
+    POSITION_LOSS = "horizontal position lost in an automatic mode"
 
 
 class OffboardLossAction(enum.IntEnum):
@@ -84,9 +87,10 @@ class OffboardLossAction(enum.IntEnum):
 
 class GuidanceKind(enum.Enum):
     IDLE = "idle"  # disarmed: motors off
-    HOLD = "hold"  # level, hold altitude and heading (ALTCTL without sticks, AUTO LOITER)
-    TAKEOFF = "takeoff"  # level, climb to the takeoff altitude
-    LAND = "land"  # level, descend at MPC_LAND_SPEED until touchdown
+    HOLD = "hold"  # hold altitude, heading and (with a position estimate) position
+    TAKEOFF = "takeoff"  # climb to the takeoff altitude
+    LAND = "land"  # descend at MPC_LAND_SPEED until touchdown
+    NAVIGATE = "navigate"  # fly to a point (goto, return, mission legs)
     OFFBOARD = "offboard"  # follow the offboard setpoint
 
 
@@ -98,6 +102,8 @@ class Guidance:
     altitude_m: float | None = None  # target altitude above home (up)
     climb_rate_m_s: float = 0.0  # used when altitude_m is None
     psi_rad: float = 0.0  # heading to hold
+    horizontal: HorizontalTarget | None = None  # None: level attitude (no horizontal control)
+    altitude_rate_ff_m_s: float = 0.0  # the altitude target's rate (up), with altitude_m
 
 
 @dataclass(frozen=True)
@@ -115,3 +121,7 @@ class Observation:
     estimator_failing: bool = False  # attitude or height estimate unusable (the estimator failsafe's input)
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+    pos_ne_m: Vec2 = (0.0, 0.0)  # north, east in the local frame
+    vel_ne_m_s: Vec2 = (0.0, 0.0)
+    horizontal_ok: bool = False  # the estimate's horizontal position and velocity may be flown on
+    origin: GeodeticOrigin | None = None  # the local frame's geodetic origin (None before GPS)

@@ -39,11 +39,27 @@ class CommandRequest:
     source_system: int
     source_component: int
     is_int: bool = False
+    frame: int | None = None  # COMMAND_INT's frame
+
+    def position(self) -> tuple[float, float] | None:
+        """Latitude and longitude [deg] from params 5 and 6 (COMMAND_INT: x, y in 1e-7 deg), or
+        None when unset (NaN; INT32_MAX for COMMAND_INT, MAVLink's marker)."""
+        x, y = self.p(5), self.p(6)
+        if self.is_int:
+            if x >= INT32_MAX or y >= INT32_MAX:
+                return None
+            x, y = x * 1e-7, y * 1e-7
+        if not (math.isfinite(x) and math.isfinite(y)) or abs(x) > 90 or abs(y) > 180:
+            return None
+        return x, y
 
     def p(self, i: int) -> float:
         """Parameter i (1-based)."""
         return float(self.params[i - 1])
 
+
+INT32_MAX = 2**31 - 1
+RELATIVE_ALT_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 Handler = Callable[[HandlerContext, CommandRequest, "Link"], Decision]
 
@@ -91,6 +107,72 @@ def cmd_nav_land(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Deci
 
 def cmd_nav_loiter(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
     return ctx.commander.set_mode(FlightMode.AUTO_LOITER)
+
+
+def _target_ned(ctx: HandlerContext, req: CommandRequest) -> tuple[float, float, float]:
+    """The point of a DO_REPOSITION / DO_SET_HOME in the local frame: latitude/longitude (params
+    5, 6) and altitude (param 7: AMSL, or above home in a COMMAND_INT relative-altitude frame); an
+    unset part keeps the vehicle's own."""
+    origin, obs = ctx.home(), ctx.commander.observation
+    here_up = obs.altitude_m
+    n, e = obs.pos_ne_m
+    latlon = req.position()
+    if latlon is not None:
+        n, e, _ = (float(v) for v in origin.to_ned(latlon[0], latlon[1], origin.alt_amsl_m))
+    alt = req.p(7)
+    up = here_up
+    if math.isfinite(alt):
+        home_up = -ctx.commander.navigator.home_ned_m[2]
+        up = alt + home_up if req.frame in RELATIVE_ALT_FRAMES else alt - origin.alt_amsl_m
+    return float(n), float(e), -min(up, float(ctx.params["LPV_ALT_MAX"]))
+
+
+def cmd_do_reposition(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    """DO_REPOSITION (MAVSDK goto_location): param1 ground speed (< 0: default), param4 yaw [rad]
+    (NaN: keep), the point from params 5-7 -> AUTO LOITER there."""
+    speed = req.p(1) if math.isfinite(req.p(1)) and req.p(1) > 0 else None
+    yaw = req.p(4) if math.isfinite(req.p(4)) else None
+    return ctx.commander.reposition(_target_ned(ctx, req), speed, yaw)
+
+
+def cmd_return_to_launch(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    return ctx.commander.set_mode(FlightMode.AUTO_RTL)
+
+
+def cmd_do_set_home(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    """DO_SET_HOME: param1 1 = the vehicle's position, else the point of params 5-7 (AMSL)."""
+    obs = ctx.commander.observation
+    if req.p(1) == 1.0:
+        if not obs.horizontal_ok:
+            return bad_command(ctx, "DO_SET_HOME: no position estimate")
+        home = (float(obs.pos_ne_m[0]), float(obs.pos_ne_m[1]), -float(obs.altitude_m))
+    else:
+        if req.position() is None or not math.isfinite(req.p(7)):
+            return bad_command(ctx, "DO_SET_HOME needs latitude, longitude and altitude")
+        home = _target_ned(ctx, CommandRequest(req.command, req.params, req.source_system, req.source_component,
+                                                req.is_int, mavlink.MAV_FRAME_GLOBAL))
+    ctx.commander.navigator.set_home(home)
+    _send_after_ack(ctx, link, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+    return Decision(Verdict.ACCEPTED)
+
+
+def cmd_mission_start(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    """MISSION_START: param1 the first item (NaN or < 0: the current one); param2 is ignored."""
+    first = req.p(1)
+    return ctx.commander.start_mission(int(first) if math.isfinite(first) and first >= 0 else None)
+
+
+def cmd_set_mission_current(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    seq = req.p(1)
+    if not (math.isfinite(seq) and ctx.commander.navigator.set_mission_current(int(seq))):
+        return Decision(Verdict.DENIED, f"no mission item {seq!r}")
+    return Decision(Verdict.ACCEPTED)
+
+
+def cmd_get_home_position(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
+    if not _send_after_ack(ctx, link, mavlink.MAVLINK_MSG_ID_HOME_POSITION):
+        return Decision(Verdict.DENIED, "home not known yet")
+    return Decision(Verdict.ACCEPTED)
 
 
 def cmd_set_message_interval(ctx: HandlerContext, req: CommandRequest, link: "Link") -> Decision:
@@ -144,6 +226,12 @@ COMMAND_HANDLERS: dict[int, Handler] = {
     mavlink.MAV_CMD_NAV_TAKEOFF: cmd_nav_takeoff,
     mavlink.MAV_CMD_NAV_LAND: cmd_nav_land,
     mavlink.MAV_CMD_NAV_LOITER_UNLIM: cmd_nav_loiter,
+    mavlink.MAV_CMD_DO_REPOSITION: cmd_do_reposition,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: cmd_return_to_launch,
+    mavlink.MAV_CMD_DO_SET_HOME: cmd_do_set_home,
+    mavlink.MAV_CMD_MISSION_START: cmd_mission_start,
+    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: cmd_set_mission_current,
+    mavlink.MAV_CMD_GET_HOME_POSITION: cmd_get_home_position,
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: cmd_set_message_interval,
     mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: cmd_get_message_interval,
     mavlink.MAV_CMD_REQUEST_MESSAGE: cmd_request_message,
@@ -160,7 +248,7 @@ def request_from_long(msg) -> CommandRequest:
 def request_from_int(msg) -> CommandRequest:
     return CommandRequest(int(msg.command), (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x),
                                              float(msg.y), msg.z), msg.get_srcSystem(), msg.get_srcComponent(),
-                          is_int=True)
+                          is_int=True, frame=int(msg.frame))
 
 
 def answer_command(ctx: HandlerContext, link: "Link", req: CommandRequest) -> Decision:

@@ -3,9 +3,11 @@
 
 Handlers get one `HandlerContext`: the pure cores they act on (the commander, the parameter
 store, the bad-input counter, vehicle time, home), two small protocols for everything else,
-`GcsOutput` (what goes back to ground stations) and `OffboardInput` (where setpoints go), and the
-log download service (`autopilot.mavlink.log_transfer.LogService`, tested on its own). Tests
-build a context from real pure cores and fakes of the two protocols (`tests/mavlink/`).
+`GcsOutput` (what goes back to ground stations) and `OffboardInput` (where setpoints go), the
+log download service (`autopilot.mavlink.log_transfer.LogService`, tested on its own) and the
+mission protocol (`autopilot.mavlink.mission_protocol.MissionService`, on the mission store and the
+commander). Tests build a context from real pure cores and fakes of the two protocols
+(`tests/mavlink/`).
 """
 from __future__ import annotations
 
@@ -17,6 +19,8 @@ if TYPE_CHECKING:
     from autopilot.mavlink.faults import FaultCounter
     from autopilot.mavlink.link import Link
     from autopilot.mavlink.log_transfer import LogService
+    from autopilot.mavlink.mission_protocol import MissionService
+    from autopilot.mavlink.position_targets import PositionTargetMessage
     from autopilot.mavlink.streams import StreamScheduler
     from autopilot.params.store import ParamStore
     from px4.wire import Severity
@@ -59,7 +63,11 @@ class OffboardInput(Protocol):
 
     def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float,
                         time_boot_ms: int = 0) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED fields (the vertical ones and yaw)."""
+        """SET_POSITION_TARGET_LOCAL_NED fields (the vertical ones and yaw; horizontal all ignored)."""
+
+    def position_target_full(self, message: "PositionTargetMessage") -> None:
+        """SET_POSITION_TARGET_LOCAL_NED with horizontal content or another frame, and
+        SET_POSITION_TARGET_GLOBAL_INT."""
 
 
 @dataclass(frozen=True)
@@ -74,3 +82,4 @@ class HandlerContext:
     offboard: OffboardInput
     home: Callable[[], "GeodeticOrigin"]
     logs: "LogService"  # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE
+    missions: "MissionService | None" = None  # the MISSION_* messages (None: no plans, MISSION_COUNT 0)

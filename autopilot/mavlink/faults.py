@@ -16,6 +16,7 @@ class InputFault(enum.Enum):
     SANITISED_PLANT_SAMPLE = "plant quaternions normalised"
     BAD_COMMAND = "commands with bad parameters"
     BAD_PARAM_REQUEST = "bad parameter requests"
+    BAD_MISSION_ITEM = "mission items refused"
 
 
 # Faults too ordinary to announce (a GCS sends many message types we do not use).

@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.mavlink import commands, ftp, params_protocol
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import InputFault
+from autopilot.mavlink.position_targets import PositionTargetMessage
 from px4.modes import decode_custom_mode, describe_codes, mode_from_codes
 
 if TYPE_CHECKING:
@@ -42,9 +43,27 @@ def on_set_attitude_target(ctx: HandlerContext, link: "Link", msg) -> None:
                                  float(msg.thrust), int(msg.type_mask), int(msg.time_boot_ms))
 
 
+def _position_target_message(msg, is_global: bool) -> PositionTargetMessage:
+    x, y = (msg.lat_int * 1e-7, msg.lon_int * 1e-7) if is_global else (msg.x, msg.y)
+    z = msg.alt if is_global else msg.z
+    return PositionTargetMessage(int(msg.coordinate_frame), int(msg.type_mask), float(x), float(y), float(z),
+                                 float(msg.vx), float(msg.vy), float(msg.vz), float(msg.afx), float(msg.afy),
+                                 float(msg.afz), float(msg.yaw), float(msg.yaw_rate), int(msg.time_boot_ms), is_global)
+
+
 def on_set_position_target_local_ned(ctx: HandlerContext, link: "Link", msg) -> None:
-    ctx.offboard.position_target(int(msg.coordinate_frame), int(msg.type_mask), float(msg.z), float(msg.vz),
-                                 float(msg.yaw), int(msg.time_boot_ms))
+    """Vertical-only targets in MAV_FRAME_LOCAL_NED take the attitude path they always took (z,
+    vz, yaw with SET_ATTITUDE_TARGET, trajectory samples); the others the horizontal loop."""
+    target = _position_target_message(msg, False)
+    if target.horizontal_ignored and target.frame == mavlink.MAV_FRAME_LOCAL_NED:
+        ctx.offboard.position_target(int(msg.coordinate_frame), int(msg.type_mask), float(msg.z), float(msg.vz),
+                                     float(msg.yaw), int(msg.time_boot_ms))
+    else:
+        ctx.offboard.position_target_full(target)
+
+
+def on_set_position_target_global_int(ctx: HandlerContext, link: "Link", msg) -> None:
+    ctx.offboard.position_target_full(_position_target_message(msg, True))
 
 
 def on_timesync(ctx: HandlerContext, link: "Link", msg) -> None:
@@ -56,9 +75,14 @@ def on_file_transfer_protocol(ctx: HandlerContext, link: "Link", msg) -> None:
     link.send(ftp.nak_for(msg.payload, msg.get_srcSystem(), msg.get_srcComponent()))
 
 
-def on_mission_request_list(ctx: HandlerContext, link: "Link", msg) -> None:
-    link.send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
-                                                    getattr(msg, "mission_type", 0)))
+def on_mission_message(ctx: HandlerContext, link: "Link", msg) -> None:
+    """MISSION_COUNT, _ITEM(_INT), _REQUEST_LIST, _REQUEST(_INT), _ACK, _CLEAR_ALL, _SET_CURRENT:
+    the mission protocol (`autopilot.mavlink.mission_protocol`); without one, every plan is empty."""
+    if ctx.missions is not None:
+        ctx.missions.handle(link, msg)
+    elif msg.get_type() == "MISSION_REQUEST_LIST":
+        link.send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
+                                                        getattr(msg, "mission_type", 0)))
 
 
 def on_log_message(ctx: HandlerContext, link: "Link", msg) -> None:
@@ -80,9 +104,12 @@ GCS_HANDLERS: dict[str, Handler] = {
     "PARAM_SET": params_protocol.handle_param_set,
     "SET_ATTITUDE_TARGET": on_set_attitude_target,
     "SET_POSITION_TARGET_LOCAL_NED": on_set_position_target_local_ned,
+    "SET_POSITION_TARGET_GLOBAL_INT": on_set_position_target_global_int,
     "TIMESYNC": on_timesync,
     "FILE_TRANSFER_PROTOCOL": on_file_transfer_protocol,
-    "MISSION_REQUEST_LIST": on_mission_request_list,
+    **{name: on_mission_message for name in ("MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_REQUEST_LIST",
+                                             "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK",
+                                             "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT")},
     "LOG_REQUEST_LIST": on_log_message,
     "LOG_REQUEST_DATA": on_log_message,
     "LOG_REQUEST_END": on_log_message,

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from autopilot.navigation.types import HorizontalTarget
 from quadrotor.frames import euler_zyx_from_quat
 
 
@@ -26,6 +27,7 @@ class Rejection(enum.Enum):
     BAD_QUATERNION = "quaternion far from unit norm"
     UNSUPPORTED_MASK = "unsupported type_mask"
     UNSUPPORTED_FRAME = "unsupported coordinate frame"
+    NO_ESTIMATE = "position target needs the position estimate"
 
 
 class Sanitised(enum.Enum):
@@ -59,6 +61,12 @@ class OffboardSetpoint:
     body_rate_ff_rad_s: tuple[float, float, float] | None = None
     thrust: float = 0.5  # the raw (clipped) thrust field, echoed in ATTITUDE_TARGET
     q_ned_frd: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    # a position target with horizontal content (autopilot.mavlink.position_targets); while fresh
+    # it overrides phi/theta through the horizontal position loop
+    horizontal: HorizontalTarget | None = None
+    position_time_us: int | None = None  # when that target arrived
+    yaw_rate_rad_s: float | None = None  # yaw-rate control: heading psi_rad + rate (t - position_time)
+    climb_accel_m_s2: float | None = None  # vertical acceleration control: climb_rate_m_s + this (t - t0)
 
 
 @dataclass(frozen=True)
@@ -102,7 +110,8 @@ def parse_attitude_target(prev: OffboardSetpoint, q: tuple[float, ...], body_rat
         theta_c = float(np.clip(theta, -limits.tilt_max_rad, limits.tilt_max_rad))
         if (phi_c, theta_c) != (phi, theta):
             fixes.append(Sanitised.TILT_CLIPPED)
-        sp = replace(sp, phi_rad=phi_c, theta_rad=theta_c, psi_rad=psi, q_ned_frd=tuple(float(v) for v in qa))
+        sp = replace(sp, phi_rad=phi_c, theta_rad=theta_c, psi_rad=psi, q_ned_frd=tuple(float(v) for v in qa),
+                     horizontal=None, yaw_rate_rad_s=None)
     rate_bits = (MASK_ROLL_RATE, MASK_PITCH_RATE, MASK_YAW_RATE)
     if all(type_mask & b for b in rate_bits):
         sp = replace(sp, body_rate_ff_rad_s=None)
@@ -145,7 +154,7 @@ def parse_position_target(prev: OffboardSetpoint, now_us: int, frame: int, type_
     if type_mask & horizontal != horizontal:
         return ParseResult(None, Rejection.UNSUPPORTED_MASK)
     fixes: list[Sanitised] = []
-    sp = prev
+    sp = replace(prev, horizontal=None, yaw_rate_rad_s=None, climb_accel_m_s2=None)
     if not type_mask & POS_IGNORE_Z:
         if not math.isfinite(z_ned_m):
             return ParseResult(None, Rejection.NON_FINITE)

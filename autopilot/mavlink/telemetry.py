@@ -53,6 +53,7 @@ class TelemetryFrame:
     estimator: EstimatorHealth | None = None
     gps: GpsSample | None = None  # the last HIL_GPS
     prearm_ok: bool = False  # every pre-arm check passes
+    home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # home in the local frame (DO_SET_HOME moves it)
 
 
 Builder = Callable[[TelemetryFrame], "list[mavlink.MAVLink_message]"]
@@ -167,12 +168,14 @@ def global_position_int(f: TelemetryFrame) -> list:
 
 
 def home_position(f: TelemetryFrame) -> list:
+    """HOME_POSITION: home (the local frame's origin unless DO_SET_HOME moved it), geodetic and local."""
     if f.origin is None:
         return []
-    o = f.origin
+    lat, lon, alt = f.origin.to_geodetic(f.home_ned_m)
+    x, y, z = (float(v) for v in f.home_ned_m)
     return [mavlink.MAVLink_home_position_message(
-        int(round(o.lat_deg * 1e7)), int(round(o.lon_deg * 1e7)), int(round(o.alt_amsl_m * 1000)),
-        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, f.time_us)]
+        int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+        x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, f.time_us)]
 
 
 def highres_imu(f: TelemetryFrame) -> list:
@@ -307,11 +310,15 @@ def statustext(severity: int, text: str) -> mavlink.MAVLink_statustext_message:
     return mavlink.MAVLink_statustext_message(int(severity), text.encode("ascii", "replace")[:50], 0, 0)
 
 
-# Capabilities announced in AUTOPILOT_VERSION (no MAVLink FTP: FILE_TRANSFER_PROTOCOL gets a NAK).
+# Capabilities announced in AUTOPILOT_VERSION (no MAVLink FTP: FILE_TRANSFER_PROTOCOL gets a NAK;
+# QGroundControl's plan view needs MISSION_INT and the fence and rally bits).
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
 FLIGHT_SW_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | 0xFF  # reported as PX4 v1.14.0 (official)
 

@@ -51,7 +51,7 @@ def test_do_set_mode_and_nav_commands_reach_the_commander():
     assert ack_result(env, mavlink.MAV_CMD_DO_SET_MODE, custom, 4, 3) == mavlink.MAV_RESULT_ACCEPTED
     assert env.commander.mode is FlightMode.AUTO_LOITER
     assert ack_result(env, mavlink.MAV_CMD_DO_SET_MODE, 0, 4, 3) == mavlink.MAV_RESULT_DENIED  # no custom flag
-    assert ack_result(env, mavlink.MAV_CMD_DO_SET_MODE, custom, 3, 0) == mavlink.MAV_RESULT_DENIED  # POSCTL
+    assert ack_result(env, mavlink.MAV_CMD_DO_SET_MODE, custom, 1, 0) == mavlink.MAV_RESULT_DENIED  # MANUAL: no sticks
     assert ack_result(env, mavlink.MAV_CMD_NAV_TAKEOFF, *NAN7[:6], HOME.alt_amsl_m + 4.0) == mavlink.MAV_RESULT_ACCEPTED
     assert env.commander.mode is FlightMode.AUTO_TAKEOFF and env.commander.guidance().kind.name == "IDLE"
     assert ack_result(env, mavlink.MAV_CMD_NAV_TAKEOFF, *NAN7[:6], HOME.alt_amsl_m - 1.0) == mavlink.MAV_RESULT_DENIED

@@ -235,7 +235,9 @@ class Commander:
             self._enter(FlightMode.AUTO_LOITER)
             self._notify(Severity.INFO, "Takeoff complete, holding")
         elif event is NavEvent.POSITION_LOST:
-            if self._mode in PLAN_MODES:
+            if self._mode is FlightMode.AUTO_LAND or self.navigator.landing:
+                self._notify(Severity.WARNING, "Position lost: landing level")
+            elif self._mode in PLAN_MODES:
                 self._enter(FlightMode.AUTO_LAND)
                 self._failsafes.add(Failsafe.POSITION_LOSS)
                 self._notify(Severity.CRITICAL, "Failsafe: position lost, landing")

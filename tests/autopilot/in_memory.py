@@ -134,3 +134,30 @@ class InMemoryFlight:
 
     def altitude_m(self) -> float:
         return -float(self.plant.truth().pos_ned_m[2])
+
+    def upload_mission(self, items: list, mission_type: int = 0, max_steps: int = 500):
+        """Upload MISSION_ITEM_INT messages (seq 0..n-1) as a ground station does, answering each
+        MISSION_REQUEST_INT; the final MISSION_ACK (or None)."""
+        seen = len(self.received)
+        self.send(self.gcs.mission_count_encode(1, 1, len(items), mission_type))
+        for _ in range(max_steps):
+            self.step()
+            for m in self.received[seen:]:
+                if m.get_type() == "MISSION_REQUEST_INT" and m.mission_type == mission_type:
+                    self.send(items[m.seq])
+                elif m.get_type() == "MISSION_ACK":
+                    return m
+            seen = len(self.received)
+        return None
+
+    def wait_ready(self, max_s: float = 30.0) -> bool:
+        """Step until the estimator has converged and uses a horizontal position (GPS)."""
+        for _ in range(int(max_s * 1e6 / self.period_us / 50)):
+            h = self.vehicle.flight.estimator.health()
+            if h.converged and h.position_horiz_ok:
+                return True
+            self.step(50)
+        return False
+
+    def estimate_ned_m(self):
+        return self.vehicle.state().pos_ned_m.copy()

@@ -13,6 +13,8 @@ from autopilot.mavlink.faults import FaultCounter
 from autopilot.flight_log import NoLogs
 from autopilot.mavlink.link import LinkMode
 from autopilot.mavlink.log_transfer import LogService
+from autopilot.mavlink.mission_protocol import MissionService
+from autopilot.navigation.mission import MissionStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.params.store import ParamStore
 from quadrotor.frames import GeodeticOrigin
@@ -79,6 +81,9 @@ class FakeOffboard:
     def position_target(self, frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad, time_boot_ms=0) -> None:
         self.calls.append(("position", frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad, time_boot_ms))
 
+    def position_target_full(self, message) -> None:
+        self.calls.append(("position_full", message))
+
 
 class Clock:
     def __init__(self) -> None:
@@ -89,19 +94,24 @@ class Clock:
 
 
 class Env:
-    """A HandlerContext from real pure cores (commander, parameter store, fault counter) and fakes."""
+    """A HandlerContext from real pure cores (commander, parameter store, fault counter, mission
+    store and protocol on a wall clock of its own) and fakes."""
 
     def __init__(self, links: int = 2, available: dict[int, list] | None = None) -> None:
         self.clock = Clock()
+        self.wall = Clock()
         self.params = ParamStore(None)
-        self.commander = Commander(self.clock, self.params)
+        self.store = MissionStore()
+        self.commander = Commander(self.clock, self.params, missions=self.store)
         self.faults = FaultCounter()
         self.links = [FakeLink("gcs", LinkMode.NORMAL), FakeLink("offboard", LinkMode.ONBOARD)][:links]
         self.gcs = FakeGcs(self.links, available)
         self.offboard = FakeOffboard()
         self.logs = LogService(NoLogs())
+        self.missions = MissionService(self.store, self.commander, self.params, self.faults, self.gcs.statustext,
+                                       self.gcs.broadcast, self.wall)
         self.ctx = HandlerContext(1, 1, self.clock, self.commander, self.params, self.faults, self.gcs,
-                                  self.offboard, lambda: HOME, self.logs)
+                                  self.offboard, lambda: HOME, self.logs, self.missions)
 
 
 _PARSER = mavlink.MAVLink(None, 0, 0)

@@ -2,6 +2,8 @@
 messages behind it: handlers on a HandlerContext of real pure cores and fakes, no processes."""
 import math
 
+import pytest
+
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.types import Observation
@@ -103,3 +105,75 @@ def test_command_int_carries_the_same_request():
                                                    1, 0, 0, 0, 0, 0, 0))
     router.route(env.ctx, env.links[0], msg)
     assert acks(env.links[0])[-1].result == mavlink.MAV_RESULT_ACCEPTED and env.commander.armed
+
+
+FLYING = Observation(10.0, 0.0, 0.0, True, True, True, True, pos_ne_m=(1.0, 2.0), horizontal_ok=True, origin=HOME)
+
+
+def in_the_air(env):
+    env.commander.observe(FLYING)
+    env.commander.arm()
+    env.clock.t_us += 10_000
+    env.commander.observe(FLYING)
+    assert env.commander.in_air
+
+
+def command_int(env, cmd, frame, p1=0.0, p2=0.0, p3=0.0, p4=math.nan, x=0, y=0, z=math.nan):
+    router.route(env.ctx, env.links[0], wire(mavlink.MAVLink_command_int_message(1, 1, frame, cmd, 0, 0, p1, p2, p3, p4,
+                                                                                 x, y, z)))
+    return acks(env.links[0])[-1].result
+
+
+def test_reposition_as_mavsdk_sends_it_goes_to_the_point_in_auto_loiter():
+    env = Env()
+    lat, lon, _ = HOME.to_geodetic((30.0, -10.0, 0.0))
+    x, y = int(round(lat * 1e7)), int(round(lon * 1e7))
+    assert command_int(env, mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_FRAME_GLOBAL_INT, -1, 1, 0, math.nan, x, y,
+                       HOME.alt_amsl_m + 6.0) == mavlink.MAV_RESULT_DENIED  # not flying
+    in_the_air(env)
+    assert command_int(env, mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_FRAME_GLOBAL_INT, -1, 1, 0, 0.5, x, y,
+                       HOME.alt_amsl_m + 6.0) == mavlink.MAV_RESULT_ACCEPTED
+    leg = env.commander.navigator.leg
+    assert env.commander.mode is FlightMode.AUTO_LOITER and leg.kind.name == "GOTO" and leg.psi_rad == 0.5
+    assert leg.target_ned_m[:2] == pytest.approx((30.0, -10.0), abs=0.01)  # 1e-7 deg is ~1 cm
+    assert leg.target_ned_m[2] == pytest.approx(-6.0)
+    # COMMAND_LONG, latitude/longitude NaN and a relative altitude frame unavailable: here, at the AMSL altitude
+    assert ack_result(env, mavlink.MAV_CMD_DO_REPOSITION, 2.0, 1, 0, math.nan, math.nan, math.nan,
+                      HOME.alt_amsl_m + 4.0) == mavlink.MAV_RESULT_ACCEPTED
+    leg = env.commander.navigator.leg
+    assert leg.target_ned_m == pytest.approx((1.0, 2.0, -4.0)) and leg.speed_xy_m_s == 2.0
+    assert command_int(env, mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -1, 1, 0,
+                       math.nan, x, y, 3.0) == mavlink.MAV_RESULT_ACCEPTED
+    assert env.commander.navigator.leg.target_ned_m[2] == pytest.approx(-3.0)
+
+
+def test_return_home_and_mission_start_commands():
+    env = Env()
+    assert ack_result(env, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_DENIED  # on the ground
+    assert ack_result(env, mavlink.MAV_CMD_MISSION_START, 0, 0) == mavlink.MAV_RESULT_DENIED  # no mission
+    in_the_air(env)
+    assert ack_result(env, mavlink.MAV_CMD_DO_SET_HOME, 1) == mavlink.MAV_RESULT_ACCEPTED  # here
+    assert env.commander.navigator.home_ned_m == (1.0, 2.0, -10.0)
+    assert env.links[0].types()[-1] == "COMMAND_ACK"  # the fake GCS has no HOME_POSITION to send
+    lat, lon, _ = HOME.to_geodetic((-5.0, 5.0, 0.0))
+    assert ack_result(env, mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, HOME.alt_amsl_m) == mavlink.MAV_RESULT_ACCEPTED
+    assert env.commander.navigator.home_ned_m == pytest.approx((-5.0, 5.0, 0.0), abs=0.1)  # COMMAND_LONG's float32
+    assert ack_result(env, mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, math.nan, lon, 1.0) == mavlink.MAV_RESULT_DENIED
+    assert ack_result(env, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
+    assert env.commander.mode is FlightMode.AUTO_RTL
+    assert env.commander.navigator.leg.target_ned_m[:2] == pytest.approx((-5.0, 5.0), abs=0.1)
+    from tests.mavlink.test_mission_protocol import item, upload
+    upload(env, env.links[0], [item(0), item(1, 1e-4)])
+    assert ack_result(env, mavlink.MAV_CMD_MISSION_START, 1, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert env.commander.mode is FlightMode.AUTO_MISSION and env.commander.navigator.mission.current_seq == 1
+    assert ack_result(env, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert env.commander.navigator.mission.current_seq == 0
+    assert ack_result(env, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 9) == mavlink.MAV_RESULT_DENIED
+
+
+def test_get_home_position_sends_it_after_the_ack():
+    home = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+    env = Env(available={home: [mavlink.MAVLink_home_position_message(0, 0, 0, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0, 0)]})
+    assert ack_result(env, mavlink.MAV_CMD_GET_HOME_POSITION) == mavlink.MAV_RESULT_ACCEPTED
+    assert env.links[0].types()[-2:] == ["COMMAND_ACK", "HOME_POSITION"]
+    assert ack_result(Env(), mavlink.MAV_CMD_GET_HOME_POSITION) == mavlink.MAV_RESULT_DENIED

@@ -307,9 +307,10 @@ def connect(url: str, timeout_s: float = 30.0, source_system: int = 255,
 def flying(vehicle: VehicleConnection, altitude_m: float | None = None, takeoff_timeout_s: float = 120.0,
            land_timeout_s: float = 180.0) -> Iterator[VehicleConnection]:
     """Arm and take off (to AUTO LOITER at `altitude_m` above home) on entry; on exit, however the
-    block ends, land and wait until the vehicle has disarmed itself after touchdown. A vehicle still
-    in AUTO LAND from an earlier flight is switched to hold first (it cannot be armed in LAND)."""
-    if vehicle.mode is FlightMode.AUTO_LAND and not vehicle.armed:
+    block ends, land and wait until the vehicle has disarmed itself after touchdown. A vehicle left
+    in an automatic mode by an earlier flight (LAND, RTL, MISSION) is switched to hold first (it
+    cannot be armed in LAND or RTL, and arming in MISSION would fly the mission)."""
+    if vehicle.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL, FlightMode.AUTO_MISSION) and not vehicle.armed:
         vehicle.set_mode(FlightMode.AUTO_LOITER)
     vehicle.arm()
     try:

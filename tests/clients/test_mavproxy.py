@@ -1,7 +1,8 @@
 """MAVProxy, headless, as a user types into it: connect, the mode shown, the parameter list
 (MAVProxy asks over MAVLink FTP first; the autopilot NAKs and it falls back to
-PARAM_REQUEST_LIST), param show/set, arm/disarm, and the flight log of that arming listed and
-downloaded with `log list` / `log download` byte for byte."""
+PARAM_REQUEST_LIST), param show/set, arm/disarm, the flight log of that arming listed and
+downloaded with `log list` / `log download` byte for byte, and a mission file through `wp load` /
+`wp list` (the mission protocol both ways)."""
 import json
 import os
 import queue
@@ -26,10 +27,10 @@ pytestmark = pytest.mark.process
 class MavProxy:
     """mavproxy.py on a pipe: `send` a command line, `expect` a regex in its output (bounded)."""
 
-    def __init__(self, master: str, cwd: Path):
+    def __init__(self, master: str, cwd: Path, modules: str = "param,mode,arm,cmdlong,log"):
         exe = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or "mavproxy.py"
         self.proc = subprocess.Popen([sys.executable, exe, f"--master={master}", "--no-state",
-                                      "--default-modules=param,mode,arm,cmdlong,log"],
+                                      f"--default-modules={modules}"],
                                      cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []
@@ -113,3 +114,47 @@ def test_mavproxy_headless_mode_params_arm_disarm(tmp_path):
     (log,) = list((stack.params_file.parent / "log").rglob("*.ulg"))  # lpv-fly's default log directory
     assert (tmp_path / "mavproxy.ulg").read_bytes() == log.read_bytes() and log.stat().st_size == size
     assert not any("FTP" in line and "rror" in line for line in mp.lines)
+
+
+WAYPOINTS = """QGC WPL 110
+0\t1\t3\t22\t0.000000\t0.000000\t0.000000\tnan\t47.3977420\t8.5455940\t3.000000\t1
+1\t0\t3\t16\t0.500000\t1.000000\t0.000000\tnan\t47.3978320\t8.5455940\t4.000000\t1
+2\t0\t6\t16\t0.000000\t2.000000\t0.000000\tnan\t47.3978320\t8.5457270\t5.000000\t1
+3\t0\t2\t20\t0.000000\t0.000000\t0.000000\t0.000000\t0.0000000\t0.0000000\t0.000000\t1
+"""
+
+
+def _waypoint_rows(text: str) -> list[tuple]:
+    rows = []
+    for line in text.splitlines()[1:]:
+        f = line.split("\t")
+        rows.append((int(f[3]), int(f[2]), float(f[8]), float(f[9]), float(f[10]), float(f[4]), float(f[5])))
+    return rows
+
+
+def test_mavproxy_wp_load_and_list_round_trip(tmp_path):
+    """`wp load` uploads a QGC WPL 110 file (MISSION_COUNT, MISSION_REQUEST_INT, MISSION_ITEM_INT,
+    MISSION_ACK); `wp list` downloads it back (MISSION_REQUEST_LIST, ...) and shows every item as
+    it was: command, frame, position, altitude and parameters."""
+    plan = tmp_path / "plan.txt"
+    plan.write_text(WAYPOINTS)
+    stack = LiveStack(tmp_path, speed="1")
+    mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path, "param,mode,cmdlong,wp")
+    try:
+        mp.expect(r"Detected vehicle 1:1")
+        mp.send(f"wp load {plan}")
+        mp.expect(r"Sent all 4 waypoints", 30)
+        time.sleep(1.0)
+        mp.send("wp list")
+        mp.expect(r"Requesting 4 waypoints", 30)
+        shown = [mp.expect(r"^(\d+) (\d+) (-?[\d.]+) (-?[\d.]+) (-?[\d.]+) p1=(-?[\d.]+|nan) p2=(-?[\d.]+)", 30)
+                 for _ in range(4)]
+    finally:
+        mp.close()
+        stack.stop()
+    got = [(int(m[1]), int(m[2]), float(m[3]), float(m[4]), float(m[5]), float(m[6]), float(m[7])) for m in shown]
+    for (cmd, frame, lat, lon, alt, p1, p2), want in zip(got, _waypoint_rows(WAYPOINTS)):
+        assert (cmd, frame) == want[:2]
+        assert lat == pytest.approx(want[2], abs=2e-7) and lon == pytest.approx(want[3], abs=2e-7)
+        assert (alt, p1, p2) == pytest.approx(want[4:], abs=1e-6)
+    assert not any("rror" in line and "wp" in line.lower() for line in mp.lines)

@@ -42,3 +42,24 @@ class Leg:
 
 def horizontal_distance_m(a: Ned, b: Ned) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def rtl_plan(home_ned_m: Ned, here_ned_m: Ned, return_alt_m: float, alt_accept_m: float) -> list[Leg]:
+    """AUTO RTL: up to `return_alt_m` above home where the vehicle is (when more than
+    `alt_accept_m` below it; a higher vehicle returns at its altitude), then above home, then land.
+
+    `here_ned_m` is the vehicle's position; altitudes are up, heights in NED down."""
+    up = max(-here_ned_m[2], -home_ned_m[2] + return_alt_m)
+    legs = []
+    if -here_ned_m[2] < up - alt_accept_m:
+        legs.append(Leg(LegKind.GOTO, (here_ned_m[0], here_ned_m[1], -up)))
+    return legs + [Leg(LegKind.GOTO, (home_ned_m[0], home_ned_m[1], -up)),
+                   Leg(LegKind.LAND, (home_ned_m[0], home_ned_m[1], -up))]
+
+
+def within_acceptance(leg: Leg, here_ned_m: Ned, accept_xy_m: float, accept_z_m: float) -> bool:
+    """A GOTO leg's point is reached: within its acceptance radius horizontally (the leg's own,
+    else `accept_xy_m`) and its altitude acceptance vertically."""
+    xy = leg.accept_xy_m if leg.accept_xy_m is not None else accept_xy_m
+    z = leg.accept_z_m if leg.accept_z_m is not None else accept_z_m
+    return horizontal_distance_m(here_ned_m, leg.target_ned_m) <= xy and abs(here_ned_m[2] - leg.target_ned_m[2]) <= z

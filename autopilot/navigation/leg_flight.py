@@ -1,0 +1,163 @@
+"""Flying a plan of legs (PX4's flight tasks): the moving setpoint (`approach`), the holds' timers,
+the takeoff ramp, the landing's two phases (over the point, then down), the heading ramp, and the
+guidance of the leg being flown. The navigator decides the plan; this module flies it.
+
+| leg | guidance |
+| --- | --- |
+| HOLD, GOTO | altitude and its rate from the setpoint's height; position, velocity, acceleration from the setpoint |
+| TAKEOFF | altitude ramp at MPC_TKO_SPEED to the leg's altitude (from where the climb started); north/east held |
+| LAND | over the point at the setpoint's altitude until within NAV_ACC_RAD, then down at MPC_LAND_SPEED |
+
+Horizontal targets go out only with the estimate's horizontal position and in the air. Pure:
+vehicle time from the injected clock, parameters by PX4 name.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from typing import Callable, Mapping
+
+from autopilot.commander.types import Guidance, GuidanceKind, Observation
+from autopilot.navigation.approach import Approach, ApproachLimits, stopping_point
+from autopilot.navigation.legs import Leg, LegKind, Ned, horizontal_distance_m, within_acceptance
+from autopilot.navigation.types import HorizontalTarget
+from quadrotor.frames import wrap_pi
+
+
+class LegProgress(enum.Enum):
+    FLYING = "flying"
+    REACHED = "reached"  # the point of a leg without end (hold for ever) is reached, once
+    DONE = "done"  # the leg is over
+
+
+def here_ned(obs: Observation) -> Ned:
+    return float(obs.pos_ne_m[0]), float(obs.pos_ne_m[1]), -float(obs.altitude_m)
+
+
+class LegFlight:
+    """The current plan and its moving setpoint (module docstring)."""
+
+    def __init__(self, clock: Callable[[], int], params: Mapping[str, float]) -> None:
+        self._clock = clock
+        self._p = params
+        self.legs: list[Leg] = []
+        self.approach: Approach | None = None
+        self.psi_rad = 0.0  # the heading flown (ramps toward a leg's heading)
+        self._ramp_start_us = 0
+        self._ramp_start_alt_m = 0.0
+        self._reached_us: int | None = None
+        self.descending = False
+        self._touched_down = False
+
+    @property
+    def leg(self) -> Leg | None:
+        return self.legs[0] if self.legs else None
+
+    # ---- plans --------------------------------------------------------------------------------
+    def clear(self) -> None:
+        self.legs, self.approach = [], None
+
+    def reset_phase(self) -> None:
+        self._reached_us, self.descending, self._touched_down = None, False, False
+
+    def hold(self, point: Ned, obs: Observation) -> None:
+        """HOLD at `point` for ever, the setpoint starting where the vehicle is (its height fixed)."""
+        self.legs = [Leg(LegKind.HOLD, point, hold_s=None)]
+        self.approach = Approach((obs.pos_ne_m[0], obs.pos_ne_m[1], point[2]), (obs.vel_ne_m_s[0], obs.vel_ne_m_s[1], 0.0))
+
+    def start_takeoff(self, leg: Leg, obs: Observation) -> None:
+        self.legs = [leg]
+        self._ramp_start_us, self._ramp_start_alt_m = self._clock(), obs.altitude_m
+        self.approach = Approach(here_ned(obs), (obs.vel_ne_m_s[0], obs.vel_ne_m_s[1], 0.0))
+
+    def set_plan(self, legs: list[Leg], obs: Observation, fresh: bool = False) -> None:
+        """Fly `legs`; the setpoint restarts from the estimate when `fresh` (else it goes on)."""
+        self.legs, self._reached_us = legs, None
+        if fresh or self.approach is None:
+            self.approach = Approach(here_ned(obs), (obs.vel_ne_m_s[0], obs.vel_ne_m_s[1], -obs.climb_rate_m_s))
+        if self.leg is not None and self.leg.kind is LegKind.TAKEOFF:
+            self.start_takeoff(self.leg, obs)
+
+    def recapture(self, obs: Observation, limits: ApproachLimits) -> None:
+        """Liftoff, or the position estimate back: the setpoint restarts from the estimate; a hold
+        or takeoff outside a mission holds where the vehicle comes to rest."""
+        leg = self.leg
+        if leg is None or self.approach is None:
+            return
+        z = self.approach.p[2]
+        if leg.kind in (LegKind.HOLD, LegKind.TAKEOFF) and leg.mission_seq is None:
+            stop = stopping_point((obs.pos_ne_m[0], obs.pos_ne_m[1], z), (obs.vel_ne_m_s[0], obs.vel_ne_m_s[1], 0.0),
+                                  limits)
+            self.legs[0] = Leg(leg.kind, (stop[0], stop[1], leg.target_ned_m[2]), leg.hold_s, psi_rad=leg.psi_rad)
+        self.approach = Approach((obs.pos_ne_m[0], obs.pos_ne_m[1], z), (obs.vel_ne_m_s[0], obs.vel_ne_m_s[1], 0.0))
+
+    def end_takeoff(self, leg: Leg) -> None:
+        """A takeoff leg is over: the setpoint goes on from its altitude, at rest vertically."""
+        if self.approach is not None:
+            a = self.approach
+            a.p[2], a.v[2], a.a[2] = leg.target_ned_m[2], 0.0, 0.0
+
+    def pop(self) -> Leg:
+        """The current leg is over: on to the next; a plan ends holding where it went."""
+        leg = self.legs.pop(0)
+        self._reached_us = None
+        if not self.legs:
+            self.legs = [Leg(LegKind.HOLD, leg.target_ned_m, hold_s=None, psi_rad=leg.psi_rad)]
+        return leg
+
+    # ---- every control period -------------------------------------------------------------------
+    def step(self, obs: Observation, in_air: bool, dt_s: float, limits: ApproachLimits) -> LegProgress:
+        leg = self.leg
+        if leg is None:
+            return LegProgress.FLYING
+        if self.approach is not None:
+            t = leg.target_ned_m
+            horizontal_only = leg.kind in (LegKind.TAKEOFF, LegKind.LAND)  # their altitude is the ramp's / descent's
+            self.approach.step((t[0], t[1], self.approach.p[2]) if horizontal_only else t, limits, dt_s)
+        if leg.psi_rad is not None:
+            turn = math.radians(float(self._p["MPC_YAWRAUTO_MAX"])) * dt_s
+            self.psi_rad = wrap_pi(self.psi_rad + max(-turn, min(turn, wrap_pi(leg.psi_rad - self.psi_rad))))
+        return self._progress(leg, obs, in_air, self._clock())
+
+    def _progress(self, leg: Leg, obs: Observation, in_air: bool, now: int) -> LegProgress:
+        p = self._p
+        if leg.kind is LegKind.TAKEOFF:
+            done = obs.altitude_m >= -leg.target_ned_m[2] - float(p["MIS_TKO_ACC_RAD"])
+            return LegProgress.DONE if done else LegProgress.FLYING
+        if leg.kind is LegKind.LAND:
+            if not self.descending:
+                self.descending = (not obs.horizontal_ok or self.approach is None
+                                   or horizontal_distance_m(here_ned(obs), leg.target_ned_m) <= float(p["NAV_ACC_RAD"]))
+                return LegProgress.FLYING
+            if in_air or self._touched_down:
+                return LegProgress.FLYING
+            self._touched_down = True
+            return LegProgress.DONE
+        if self._reached_us is None:
+            if leg.kind is LegKind.HOLD or within_acceptance(leg, here_ned(obs), float(p["NAV_ACC_RAD"]),
+                                                             float(p["NAV_MC_ALT_RAD"])):
+                self._reached_us = now
+                if leg.hold_s is None and leg.kind is LegKind.GOTO:
+                    return LegProgress.REACHED
+        if self._reached_us is None or leg.hold_s is None:
+            return LegProgress.FLYING
+        return LegProgress.DONE if now - self._reached_us >= int(leg.hold_s * 1e6) else LegProgress.FLYING
+
+    def guidance(self, obs: Observation, in_air: bool) -> Guidance:
+        leg, a = self.leg, self.approach
+        if leg is None or a is None:
+            return Guidance(GuidanceKind.HOLD, altitude_m=obs.altitude_m, psi_rad=self.psi_rad)
+        horizontal = None
+        if obs.horizontal_ok and in_air:
+            horizontal = HorizontalTarget((a.p[0], a.p[1]), (a.v[0], a.v[1]), (a.a[0], a.a[1]))
+        if leg.kind is LegKind.TAKEOFF:
+            speed = float(self._p["MPC_TKO_SPEED"])
+            ramp = self._ramp_start_alt_m + speed * (self._clock() - self._ramp_start_us) * 1e-6
+            return Guidance(GuidanceKind.TAKEOFF, altitude_m=min(-leg.target_ned_m[2], ramp), climb_rate_m_s=speed,
+                            psi_rad=self.psi_rad, horizontal=horizontal)
+        if leg.kind is LegKind.LAND and self.descending:
+            return Guidance(GuidanceKind.LAND, climb_rate_m_s=-float(self._p["MPC_LAND_SPEED"]), psi_rad=self.psi_rad,
+                            horizontal=horizontal)
+        kind = GuidanceKind.NAVIGATE if leg.kind is LegKind.GOTO else GuidanceKind.HOLD
+        return Guidance(kind, altitude_m=-a.p[2], psi_rad=self.psi_rad, horizontal=horizontal,
+                        altitude_rate_ff_m_s=-a.v[2])

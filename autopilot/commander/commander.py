@@ -13,7 +13,7 @@ from typing import Callable, Mapping
 
 from autopilot.commander.land_detector import LandDetector
 from autopilot.commander.modes import SUPPORTED_MODES
-from autopilot.commander.monitors import FailureMonitors
+from autopilot.commander.monitors import FailureMonitors, OffboardLink, prearm_failures
 from autopilot.commander.types import (ACCEPTED, Decision, Failsafe, Guidance, LandedState, Notice, Observation,
                                        OffboardLossAction, PrearmFailure, SystemStatus, Verdict)
 from autopilot.navigation.legs import Ned
@@ -43,8 +43,7 @@ class Commander:
         self._obs = Observation()
         self._notices: list[Notice] = []
         self._failsafes: set[Failsafe] = set()
-        self._last_offboard_us: int | None = None
-        self._offboard_needs_position = False
+        self._offboard = OffboardLink(clock, params)
         self.navigator = Navigator(clock, params, missions if missions is not None else MissionStore())
         self._land = LandDetector(params)
         self._took_off_since_arm = False
@@ -88,8 +87,7 @@ class Commander:
         return LandedState.IN_AIR
 
     def offboard_fresh(self) -> bool:
-        last = self._last_offboard_us
-        return last is not None and self._clock() - last <= self._timeout_us("COM_OF_LOSS_T")
+        return self._offboard.fresh()
 
     def drain_notices(self) -> list[Notice]:
         out, self._notices = self._notices, []
@@ -112,17 +110,11 @@ class Commander:
         self._update_auto_disarm()
 
     def offboard_setpoint_received(self, needs_position: bool = False) -> None:
-        """An offboard setpoint arrived; `needs_position` when it asks for position or velocity
-        control (then OFFBOARD also needs the horizontal position estimate)."""
-        self._last_offboard_us = self._clock()
-        self._offboard_needs_position = needs_position
+        """An offboard setpoint arrived (`needs_position`: position or velocity control)."""
+        self._offboard.received(needs_position)
 
     def prearm_failures(self) -> list[PrearmFailure]:
-        o = self._obs
-        checks = ((o.plant_alive, PrearmFailure.PLANT_LINK), (o.estimator_valid, PrearmFailure.ESTIMATOR),
-                  (o.gains_verified, PrearmFailure.GAINS), (o.controller_ready, PrearmFailure.CONTROLLER),
-                  (o.plant_rate_ok, PrearmFailure.PLANT_RATE))
-        return [failure for ok, failure in checks if not ok]
+        return prearm_failures(self._obs)
 
     def arm(self, force: bool = False) -> Decision:
         if self._armed:
@@ -167,7 +159,7 @@ class Commander:
             return ACCEPTED
         if mode is FlightMode.OFFBOARD and not self.offboard_fresh():
             return self._refuse(Verdict.TEMPORARILY_REJECTED, "Offboard denied: no setpoint within COM_OF_LOSS_T")
-        if mode is FlightMode.OFFBOARD and self._offboard_needs_position and not self._obs.horizontal_ok:
+        if mode is FlightMode.OFFBOARD and self._offboard.needs_position and not self._obs.horizontal_ok:
             return self._refuse(Verdict.TEMPORARILY_REJECTED, "Offboard denied: no position estimate")
         reason = self.navigator.refusal(mode, self._obs, self._armed, self.in_air)
         if reason is not None:

@@ -1,9 +1,12 @@
-"""Conditions that must persist before the commander acts on them (PX4's hysteresis): a failsafe
-trigger is a condition that has held continuously for a parameter's time. Pure: the caller passes
-the condition, vehicle time and the hold time."""
+"""What the commander watches: conditions that must persist before it acts on them (PX4's
+hysteresis: a failsafe trigger is a condition that has held continuously for a parameter's time),
+the failure detector and estimator failsafe built on them, the offboard setpoint stream's
+freshness, and the pre-arm checks. Pure: the caller passes conditions and vehicle time."""
 from __future__ import annotations
 
 import math
+
+from autopilot.commander.types import Observation, PrearmFailure
 
 
 class Persistence:
@@ -56,3 +59,30 @@ class FailureMonitors:
             self._estimator.reset()
             return False
         return self._estimator.update(failing, now_us, self._hold_us("COM_EKF_FAIL_T"))
+
+
+class OffboardLink:
+    """The offboard client's setpoint stream: fresh while a setpoint arrived within COM_OF_LOSS_T
+    (vehicle time), and whether the latest asks for position or velocity control."""
+
+    def __init__(self, clock, params) -> None:
+        self._clock = clock
+        self._p = params
+        self._last_us: int | None = None
+        self.needs_position = False
+
+    def received(self, needs_position: bool = False) -> None:
+        self._last_us = self._clock()
+        self.needs_position = needs_position
+
+    def fresh(self) -> bool:
+        last = self._last_us
+        return last is not None and self._clock() - last <= int(float(self._p["COM_OF_LOSS_T"]) * 1e6)
+
+
+def prearm_failures(obs: Observation) -> list[PrearmFailure]:
+    """The pre-arm checks that fail for `obs`, in the order they are evaluated."""
+    checks = ((obs.plant_alive, PrearmFailure.PLANT_LINK), (obs.estimator_valid, PrearmFailure.ESTIMATOR),
+              (obs.gains_verified, PrearmFailure.GAINS), (obs.controller_ready, PrearmFailure.CONTROLLER),
+              (obs.plant_rate_ok, PrearmFailure.PLANT_RATE))
+    return [failure for ok, failure in checks if not ok]

@@ -4,9 +4,10 @@
 Handlers get one `HandlerContext`: the pure cores they act on (the commander, the parameter
 store, the bad-input counter, vehicle time, home), small protocols for everything else,
 `GcsOutput` (what goes back to ground stations), `OffboardInput` (where setpoints go) and
-`SigningSetup` (SETUP_SIGNING), and the log download service
-(`autopilot.mavlink.log_transfer.LogService`, tested on its own). Tests build a context from
-real pure cores and fakes of the protocols (`tests/mavlink/`).
+`SigningSetup` (SETUP_SIGNING), the log download service
+(`autopilot.mavlink.log_transfer.LogService`, tested on its own), the failure relay and the
+mission protocol (`autopilot.mavlink.mission_protocol.MissionService`, on the mission store and the
+commander). Tests build a context from real pure cores and fakes of the protocols (`tests/mavlink/`).
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ if TYPE_CHECKING:
     from autopilot.mavlink.link import Link
     from autopilot.mavlink.log_transfer import LogService
     from autopilot.mavlink.signing import SetupOutcome
+    from autopilot.mavlink.mission_protocol import MissionService
+    from autopilot.mavlink.position_targets import PositionTargetMessage
     from autopilot.mavlink.streams import StreamScheduler
     from autopilot.params.store import ParamStore
     from px4.wire import Severity
@@ -62,7 +65,11 @@ class OffboardInput(Protocol):
 
     def position_target(self, frame: int, type_mask: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float,
                         time_boot_ms: int = 0) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED fields (the vertical ones and yaw)."""
+        """SET_POSITION_TARGET_LOCAL_NED fields (the vertical ones and yaw; horizontal all ignored)."""
+
+    def position_target_full(self, message: "PositionTargetMessage") -> None:
+        """SET_POSITION_TARGET_LOCAL_NED with horizontal content or another frame, and
+        SET_POSITION_TARGET_GLOBAL_INT."""
 
 
 class SigningSetup(Protocol):
@@ -86,3 +93,4 @@ class HandlerContext:
     logs: "LogService"  # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE
     signing: SigningSetup
     failures: "FailureRelay"  # MAV_CMD_INJECT_FAILURE, relayed to the plant
+    missions: "MissionService | None" = None  # the MISSION_* messages (None: no plans, MISSION_COUNT 0)

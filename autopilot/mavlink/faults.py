@@ -21,6 +21,7 @@ class InputFault(enum.Enum):
     BAD_SIGNATURE = "messages with a wrong signature rejected"
     REPLAYED = "replayed signed messages rejected"
     STALE_TIMESTAMP = "stale signing timestamps rejected"
+    BAD_MISSION_ITEM = "mission items refused"
 
 
 # Faults too ordinary to announce (a GCS sends many message types we do not use).

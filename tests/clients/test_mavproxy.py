@@ -190,3 +190,45 @@ def test_mavproxy_signing_setup_key_remove_and_pymavlink_clients(tmp_path):
         watcher.close()
         stack.stop()
     assert json.loads(stack.params_file.read_text())["MIS_TAKEOFF_ALT"] == 3.0
+WAYPOINTS = """QGC WPL 110
+0\t1\t3\t22\t0.000000\t0.000000\t0.000000\tnan\t47.3977420\t8.5455940\t3.000000\t1
+1\t0\t3\t16\t0.500000\t1.000000\t0.000000\tnan\t47.3978320\t8.5455940\t4.000000\t1
+2\t0\t6\t16\t0.000000\t2.000000\t0.000000\tnan\t47.3978320\t8.5457270\t5.000000\t1
+3\t0\t2\t20\t0.000000\t0.000000\t0.000000\t0.000000\t0.0000000\t0.0000000\t0.000000\t1
+"""
+
+
+def _waypoint_rows(text: str) -> list[tuple]:
+    rows = []
+    for line in text.splitlines()[1:]:
+        f = line.split("\t")
+        rows.append((int(f[3]), int(f[2]), float(f[8]), float(f[9]), float(f[10]), float(f[4]), float(f[5])))
+    return rows
+
+
+def test_mavproxy_wp_load_and_list_round_trip(tmp_path):
+    """`wp load` uploads a QGC WPL 110 file (MISSION_COUNT, MISSION_REQUEST_INT, MISSION_ITEM_INT,
+    MISSION_ACK); `wp list` downloads it back (MISSION_REQUEST_LIST, ...) and shows every item as
+    it was: command, frame, position, altitude and parameters."""
+    plan = tmp_path / "plan.txt"
+    plan.write_text(WAYPOINTS)
+    stack = LiveStack(tmp_path, speed="1")
+    mp = MavProxy(f"udpin:127.0.0.1:{stack.info['gcs_port']}", tmp_path, "param,mode,cmdlong,wp")
+    try:
+        mp.expect(r"Detected vehicle 1:1")
+        mp.send(f"wp load {plan}")
+        mp.expect(r"Sent all 4 waypoints", 30)
+        time.sleep(1.0)
+        mp.send("wp list")
+        mp.expect(r"Requesting 4 waypoints", 30)
+        shown = [mp.expect(r"^(\d+) (\d+) (-?[\d.]+) (-?[\d.]+) (-?[\d.]+) p1=(-?[\d.]+|nan) p2=(-?[\d.]+)", 30)
+                 for _ in range(4)]
+    finally:
+        mp.close()
+        stack.stop()
+    got = [(int(m[1]), int(m[2]), float(m[3]), float(m[4]), float(m[5]), float(m[6]), float(m[7])) for m in shown]
+    for (cmd, frame, lat, lon, alt, p1, p2), want in zip(got, _waypoint_rows(WAYPOINTS)):
+        assert (cmd, frame) == want[:2]
+        assert lat == pytest.approx(want[2], abs=2e-7) and lon == pytest.approx(want[3], abs=2e-7)
+        assert (alt, p1, p2) == pytest.approx(want[4:], abs=1e-6)
+    assert not any("rror" in line and "wp" in line.lower() for line in mp.lines)

@@ -16,6 +16,8 @@ from autopilot.mavlink.link import LinkMode
 from autopilot.mavlink.log_transfer import LogService
 from autopilot.mavlink.signing import SigningControl
 from autopilot.mavlink.signing_store import SigningStore
+from autopilot.mavlink.mission_protocol import MissionService
+from autopilot.navigation.mission import MissionStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.params.store import ParamStore
 from quadrotor.frames import GeodeticOrigin
@@ -82,6 +84,9 @@ class FakeOffboard:
     def position_target(self, frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad, time_boot_ms=0) -> None:
         self.calls.append(("position", frame, type_mask, z_ned_m, vz_ned_m_s, yaw_rad, time_boot_ms))
 
+    def position_target_full(self, message) -> None:
+        self.calls.append(("position_full", message))
+
 
 class Clock:
     def __init__(self) -> None:
@@ -92,13 +97,16 @@ class Clock:
 
 
 class Env:
-    """A HandlerContext from real pure cores (commander, parameter store, fault counter) and fakes."""
+    """A HandlerContext from real pure cores (commander, parameter store, fault counter, mission
+    store and protocol on a wall clock of its own) and fakes."""
 
     def __init__(self, links: int = 2, available: dict[int, list] | None = None,
                  signing: SigningControl | None = None) -> None:
         self.clock = Clock()
+        self.wall = Clock()
         self.params = ParamStore(None)
-        self.commander = Commander(self.clock, self.params)
+        self.store = MissionStore()
+        self.commander = Commander(self.clock, self.params, missions=self.store)
         self.faults = FaultCounter()
         self.links = [FakeLink("gcs", LinkMode.NORMAL), FakeLink("offboard", LinkMode.ONBOARD)][:links]
         self.gcs = FakeGcs(self.links, available)
@@ -107,8 +115,10 @@ class Env:
         self.plant_sent: list = []  # what the failure relay sent to the (absent) plant
         self.failures = FailureRelay(self.plant_sent.append, self.gcs.statustext)
         self.signing = signing if signing is not None else SigningControl(SigningStore(None))
+        self.missions = MissionService(self.store, self.commander, self.params, self.faults, self.gcs.statustext,
+                                       self.gcs.broadcast, self.wall)
         self.ctx = HandlerContext(1, 1, self.clock, self.commander, self.params, self.faults, self.gcs,
-                                  self.offboard, lambda: HOME, self.logs, self.signing, self.failures)
+                                  self.offboard, lambda: HOME, self.logs, self.signing, self.failures, self.missions)
 
 
 _PARSER = mavlink.MAVLink(None, 0, 0)

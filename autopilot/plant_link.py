@@ -10,6 +10,16 @@ one HIL_ACTUATOR_CONTROLS carrying the sample's own `time_usec`; a sample the es
 counted and the step runs on the estimate it kept, so the loop keeps its rate. A lost datagram would stall lockstep for ever, so after
 `LOCKSTEP_RESEND_US` of wall time without a sensor message the last HIL_ACTUATOR_CONTROLS is sent
 again (`keepalive`).
+
+Fast path (`fast=True`, default; docs/timing.md, "Lockstep speed"): on a datagram transport the
+link's datagrams are read here, and one that is exactly a valid unsigned HIL_SENSOR, HIL_GPS or
+HIL_STATE_QUATERNION frame is decoded by `px4.hil_frames` straight into the typed sample;
+HIL_ACTUATOR_CONTROLS is packed the same way, with the link's own sequence counter. Every other
+datagram is parsed by the link's pymavlink parser under the `Link.poll` rules (one datagram at a
+time, bad and truncated frames counted). `fast=False` is the readable reference: `Link.poll` and
+`Link.send` with pymavlink messages throughout; the two give the same samples and the same bytes
+(tests/autopilot/test_plant_link_fast.py). The plant link is never signed, so this stays apart from
+the GCS links' `Link` class.
 """
 from __future__ import annotations
 
@@ -19,14 +29,20 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import VehicleClock
 from autopilot.estimation.interface import Estimator
-from autopilot.estimation.samples import (GpsSample, ImuSample, gps_sample_from_hil_gps, imu_sample_from_hil_sensor,
-                                          normalised_quaternion, truth_sample_from_hil_state)
+from autopilot.estimation.samples import (GpsSample, ImuSample, gps_sample_from_hil_gps, gps_sample_from_hil_gps_values,
+                                          imu_sample_from_hil_sensor, imu_sample_from_hil_sensor_values,
+                                          normalised_quaternion, truth_sample_from_hil_state,
+                                          truth_sample_from_hil_state_values)
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link
+from px4 import hil_frames
 
 HIL_LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 LOCKSTEP_RESEND_US = 200_000  # lockstep: no sensor for this long -> resend the last actuator message
 MAX_CHUNKS = 64
+MODE_ARMED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+MODE_DISARMED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+UNUSED_CONTROLS = (0.0,) * 12
 
 
 class PlantLink:
@@ -40,30 +56,39 @@ class PlantLink:
     wall_us : the wall clock [µs] (monotonic)
     estimator : the estimator the samples go to (`set_estimator` replaces it)
     faults : the vehicle's bad-input counter
+    fast : the `px4.hil_frames` fast path (module docstring); False: pymavlink throughout
     """
 
     def __init__(self, link: Link, lockstep: bool, clock: VehicleClock, wall_us: Callable[[], int],
-                 estimator: Estimator, faults: FaultCounter) -> None:
+                 estimator: Estimator, faults: FaultCounter, fast: bool = True) -> None:
         self.link = link
+        self.fast = fast and not link.transport.stream
         self.lockstep = lockstep
         self.clock = clock
         self._wall_us = wall_us
         self.estimator = estimator
         self.faults = faults
         self.sensor_steps = 0
+        self.samples_in = 0  # samples handed to the estimator (its health can only change then)
         self.plant_step_us: int | None = None  # lockstep: time step between HIL_SENSOR samples
         self.last_imu_fields: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], float] | None = None
         self.last_gps: GpsSample | None = None
         self.last_imu: ImuSample | None = None
         self.lockstep_resends = 0
         self._sensor_time_raw_us = 0  # echoed in the lockstep answer
-        self._last_actuator_msg = None
+        self._last_actuator: tuple[int, tuple[float, ...], int, int] | None = None  # time, controls, mode, flags
         self._last_sensor_wall_us: int | None = None
         self._last_resend_wall_us = 0
         self._handlers = {"HIL_STATE_QUATERNION": self._on_hil_state, "HIL_GPS": self._on_hil_gps}
+        self._frame_handlers = {
+            hil_frames.HIL_SENSOR.msg_id: (hil_frames.HIL_SENSOR.unpack, self._on_hil_sensor_values),
+            hil_frames.HIL_GPS.msg_id: (hil_frames.HIL_GPS.unpack, self._on_hil_gps_values),
+            hil_frames.HIL_STATE_QUATERNION.msg_id: (hil_frames.HIL_STATE_QUATERNION.unpack, self._on_hil_state_values),
+        }
 
     def set_estimator(self, estimator: Estimator) -> None:
         self.estimator = estimator
+        self.samples_in += 1  # a new estimator: a new health
 
     def fileno(self) -> int:
         return self.link.fileno()
@@ -75,55 +100,145 @@ class PlantLink:
         link = self.link
         steps = 0
         before = link.counters.bad_frames
-        for msg in link.poll(max_chunks):
-            mtype = msg.get_type()
-            if mtype == "HIL_SENSOR":
-                self._on_hil_sensor(msg)
-                if self.lockstep:
-                    step()
-                    steps += 1
-            elif mtype in self._handlers:
-                self._handlers[mtype](msg)
-            elif mtype.startswith("UNKNOWN_"):
-                self.faults.record(InputFault.UNKNOWN_MESSAGE)
+        if self.fast:
+            steps = self._poll_datagrams(step, max_chunks)
+        else:
+            steps = sum(self._on_message(msg, step) for msg in link.poll(max_chunks))
         self.faults.record(InputFault.BAD_FRAME, n=link.counters.bad_frames - before)
         return steps
+
+    def _on_message(self, msg, step: Callable[[], None]) -> int:
+        """One pymavlink message; in lockstep a HIL_SENSOR runs the step. Returns the steps run."""
+        mtype = msg.get_type()
+        if mtype == "HIL_SENSOR":
+            self._on_hil_sensor(msg)
+            if self.lockstep:
+                step()
+                return 1
+        elif mtype in self._handlers:
+            self._handlers[mtype](msg)
+        elif mtype.startswith("UNKNOWN_"):
+            self.faults.record(InputFault.UNKNOWN_MESSAGE)
+        return 0
+
+    def _poll_datagrams(self, step: Callable[[], None], max_chunks: int) -> int:
+        """The fast path's read loop: each datagram handled as it is read, a hot frame decoded
+        here (in lockstep a HIL_SENSOR steps at once), any other datagram through pymavlink."""
+        link = self.link
+        transport, counters, handlers = link.transport, link.counters, self._frame_handlers
+        steps = 0
+        for _ in range(max_chunks):
+            try:
+                data = transport.read()
+            except OSError:
+                counters.bad_frames += 1
+                break
+            if data is None:
+                break
+            if not data:
+                continue
+            counters.bytes_in += len(data)
+            entry = handlers.get(hil_frames.frame_msg_id(data))
+            values = entry[0](data) if entry is not None else None
+            if values is None:
+                for msg in self._parse_datagram(data):
+                    steps += self._on_message(msg, step)
+                continue
+            counters.frames_in += 1
+            transport.adopt_sender()
+            if entry[1](values) and self.lockstep:
+                step()
+                steps += 1
+                break  # the answer is out; the plant sends nothing more before it has it
+        return steps
+
+    def _parse_datagram(self, data: bytes) -> list:
+        """One datagram through the link's pymavlink parser, as `Link.poll` parses it: the parser
+        reset first, bad data and a truncated frame at the end counted as bad frames."""
+        link = self.link
+        parser, counters = link.parser, link.counters
+        parser.buf, parser.buf_index = bytearray(), 0
+        parser.expected_length, parser.have_prefix_error = mavlink.HEADER_LEN_V1 + 2, False
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some malformed payloads even when robust
+            counters.bad_frames += 1
+            return []
+        out = []
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                counters.bad_frames += 1
+            else:
+                counters.frames_in += 1
+                out.append(m)
+                if not m.get_type().startswith("UNKNOWN_"):
+                    link.transport.adopt_sender()
+        if parser.buf_len() > 0:
+            counters.bad_frames += 1  # truncated frame at the end of the datagram
+        return out
 
     def _vehicle_time_us(self, time_usec: int) -> int:
         return self.clock.on_sensor(int(time_usec), self._wall_us())
 
+    # the readable path: pymavlink message objects
     def _on_hil_state(self, msg) -> None:
         t = self._vehicle_time_us(msg.time_usec)
-        _, _, normalised = normalised_quaternion(msg.attitude_quaternion)
-        sample = truth_sample_from_hil_state(msg, t)
+        self._use_truth(truth_sample_from_hil_state(msg, t), msg.attitude_quaternion)
+
+    def _on_hil_gps(self, msg) -> None:
+        self._use_gps(gps_sample_from_hil_gps(msg, self.clock.sample_time_us(int(msg.time_usec), self._wall_us())))
+
+    def _on_hil_sensor(self, msg) -> bool:
+        t = self._sensor_time(int(msg.time_usec))
+        return self._use_imu(imu_sample_from_hil_sensor(msg, t), (float(msg.xmag), float(msg.ymag), float(msg.zmag)),
+                             float(msg.pressure_alt))
+
+    # the fast path: `px4.hil_frames` payload tuples (wire order); True: a HIL_SENSOR was used
+    def _on_hil_state_values(self, v: tuple) -> bool:
+        self._use_truth(truth_sample_from_hil_state_values(v, self._vehicle_time_us(v[0])), v[1:5])
+        return False
+
+    def _on_hil_gps_values(self, v: tuple) -> bool:
+        self._use_gps(gps_sample_from_hil_gps_values(v, self.clock.sample_time_us(v[0], self._wall_us())))
+        return False
+
+    def _on_hil_sensor_values(self, v: tuple) -> bool:
+        self._use_imu(imu_sample_from_hil_sensor_values(v, self._sensor_time(v[0])), (v[7], v[8], v[9]), v[12])
+        return True
+
+    # shared by both paths
+    def _use_truth(self, sample, quaternion) -> None:
+        self.samples_in += 1
+        _, _, normalised = normalised_quaternion(quaternion)
         rejection = self.estimator.on_truth(sample)
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
         elif normalised:
             self.faults.record(InputFault.SANITISED_PLANT_SAMPLE)
 
-    def _on_hil_gps(self, msg) -> None:
-        sample = gps_sample_from_hil_gps(msg, self.clock.sample_time_us(int(msg.time_usec), self._wall_us()))
+    def _use_gps(self, sample: GpsSample) -> None:
+        self.samples_in += 1
         self.last_gps = sample
         rejection = self.estimator.on_gps(sample)
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
 
-    def _on_hil_sensor(self, msg) -> bool:
-        raw = int(msg.time_usec)
+    def _sensor_time(self, raw: int) -> int:
+        """The vehicle time of a HIL_SENSOR stamped `raw` (and the plant's lockstep step)."""
         if raw > self._sensor_time_raw_us:  # the plant's lockstep step (a restart goes backwards)
             self.plant_step_us = raw - self._sensor_time_raw_us
         self._sensor_time_raw_us = raw
-        t = self._vehicle_time_us(raw)
-        sample = imu_sample_from_hil_sensor(msg, t)
+        return self._vehicle_time_us(raw)
+
+    def _use_imu(self, sample: ImuSample, mag_gauss: tuple[float, float, float], pressure_alt_m: float) -> bool:
+        self.samples_in += 1
         rejection = self.estimator.on_imu(sample)
         self._last_sensor_wall_us = self._wall_us()
         if rejection is not None:
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, rejection.value)
             return False
         self.last_imu = sample
-        self.last_imu_fields = (sample.accel_frd_m_s2, sample.gyro_frd_rad_s,
-                                (float(msg.xmag), float(msg.ymag), float(msg.zmag)), float(msg.pressure_alt))
+        self.last_imu_fields = (sample.accel_frd_m_s2, sample.gyro_frd_rad_s, mag_gauss, pressure_alt_m)
         self.sensor_steps += 1
         return True
 
@@ -131,26 +246,39 @@ class PlantLink:
     def send_actuators(self, controls, armed: bool, now_us: int) -> None:
         """HIL_ACTUATOR_CONTROLS with `controls` (4 values in [0, 1]); in lockstep stamped with the
         last sensor's own time, else with vehicle time `now_us`."""
-        mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        time_us = self._sensor_time_raw_us if self.lockstep else now_us
-        msg = mavlink.MAVLink_hil_actuator_controls_message(
-            int(time_us), [float(c) for c in controls] + [0.0] * 12, mode, HIL_LOCKSTEP_FLAG if self.lockstep else 0)
-        self._last_actuator_msg = msg
-        self.link.send(msg)
+        self._last_actuator = (int(self._sensor_time_raw_us if self.lockstep else now_us),
+                               tuple([float(c) for c in controls]), MODE_ARMED if armed else MODE_DISARMED,
+                               HIL_LOCKSTEP_FLAG if self.lockstep else 0)
+        self._send_actuator(*self._last_actuator)
+
+    def _send_actuator(self, time_us: int, controls: tuple[float, ...], mode: int, flags: int) -> None:
+        link = self.link
+        if not self.fast:
+            link.send(mavlink.MAVLink_hil_actuator_controls_message(time_us, list(controls) + [0.0] * 12, mode, flags))
+            return
+        seq = link.encoder.seq  # the link's own counter, advanced as `Link.send` does
+        data = hil_frames.HIL_ACTUATOR_CONTROLS.pack(seq, link.sysid, link.compid, time_us, flags, *controls,
+                                                     *UNUSED_CONTROLS, mode)
+        link.encoder.seq = (seq + 1) % 256
+        try:
+            link.transport.write(data)
+            link.counters.frames_out += 1
+        except OSError:
+            link.counters.send_errors += 1
 
     def send(self, msg) -> None:
         self.link.send(msg)
 
     def keepalive(self) -> None:
         """Lockstep: resend the last HIL_ACTUATOR_CONTROLS after LOCKSTEP_RESEND_US of silence."""
-        if not self.lockstep or self._last_actuator_msg is None or self._last_sensor_wall_us is None:
+        if not self.lockstep or self._last_actuator is None or self._last_sensor_wall_us is None:
             return
         wall = self._wall_us()
         if (wall - self._last_sensor_wall_us > LOCKSTEP_RESEND_US
                 and wall - self._last_resend_wall_us > LOCKSTEP_RESEND_US):
             self._last_resend_wall_us = wall
             self.lockstep_resends += 1
-            self.link.send(self._last_actuator_msg)
+            self._send_actuator(*self._last_actuator)
 
     def close(self) -> None:
         self.link.close()

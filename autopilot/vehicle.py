@@ -91,6 +91,7 @@ class Vehicle:
         self._plant_heartbeat = StreamScheduler(LinkMode.PLANT)
         self._step_time_us = 0
         self._health = EstimatorHealth()
+        self._health_inputs: int | None = None  # plant samples seen when `_health` was computed
         self.log = FlightLog(config.log_dir, params, config.sysid, config.compid,
                              config.vehicle_params.omega_max_rad_s, self.gcs.statustext)
         self.gcs.on_statustext(self.log.on_statustext)
@@ -104,6 +105,7 @@ class Vehicle:
         self.flight.on_controller(self._set_controller)
         if self.plant is not None:
             self.flight.on_estimator(self.plant.set_estimator)
+        self.flight.on_estimator(self._forget_health)
         self.flight.on_design_parameters(lambda: self.meter.set_period_us(1e6 / params["LPV_RATE_HZ"]))
         params.add_listener(self._on_runtime_param)
 
@@ -141,8 +143,20 @@ class Vehicle:
             self.clock.set_plant_timeout_us(int(value * 1e6))
 
     # ---- the vehicle's condition ------------------------------------------------------------------
+    def estimator_health(self) -> EstimatorHealth:
+        """The estimator's health; recomputed only after a plant sample reached the estimator (it
+        changes only then), so the step, the service tick and the telemetry share one."""
+        inputs = self.plant.samples_in if self.plant is not None else 0
+        if inputs != self._health_inputs:
+            self._health = self.flight.estimator.health()
+            self._health_inputs = inputs
+        return self._health
+
+    def _forget_health(self, _estimator=None) -> None:
+        self._health_inputs = None
+
     def plant_alive(self, now_us: int, health: EstimatorHealth | None = None) -> bool:
-        last = (health or self.flight.estimator.health()).last_update_us
+        last = (health or self.estimator_health()).last_update_us
         return last is not None and now_us - last <= int(self.params["LPV_PLANT_TO"] * 1e6)
 
     def plant_rate_ok(self) -> bool:
@@ -154,7 +168,7 @@ class Vehicle:
 
     def observe(self, now_us: int) -> None:
         s = self.state()
-        h = self._health = self.flight.estimator.health()
+        h = self.estimator_health()
         alive = self.plant_alive(now_us, h)
         alt = climb = phi = theta = psi = 0.0
         if s is not None:
@@ -240,7 +254,7 @@ class Vehicle:
         """A snapshot of everything the telemetry builders read."""
         now = self.now_us()
         s = self.state()
-        health = self.flight.estimator.health()
+        health = self.estimator_health()
         c = self.control
         out = c.output if self.commander.armed else None
         if self.commander.mode.name == "OFFBOARD":

@@ -1,8 +1,10 @@
 """MAVLink HIL bridge: packs sensor/state samples, unpacks actuator commands.
 
 The only plant module that imports pymavlink (MAVLink 2, `pymavlink.dialects.v20.common`, one
-reused `MAVLink` instance so that sequence numbers and CRC tables are not rebuilt). Units are
-PX4's:
+`MAVLink` instance whose sequence number advances with every frame). The four hot messages are
+packed and unpacked by `px4.hil_frames` (pre-built structs, byte-identical to pymavlink's frames);
+`fast=False` keeps pymavlink's generic encoder as the readable reference, and every other message
+(HEARTBEAT, anything unexpected from the peer) always goes through pymavlink. Units are PX4's:
 
 - HIL_SENSOR: accel m/s^2 and gyro rad/s (FRD), mag gauss, abs_pressure hPa, pressure_alt m,
   temperature degC; `fields_updated` sets whole groups (accel 0x7, gyro 0x38, mag 0x1C0,
@@ -21,9 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from px4 import hil_frames
 from quadrotor.state import VehicleState
 from quadrotor import frames
 from sitl.sensors import BaroSample, GpsSample, Home, ImuSample, MagSample
+from sitl.truth import PlantTruth
 
 FIELDS_ACCEL = 0x7
 FIELDS_GYRO = 0x38
@@ -84,11 +88,15 @@ class HilCodec:
     home : geodetic origin of NED (for HIL_GPS and HIL_STATE_QUATERNION)
     omega_max_rad_s : rotor speed for `controls = 1`
     system_id, component_id : the plant's MAVLink identity
+    fast : pack/unpack the HIL messages with `px4.hil_frames` (same bytes as pymavlink's encoder)
     """
 
-    def __init__(self, home: Home, omega_max_rad_s: float, system_id: int = 1, component_id: int = 25) -> None:
+    def __init__(self, home: Home, omega_max_rad_s: float, system_id: int = 1, component_id: int = 25,
+                 fast: bool = True) -> None:
         self.home = home
         self.omega_max_rad_s = float(omega_max_rad_s)
+        self.fast = fast
+        self.system_id, self.component_id = system_id, component_id
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._parser = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._parser.robust_parsing = True
@@ -96,10 +104,21 @@ class HilCodec:
         self._last_baro = (0.0, 0.0, 0.0)
 
     # -- outgoing -----------------------------------------------------------------------------
+    def _next_seq(self) -> int:
+        """The sequence number of the frame being packed (then advanced, modulo 256)."""
+        seq = self.mav.seq
+        self.mav.seq = (seq + 1) % 256
+        return seq
+
+    def _packed(self, msg) -> bytes:
+        """pymavlink's generic encoder with this link's sequence number."""
+        data = msg.pack(self.mav)
+        self._next_seq()
+        return data
+
     def heartbeat(self) -> bytes:
-        return self.mav.heartbeat_encode(
-            mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-        ).pack(self.mav)
+        return self._packed(self.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE))
 
     def hil_sensor(self, imu: ImuSample, mag: MagSample | None, baro: BaroSample | None) -> bytes:
         """HIL_SENSOR at `imu.time_us`; mag/baro groups flagged only when a new sample is given."""
@@ -111,23 +130,29 @@ class HilCodec:
             self._last_baro = (baro.abs_pressure_hpa, baro.pressure_alt_m, baro.temperature_degc)
             fields |= FIELDS_BARO
         a, w, m, b = imu.accel_frd_m_s2, imu.gyro_frd_rad_s, self._last_mag, self._last_baro
-        return self.mav.hil_sensor_encode(
-            imu.time_us, a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], b[0], 0.0, b[1], b[2], fields, 0
-        ).pack(self.mav)
+        if self.fast:
+            return hil_frames.HIL_SENSOR.pack(self._next_seq(), self.system_id, self.component_id, imu.time_us,
+                                              a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], b[0], 0.0, b[1],
+                                              b[2], fields, 0)
+        return self._packed(self.mav.hil_sensor_encode(
+            imu.time_us, a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], b[0], 0.0, b[1], b[2], fields, 0))
 
     def hil_gps(self, gps: GpsSample) -> bytes:
         vn, ve, vd = gps.vel_ned_m_s
         speed = math.hypot(vn, ve)
         cog_cdeg = _u16(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0) % 36000 if speed > 0.05 else 65535
-        return self.mav.hil_gps_encode(
-            gps.time_us, gps.fix_type,
-            int(round(gps.lat_deg * 1e7)), int(round(gps.lon_deg * 1e7)), int(round(gps.alt_msl_m * 1000.0)),
-            _u16(gps.eph_m * 100.0), _u16(gps.epv_m * 100.0), _u16(speed * 100.0),
-            _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), cog_cdeg, gps.satellites_visible, 0, 0,
-        ).pack(self.mav)
+        lat, lon, alt = int(round(gps.lat_deg * 1e7)), int(round(gps.lon_deg * 1e7)), int(round(gps.alt_msl_m * 1000.0))
+        eph, epv, vel = _u16(gps.eph_m * 100.0), _u16(gps.epv_m * 100.0), _u16(speed * 100.0)
+        vn_cm, ve_cm, vd_cm = _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0)
+        if self.fast:
+            return hil_frames.HIL_GPS.pack(self._next_seq(), self.system_id, self.component_id, gps.time_us, lat, lon,
+                                           alt, eph, epv, vel, vn_cm, ve_cm, vd_cm, cog_cdeg, gps.fix_type,
+                                           gps.satellites_visible, 0, 0)
+        return self._packed(self.mav.hil_gps_encode(gps.time_us, gps.fix_type, lat, lon, alt, eph, epv, vel, vn_cm,
+                                                    ve_cm, vd_cm, cog_cdeg, gps.satellites_visible, 0, 0))
 
-    def hil_state_quaternion(self, state: VehicleState, specific_force_frd_m_s2) -> bytes:
-        """HIL_STATE_QUATERNION from the controller-view state (truth) and the specific force."""
+    def hil_state_quaternion(self, state: VehicleState | PlantTruth, specific_force_frd_m_s2) -> bytes:
+        """HIL_STATE_QUATERNION from the truth (or its controller view) and the specific force."""
         h = self.home
         n, e, d = state.pos_ned_m.tolist()
         vn, ve, vd = state.vel_ned_m_s.tolist()
@@ -135,12 +160,17 @@ class HilCodec:
         p, q, r = state.omega_frd_rad_s.tolist()
         fx, fy, fz = (float(c) * (1000.0 / G0_M_S2) for c in specific_force_frd_m_s2)
         speed_cm_s = _u16(100.0 * math.sqrt(vn * vn + ve * ve + vd * vd))
-        return self.mav.hil_state_quaternion_encode(
-            state.time_us, state.q_ned_frd.tolist(), p, q, r,
-            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), speed_cm_s, speed_cm_s,
-            _i16(fx), _i16(fy), _i16(fz),
-        ).pack(self.mav)
+        qw, qx, qy, qz = state.q_ned_frd.tolist()
+        lat_e7, lon_e7, alt_mm = int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0))
+        vn_cm, ve_cm, vd_cm = _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0)
+        fx_mg, fy_mg, fz_mg = _i16(fx), _i16(fy), _i16(fz)
+        if self.fast:
+            return hil_frames.HIL_STATE_QUATERNION.pack(
+                self._next_seq(), self.system_id, self.component_id, state.time_us, qw, qx, qy, qz, p, q, r, lat_e7,
+                lon_e7, alt_mm, vn_cm, ve_cm, vd_cm, speed_cm_s, speed_cm_s, fx_mg, fy_mg, fz_mg)
+        return self._packed(self.mav.hil_state_quaternion_encode(
+            state.time_us, [qw, qx, qy, qz], p, q, r, lat_e7, lon_e7, alt_mm, vn_cm, ve_cm, vd_cm, speed_cm_s,
+            speed_cm_s, fx_mg, fy_mg, fz_mg))
 
     # -- incoming -----------------------------------------------------------------------------
     def parse(self, data: bytes) -> list:
@@ -166,6 +196,17 @@ class HilCodec:
         """Decode a HIL_ACTUATOR_CONTROLS message."""
         cmd, clipped = rotor_command_from_controls(msg.controls, self.omega_max_rad_s)
         return RotorCommand(int(msg.time_usec), cmd, clipped, int(msg.flags), int(msg.mode))
+
+    def rotor_command_from_frame(self, data: bytes) -> RotorCommand | None:
+        """The fast path of `parse` + `rotor_command`: the command of a datagram that is exactly one
+        valid HIL_ACTUATOR_CONTROLS frame, else None (the datagram then takes the generic path)."""
+        if not self.fast or hil_frames.frame_msg_id(data) != MSG_HIL_ACTUATOR_CONTROLS:
+            return None
+        v = hil_frames.HIL_ACTUATOR_CONTROLS.unpack(data)  # time_usec, flags, controls[16], mode
+        if v is None:
+            return None
+        cmd, clipped = rotor_command_from_controls(v[2:6], self.omega_max_rad_s)
+        return RotorCommand(v[0], cmd, clipped, v[1], v[18])
 
 
 def vehicle_state_from_hil_state_quaternion(msg, home: Home) -> VehicleState:

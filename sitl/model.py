@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from sitl import rigid_body, thesis_model
+from sitl import fast_physics, rigid_body, thesis_model
 
 
 @dataclass(frozen=True)
@@ -21,6 +21,8 @@ class PlantModel:
     normalize_attitude: Callable  # in place, after every step
     from_kinematics: Callable  # (pos, vel, q, omega, rotor) -> state list
     kinematics: Callable  # state list -> (pos, vel, q, omega, rotor)
+    fast_steps: Callable | None = None  # compiled `Plant.step` (sitl.fast_physics), None: Python only
+    fast_truth: Callable | None = None  # compiled `Plant.truth` values
 
 
 RIGID = PlantModel(
@@ -31,6 +33,8 @@ RIGID = PlantModel(
     rigid_body.normalize_attitude,
     rigid_body.from_kinematics,
     rigid_body.kinematics,
+    fast_physics.rigid_steps,
+    fast_physics.rigid_truth,
 )
 THESIS = PlantModel(
     "thesis",
@@ -40,6 +44,8 @@ THESIS = PlantModel(
     thesis_model.normalize_attitude,
     thesis_model.from_kinematics,
     thesis_model.kinematics,
+    fast_physics.thesis_steps,
+    fast_physics.thesis_truth,
 )
 MODELS = {m.name: m for m in (RIGID, THESIS)}
 

@@ -9,6 +9,9 @@ The one place where the vector field is integrated; the in-process simulation an
    projected onto the ground (`d <= ground`, no downward speed on it: an inelastic contact).
 
 Time is kept as an integer step count, so `time_us` is exact and deterministic.
+
+`fast=True` (default) runs the step and the truth read-out through the model's numba kernels
+(`sitl.fast_physics`), bit-identical to the Python path (`fast=False`, the readable reference).
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import numpy as np
 
 from quadrotor import frames
 from quadrotor.airframe import BRESCIANI, VehicleParams
+from sitl import fast_physics
 from sitl.coefficients import PlantCoefficients
 from sitl.environment import CALM, Environment
 from sitl.initial import InitialCondition
@@ -38,6 +42,7 @@ class Plant:
     environment : ground, drag, wind
     initial : initial condition; `reset()` returns to it
     physics_hz : integration rate [Hz]; 1e6 / physics_hz need not be an integer (time_us rounds down)
+    fast : step and read the truth through the compiled kernels (same numbers as the Python path)
     """
 
     def __init__(
@@ -47,6 +52,7 @@ class Plant:
         environment: Environment = CALM,
         initial: InitialCondition = InitialCondition(),
         physics_hz: float = 1000.0,
+        fast: bool = True,
     ) -> None:
         if not (math.isfinite(physics_hz) and physics_hz > 0):
             raise ValueError(f"physics_hz must be positive, got {physics_hz!r}")
@@ -59,6 +65,10 @@ class Plant:
         self.dt_s = 1.0 / self.physics_hz
         self._omega_max = vehicle.omega_max_rad_s
         self._ground = environment.ground_down_m
+        self.fast = bool(fast and self.model.fast_steps is not None and self.model.fast_truth is not None)
+        if self.fast:
+            fast_physics.warm_up()
+            self._c, self._windy, self._steady, self._gusts = fast_physics.coefficient_arrays(self.coefficients)
         self.reset()
 
     # -- state -----------------------------------------------------------------------------
@@ -73,6 +83,7 @@ class Plant:
         )
         self.steps = 0
         self.command = [omega0] * 4
+        self._u = np.array(self.command)
         self._project_ground()
 
     @property
@@ -92,10 +103,14 @@ class Plant:
             raise ValueError(f"rotor command must be finite, got {cmd!r}")
         omax = self._omega_max
         self.command = [0.0 if c < 0.0 else omax if c > omax else c for c in cmd]
+        self._u = np.array(self.command)
 
     # -- integration -----------------------------------------------------------------------
     def step(self, n_steps: int = 1) -> None:
         """Advance `n_steps` physics steps with the held command."""
+        if self.fast:
+            self._step_fast(n_steps)
+            return
         f, p, dt, u = self.model.f, self.coefficients, self.dt_s, self.command
         rotor = self.model.rotor
         lag = self.coefficients.rotor_lag
@@ -118,6 +133,18 @@ class Plant:
                     x[5] = 0.0
             self.steps += 1
         self.x = x
+
+    def _step_fast(self, n_steps: int) -> None:
+        x = np.array(self.x, dtype=np.float64)
+        ground = math.inf if self._ground is None else self._ground
+        status = self.model.fast_steps(x, self._u, self._c, self._windy, self._steady, self._gusts, self.steps,
+                                       self.dt_s, n_steps, self.coefficients.rotor_lag, self._omega_max, ground)
+        if status != fast_physics.STEP_OK:  # x is the last good state
+            self.steps += status
+            self.x = x.tolist()
+            raise FloatingPointError(f"{self.model.name} plant: attitude degenerated at step {self.steps}")
+        self.steps += n_steps
+        self.x = x.tolist()
 
     def advance(self, rotor_omega_cmd_rad_s: Sequence[float], n_steps: int) -> None:
         """`set_command` then `step(n_steps)`: one control period of a zero-order-hold controller."""
@@ -143,6 +170,9 @@ class Plant:
 
     def truth(self) -> PlantTruth:
         """The true state now, with the acceleration of the current command."""
+        if self.fast:
+            v = self.truth_values()
+            return PlantTruth(self.time_us, v[0:3], v[3:6], v[6:9], v[9:13], v[13:16], v[16:19], v[19:23])
         pos, vel, q, omega, rotor = self.model.kinematics(self.x)
         dx = self.derivative()
         acc = dx[3:6]
@@ -165,6 +195,14 @@ class Plant:
             specific_force_frd_m_s2=np.array(sf),
             rotor_omega_rad_s=np.array(rotor),
         )
+
+
+    def truth_values(self) -> np.ndarray:
+        """`truth()` as one float64 array in `fast_physics.TRUTH_LAYOUT` (compiled path only)."""
+        out = np.empty(fast_physics.N_TRUTH)
+        self.model.fast_truth(np.array(self.x, dtype=np.float64), self._u, self.time_s, self._c, self._windy,
+                              self._steady, self._gusts, self.coefficients.rotor_lag, self.vehicle.gravity_m_s2, out)
+        return out
 
 
 def substeps_per_period(physics_hz: float, control_hz: float) -> int:

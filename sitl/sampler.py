@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant
 from sitl.sensors import BaroSample, GpsSample, ImuSample, MagSample, SensorSuite
-from sitl.truth import PlantTruth, vehicle_state_from_truth
+from sitl.truth import PlantTruth
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ class Sampler:
             return []
         out = []
         if b.state_due:
-            out.append(self.codec.hil_state_quaternion(vehicle_state_from_truth(b.truth), b.truth.specific_force_frd_m_s2))
+            out.append(self.codec.hil_state_quaternion(b.truth, b.truth.specific_force_frd_m_s2))
             self.counts["state"] += 1
         if b.gps is not None:
             out.append(self.codec.hil_gps(b.gps))

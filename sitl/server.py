@@ -14,14 +14,18 @@ and is answered by one sample (HIL_STATE_QUATERNION, HIL_GPS when due, HIL_SENSO
 Real time: the physics follows the wall clock; sensors go out at their rates to the peer, the
 last actuator command is held; the achieved real-time factor is reported.
 
-Every wait is a `select` with a short timeout, so SIGINT/SIGTERM (which set `stop`) end the
-loop within ~0.1 s.
+Every wait is bounded by POLL_S, so SIGINT/SIGTERM (which set `stop`) end the loop within ~0.1 s:
+in lockstep a blocking `recvfrom` with a kernel receive timeout (SO_RCVTIMEO; one system call per
+datagram, no select), in real time a `select` with a timeout. A datagram that is exactly one valid
+HIL_ACTUATOR_CONTROLS frame is decoded by `HilCodec.rotor_command_from_frame`; anything else goes
+through pymavlink and the dispatch table.
 """
 from __future__ import annotations
 
 import math
 import select
 import socket
+import struct
 import sys
 import time
 from dataclasses import dataclass, field
@@ -141,9 +145,18 @@ class SitlServer:
                 return
             except OSError:  # e.g. ICMP port unreachable reported on Linux
                 continue
-            self.stats.rx_datagrams += 1
-            for msg in self.codec.parse(data):
-                self._dispatch(msg, addr)
+            self._handle(data, addr)
+
+    def _handle(self, data: bytes, addr) -> None:
+        """One datagram: the actuator fast path, else pymavlink and the dispatch table."""
+        self.stats.rx_datagrams += 1
+        cmd = self.codec.rotor_command_from_frame(data)
+        if cmd is not None:
+            self.stats.rx_messages += 1
+            self._on_rotor_command(cmd, addr)
+            return
+        for msg in self.codec.parse(data):
+            self._dispatch(msg, addr)
 
     def _dispatch(self, msg, addr) -> None:
         msg_id = msg.get_msgId()
@@ -179,11 +192,13 @@ class SitlServer:
         self._send(self.sampler.messages())  # the first sample (t = 0 after a reset)
 
     def _on_actuator_controls(self, msg, addr) -> None:
+        self._on_rotor_command(self.codec.rotor_command(msg), addr)
+
+    def _on_rotor_command(self, cmd, addr) -> None:
         if addr != self.peer:
             self.stats.foreign += 1
             return
         self._last_rx = time.monotonic()
-        cmd = self.codec.rotor_command(msg)
         self.stats.actuator_msgs += 1
         self.stats.clipped_controls += cmd.n_clipped
         self.plant.set_command(cmd.rotor_omega_cmd_rad_s)
@@ -215,15 +230,30 @@ class SitlServer:
         return self.stats
 
     def _run_lockstep(self, end: float) -> None:
-        while not self.stop:
-            now = time.monotonic()
-            if now >= end:
-                return
-            self._heartbeat_if_due(now)
-            timeout = max(0.0, min(POLL_S, self._next_heartbeat - now, end - now))
-            readable, _, _ = select.select([self.sock], [], [], timeout)
-            if readable:
-                self._drain()
+        """Blocking receive with a kernel timeout: the actuator message wakes the process inside
+        its one `recvfrom`; a timeout or a signal ends the call within POLL_S (heartbeat, stop)."""
+        sock = self.sock
+        sock.setblocking(True)
+        timeout_us = int(POLL_S * 1e6)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", timeout_us // 1_000_000,
+                                                                            timeout_us % 1_000_000))
+        recvfrom, handle = sock.recvfrom, self._handle
+        try:
+            while not self.stop:
+                now = time.monotonic()
+                if now >= end:
+                    return
+                self._heartbeat_if_due(now)
+                try:
+                    data, addr = recvfrom(65535)
+                except (BlockingIOError, InterruptedError):  # the receive timeout
+                    continue
+                except OSError:  # e.g. ICMP port unreachable reported on Linux
+                    continue
+                handle(data, addr)
+        finally:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", 0, 0))
+            sock.setblocking(False)
 
     def _run_realtime(self, end: float) -> None:
         plant = self.plant

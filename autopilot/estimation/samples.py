@@ -2,7 +2,9 @@
 
 Decoded from HIL_SENSOR (`ImuSample`: accelerometer and gyro every sample, magnetometer and
 barometer only in the samples whose `fields_updated` bits say they are new), HIL_GPS
-(`GpsSample`) and HIL_STATE_QUATERNION (`TruthSample`, the plant's ground truth).
+(`GpsSample`) and HIL_STATE_QUATERNION (`TruthSample`, the plant's ground truth): from pymavlink
+message objects (`*_from_hil_*`, the readable reference) or from the payload tuples of
+`px4.hil_frames` (`*_from_*_values`, the plant link's fast path; equal results, tested).
 """
 from __future__ import annotations
 
@@ -120,6 +122,32 @@ def truth_sample_from_hil_state(msg, time_us: int | None = None) -> TruthSample:
                        (float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed)),
                        msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
                        (float(msg.vx) * 0.01, float(msg.vy) * 0.01, float(msg.vz) * 0.01))
+
+
+def imu_sample_from_hil_sensor_values(v: tuple, time_us: int) -> ImuSample:
+    """`imu_sample_from_hil_sensor` on a HIL_SENSOR payload tuple (wire order: time_usec, xacc,
+    yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag, zmag, abs_pressure, diff_pressure, pressure_alt,
+    temperature, fields_updated, id)."""
+    fields = v[14]
+    mag = (v[7], v[8], v[9]) if fields & HIL_SENSOR_MAG == HIL_SENSOR_MAG else None
+    return ImuSample(time_us, (v[1], v[2], v[3]), (v[4], v[5], v[6]), mag, v[12] if fields & HIL_SENSOR_BARO_ALT else None)
+
+
+def gps_sample_from_hil_gps_values(v: tuple, time_us: int) -> GpsSample:
+    """`gps_sample_from_hil_gps` on a HIL_GPS payload tuple (wire order: time_usec, lat, lon, alt,
+    eph, epv, vel, vn, ve, vd, cog, fix_type, satellites_visible, id, yaw)."""
+    eph = math.inf if v[4] == 65535 else v[4] * 0.01
+    epv = math.inf if v[5] == 65535 else v[5] * 0.01
+    return GpsSample(time_us, v[11], v[1] * 1e-7, v[2] * 1e-7, v[3] * 1e-3, (v[7] * 0.01, v[8] * 0.01, v[9] * 0.01),
+                     eph, epv, v[12])
+
+
+def truth_sample_from_hil_state_values(v: tuple, time_us: int) -> TruthSample:
+    """`truth_sample_from_hil_state` on a HIL_STATE_QUATERNION payload tuple (wire order:
+    time_usec, q[4], rollspeed, pitchspeed, yawspeed, lat, lon, alt, vx, vy, vz, ind_airspeed,
+    true_airspeed, xacc, yacc, zacc)."""
+    return TruthSample(time_us, (v[1], v[2], v[3], v[4]), (v[5], v[6], v[7]), v[8] * 1e-7, v[9] * 1e-7, v[10] * 1e-3,
+                       (float(v[11]) * 0.01, float(v[12]) * 0.01, float(v[13]) * 0.01))
 
 
 def normalised_quaternion(q) -> tuple[np.ndarray | None, SampleRejection | None, bool]:

@@ -2,8 +2,10 @@
 rate loop (`lpv-autopilot --realtime`: a `RateLoop` at LPV_RATE_HZ around `Vehicle.control_step`,
 with input, telemetry and GC in the slack between steps).
 
-Lockstep: a select on every link; the control step runs inside `Vehicle.poll_plant`, once per
-HIL_SENSOR; GCS input and the service tick after each wake-up.
+Lockstep: one `select.select` on every link (µs timeout, no epoll millisecond rounding); the
+control step runs inside `Vehicle.poll_plant`, once per HIL_SENSOR, and its answer leaves before
+anything else is done; GCS links are read only when they are readable; the service tick after
+each wake-up (docs/timing.md, "Lockstep speed").
 
 Real time, per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GCS input, streams
 and parameters (`Vehicle.service`), a young-generation GC, the stats refresh -> until the guard
@@ -20,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import select
-import selectors
 import sys
 import time
 
@@ -71,22 +72,26 @@ class _Cost:
         self.ns = max(self.ns * COST_DECAY, float(spent_ns))
 
 
+LOCKSTEP_WAIT_S = 0.002  # lockstep: the longest wait for input (then the service tick runs anyway)
+
+
 def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool]) -> TimingSummary:
     """Serve the vehicle until `stop[0]` or `max_wall_s`; print the `TIMING` line on exit (the
     meter's lockstep window: period in vehicle time, compute in wall time)."""
-    links = vehicle.gcs.links + ([vehicle.plant.link] if vehicle.plant is not None else [])
-    sel = selectors.DefaultSelector()
-    for link in links:
-        sel.register(link.fileno(), selectors.EVENT_READ)
+    plant_fd = vehicle.plant.fileno() if vehicle.plant is not None else None
+    fds = [link.fileno() for link in vehicle.gcs.links] + ([plant_fd] if plant_fd is not None else [])
+    no_fds: list = []
+    wait = select.select
+    poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
     end = time.monotonic() + max_wall_s
     try:
         while not stop[0] and time.monotonic() < end:
-            sel.select(0.002)
-            vehicle.poll_plant()
-            vehicle.poll_gcs()
-            vehicle.service()
+            readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
+            poll_plant()
+            if len(readable) != 1 or readable[0] != plant_fd:  # GCS input, or the wait timed out
+                poll_gcs()
+            service()
     finally:
-        sel.close()
         summary = meter.window.summary() if meter.window is not None else None
         if summary is not None:
             print("TIMING " + json.dumps({**summary.as_dict(), "mode": "lockstep"}), flush=True)

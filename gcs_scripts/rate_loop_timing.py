@@ -232,6 +232,21 @@ def cadence(times_ns: np.ndarray, nominal_us: float) -> dict:
             "gaps_over_1p5_periods": int((period > 1.5 * nominal_us).sum())}
 
 
+def schedstat_ns(pid: int) -> tuple[int, int]:
+    """(time on a CPU, time runnable but waiting for a CPU) [ns] of all threads of `pid` so far
+    (Linux /proc/PID/task/*/schedstat; (0, 0) where it cannot be read)."""
+    run = wait = 0
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/schedstat") as f:
+                fields = f.read().split()
+            run += int(fields[0])
+            wait += int(fields[1])
+    except (OSError, ValueError, IndexError):
+        return 0, 0
+    return run, wait
+
+
 def parse_timing(lines: list[str]) -> dict:
     for line in reversed(lines):
         if line.startswith("TIMING "):
@@ -245,7 +260,7 @@ def measure(args) -> dict:
     mode = "lockstep" if args.lockstep else "realtime"
     with tempfile.TemporaryDirectory() as tmp:
         params = Path(tmp) / "params.json"
-        params.write_text(json.dumps({"LPV_RATE_HZ": args.rate}))
+        params.write_text(json.dumps({**dict(args.param), "LPV_RATE_HZ": args.rate}))
         plant = Child([py, "-m", "sitl.cli", "--mode", mode, "--port", "0", "--physics-hz", str(args.physics_hz),
                        "--control-hz", str(args.rate), "--speed", "max"], SITL_LINE)
         tap = None
@@ -270,11 +285,13 @@ def measure(args) -> dict:
                 if tap:
                     tap.recording = True
                 att: list[tuple[int, int]] = []
+                cpu0 = {"plant": schedstat_ns(plant.proc.pid), "autopilot": schedstat_ns(ap.proc.pid)}
                 end = time.monotonic() + args.duration
                 while time.monotonic() < end:
                     msg = vehicle.poll(timeout_s=min(0.2, max(0.0, end - time.monotonic())))
                     if msg is not None and msg.get_type() == "ATTITUDE":
                         att.append((time.monotonic_ns(), int(msg.time_boot_ms)))
+                cpu1 = {"plant": schedstat_ns(plant.proc.pid), "autopilot": schedstat_ns(ap.proc.pid)}
                 if tap:
                     tap.recording = False
                 armed = vehicle.armed
@@ -300,6 +317,14 @@ def measure(args) -> dict:
         if len(att) >= 2:
             (w0, v0), (w1, v1) = att[0], att[-1]
             outside = {"samples": len(att), "realtime_factor": (v1 - v0) * 1e6 / max(w1 - w0, 1)}
+            # CPU time per control step of each process (all threads) over the measured span, and
+            # the time it was runnable but waited for a CPU (the machine's other load)
+            steps = max((v1 - v0) * 1000.0 / nominal_us, 1.0)
+            for name in ("plant", "autopilot"):
+                (r0, q0), (r1, q1) = cpu0[name], cpu1[name]
+                outside[f"{name}_cpu_us_per_step"] = (r1 - r0) / 1000.0 / steps
+                outside[f"{name}_runqueue_wait_us_per_step"] = (q1 - q0) / 1000.0 / steps
+            outside["wall_us_per_step"] = (w1 - w0) / 1000.0 / steps
         m = next((re.search(r"rtf=([\d.]+)", l) for l in plant_lines if "rtf=" in l), None)
         outside["plant_reported_rtf_incl_startup"] = float(m.group(1)) if m else None
     out["outside"], out["inside"] = outside, inside
@@ -338,6 +363,14 @@ def table(r: dict) -> str:
     return head + "\n" + "\n".join(f"{a:<{w[0]}}  {b:>{w[1]}}  {c:>{w[2]}}" for a, b, c in rows)
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        return name.strip().upper(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--rate", type=int, default=250, help="control loop rate LPV_RATE_HZ [Hz] (50..1000)")
@@ -349,6 +382,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cpu", type=int, default=-1, help="pin the autopilot to this CPU (-1: no)")
     p.add_argument("--altitude", type=float, default=2.0, help="takeoff altitude [m]")
     p.add_argument("--fly", action=argparse.BooleanOptionalAction, default=True, help="arm and hover while measuring")
+    p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="an autopilot parameter for the run (repeatable), e.g. SDLOG_MODE=-1 or LPV_EST=0")
     p.add_argument("--baseline", action="store_true",
                    help="first measure a bare deadline loop at the same rate and duration (real time only)")
     return p

@@ -73,6 +73,7 @@ class _Cost:
 
 
 LOCKSTEP_WAIT_S = 0.002  # lockstep: the longest wait for input (then the service tick runs anyway)
+LOCKSTEP_SWITCH_INTERVAL_S = 50e-6  # lockstep: a woken control thread gets the GIL within this
 
 
 def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool]) -> TimingSummary:
@@ -84,6 +85,10 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool])
     wait = select.select
     poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
     end = time.monotonic() + max_wall_s
+    # The flight logger's writer thread encodes while this thread waits for the plant; when the
+    # next sample wakes this thread it must not wait for the writer's 5 ms default time slice.
+    switch_interval = sys.getswitchinterval()
+    sys.setswitchinterval(LOCKSTEP_SWITCH_INTERVAL_S)
     try:
         while not stop[0] and time.monotonic() < end:
             readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
@@ -92,6 +97,7 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool])
                 poll_gcs()
             service()
     finally:
+        sys.setswitchinterval(switch_interval)
         summary = meter.window.summary() if meter.window is not None else None
         if summary is not None:
             print("TIMING " + json.dumps({**summary.as_dict(), "mode": "lockstep"}), flush=True)

@@ -84,19 +84,24 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool])
     no_fds: list = []
     wait = select.select
     poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
+    logger = vehicle.log.logger
     end = time.monotonic() + max_wall_s
-    # The flight logger's writer thread encodes while this thread waits for the plant; when the
-    # next sample wakes this thread it must not wait for the writer's 5 ms default time slice.
+    # The flight logger's writer thread encodes only while this thread waits for the plant
+    # (caller_idle / caller_busy); when the next sample wakes this thread, the writer gives the
+    # GIL back within LOCKSTEP_SWITCH_INTERVAL_S instead of the default 5 ms time slice.
     switch_interval = sys.getswitchinterval()
     sys.setswitchinterval(LOCKSTEP_SWITCH_INTERVAL_S)
     try:
         while not stop[0] and time.monotonic() < end:
+            logger.caller_idle()
             readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
+            logger.caller_busy()
             poll_plant()
             if len(readable) != 1 or readable[0] != plant_fd:  # GCS input, or the wait timed out
                 poll_gcs()
             service()
     finally:
+        logger.caller_idle()
         sys.setswitchinterval(switch_interval)
         summary = meter.window.summary() if meter.window is not None else None
         if summary is not None:

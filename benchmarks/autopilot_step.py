@@ -1,0 +1,243 @@
+"""The autopilot's lockstep step: the real `Vehicle` with in-memory transports, armed and hovering.
+
+    .venv/bin/python benchmarks/autopilot_step.py [--steps 3000] [--blocks 4] [--noise none|realistic]
+                                                  [--no-log] [--onboard] [--json]
+
+One step is what `lpv-autopilot` does per lockstep sample: `poll_plant` (read and decode the
+sample's datagrams, estimator, commander, setpoint, controller, flight-log hand-off,
+HIL_ACTUATOR_CONTROLS packed and sent), `poll_gcs` and `service` (telemetry streams, notices),
+with the EKF (LPV_EST = 1, the default) and a GCS link with the default 'normal' streams
+(`--onboard`: the heavier 'onboard' streams). The plant (`lpv-sitl`'s own plant, sensors, codec
+and sampler, no socket) runs between the steps and is not timed. The fast HIL path
+(`PlantLink(fast=True)`, `px4.hil_frames`) and the pymavlink reference path (`fast=False`) are
+timed in alternating blocks of the same run, so their ratio is fair on a shared machine.
+
+Prints median / p90 / p99 of the step [µs] for both paths, the median of each part of the fast
+step (estimator, controller, the flight log's `on_step`, the HIL encode + decode, service), and the
+flight-log writer thread's CPU time per step (its encoding runs in the background; in lockstep it
+scales with simulated time like everything else). Goals: median <= 100 µs, p99 <= 200 µs.
+Figures, not assertions.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import functools
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from autopilot.gains import DesignManager  # noqa: E402
+from autopilot.mavlink.link import Link, LinkMode, Transport  # noqa: E402
+from autopilot.params.store import ParamStore  # noqa: E402
+from autopilot.timing.runner import LOCKSTEP_SWITCH_INTERVAL_S  # noqa: E402
+from autopilot.vehicle import Vehicle, VehicleConfig  # noqa: E402
+from quadrotor.airframe import BRESCIANI  # noqa: E402
+from sitl.cli import build_parser, build_server  # noqa: E402
+
+PERIOD_US = 4000
+
+
+class MemoryTransport(Transport):
+    """Datagrams in (`inbox`) and out (`sent`), no socket."""
+
+    def __init__(self) -> None:
+        self.inbox: collections.deque[bytes] = collections.deque()
+        self.sent: list[bytes] = []
+
+    def fileno(self) -> int:
+        return -1
+
+    def read(self) -> bytes | None:
+        return self.inbox.popleft() if self.inbox else None
+
+    def write(self, data: bytes) -> None:
+        self.sent.append(data)
+
+    def close(self) -> None:
+        pass
+
+    def describe(self) -> str:
+        return "memory"
+
+
+class Bench:
+    """The plant's pieces and a Vehicle joined in memory (lockstep on vehicle time)."""
+
+    def __init__(self, sitl_args: list[str], log_dir: Path | None, onboard: bool) -> None:
+        server = build_server(build_parser().parse_args(["--port", "0", *sitl_args]))
+        server.sock.close()
+        self.server, self.plant, self.sampler, self.codec = server, server.plant, server.sampler, server.codec
+        self.wall_us = 0
+        self.plant_io, self.gcs_io = MemoryTransport(), MemoryTransport()
+        params = ParamStore(None)
+        params.set("MIS_TAKEOFF_ALT", 2.0)
+        mode = LinkMode.ONBOARD if onboard else LinkMode.NORMAL
+        self.vehicle = Vehicle(VehicleConfig(lockstep=True, log_dir=log_dir), params,
+                               [Link("gcs", mode, self.gcs_io, 1, 1)], Link("plant", LinkMode.PLANT, self.plant_io, 1, 1),
+                               DesignManager(BRESCIANI), wall_us=lambda: self.wall_us)
+        error = self.vehicle.start()
+        if error:
+            raise SystemExit(f"the vehicle cannot fly: {error}")
+        self.gcs = mavlink.MAVLink(None, 255, 190)
+        self._parser = mavlink.MAVLink(None, 0, 0)
+        self.plant_io.inbox.extend(self.sampler.messages())
+
+    def step(self, timed: bool = False) -> int:
+        """One lockstep step; returns the vehicle's part [ns] (0 if not timed)."""
+        self.wall_us += PERIOD_US
+        v = self.vehicle
+        t0 = time.perf_counter_ns()
+        v.poll_plant()
+        v.poll_gcs()
+        v.service()
+        dt = time.perf_counter_ns() - t0 if timed else 0
+        for data in self.plant_io.sent:
+            cmd = self.codec.rotor_command_from_frame(data)
+            if cmd is not None:
+                self.plant.set_command(cmd.rotor_omega_cmd_rad_s)
+                self.plant.step(self.server.substeps)
+                self.plant_io.inbox.extend(self.sampler.messages())
+        self.plant_io.sent.clear()
+        self.gcs_io.sent.clear()
+        return dt
+
+    def command(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.gcs_io.inbox.append(self.gcs.command_long_encode(1, 1, command, 0, *p).pack(self.gcs))
+        self.step()
+
+    def fly(self) -> None:
+        """Align the EKF, arm (retried while it converges), take off to 2 m and settle."""
+        for _ in range(250 * 3):
+            self.step()
+        for _ in range(60):
+            self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            for _ in range(50):
+                self.step()
+            if self.vehicle.commander.armed:
+                break
+        if not self.vehicle.commander.armed:
+            raise SystemExit("the vehicle did not arm")
+        self.command(mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+        for _ in range(250 * 6):
+            self.step()
+
+
+def _q(ns: list[int]) -> dict:
+    s = sorted(ns)
+    return {"median_us": statistics.median(s) / 1000, "p90_us": s[int(0.90 * (len(s) - 1))] / 1000,
+            "p99_us": s[int(0.99 * (len(s) - 1))] / 1000, "n": len(s)}
+
+
+def _thread_cpu_ns(thread: threading.Thread | None) -> int:
+    if thread is None or thread.ident is None:
+        return 0
+    try:
+        return time.clock_gettime_ns(time.pthread_getcpuclockid(thread.ident))
+    except (OSError, AttributeError):
+        return 0
+
+
+def _parts(bench: Bench, steps: int) -> dict:
+    """Median of each part of the fast step (method wrappers add ~0.2 µs each)."""
+    v = bench.vehicle
+    times: dict[str, list[int]] = collections.defaultdict(list)
+    saved = []
+
+    def wrap(obj, name, label):
+        fn = getattr(obj, name)
+        saved.append((obj, name, fn))
+
+        @functools.wraps(fn)
+        def timed(*a, **k):
+            t = time.perf_counter_ns()
+            try:
+                return fn(*a, **k)
+            finally:
+                times[label].append(time.perf_counter_ns() - t)
+        setattr(obj, name, timed)
+
+    wrap(v.plant.estimator, "on_imu", "estimator (on_imu)")
+    wrap(v.control.controller, "step", "controller (step)")
+    wrap(v.log, "on_step", "flight log (on_step)")
+    wrap(v.plant, "_send_actuator", "HIL_ACTUATOR_CONTROLS pack + send")
+    wrap(v, "observe", "observe (health, commander)")
+    wrap(v, "poll_gcs", "poll_gcs")
+    wrap(v, "service", "service (streams, notices)")
+    for _ in range(steps):
+        bench.step()
+    for obj, name, fn in saved:
+        if name in vars(obj):
+            delattr(obj, name)
+        else:
+            setattr(obj, name, fn)
+    return {k: statistics.median(x) / 1000 for k, x in times.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--steps", type=int, default=3000, help="timed steps per block")
+    p.add_argument("--blocks", type=int, default=4, help="alternating blocks per path")
+    p.add_argument("--noise", choices=("none", "realistic"), default="none")
+    p.add_argument("--no-log", action="store_true", help="no ULog flight log (SDLOG off)")
+    p.add_argument("--onboard", action="store_true", help="an 'onboard' link's streams instead of 'normal'")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    sys.setswitchinterval(LOCKSTEP_SWITCH_INTERVAL_S)  # as `lpv-autopilot` in lockstep
+    with tempfile.TemporaryDirectory() as tmp:
+        bench = Bench(["--noise", args.noise], None if args.no_log else Path(tmp), args.onboard)
+        bench.fly()
+        plant = bench.vehicle.plant
+        writer = getattr(bench.vehicle.log.logger, "_thread", None)
+        samples: dict[bool, list[int]] = {True: [], False: []}
+        writer_cpu_ns, fast_steps = 0, 0
+        for _ in range(args.blocks):
+            for fast in (True, False):
+                plant.fast = fast
+                w0 = _thread_cpu_ns(writer)
+                samples[fast] += [bench.step(timed=True) for _ in range(args.steps)]
+                if fast:
+                    writer_cpu_ns += _thread_cpu_ns(writer) - w0
+                    fast_steps += args.steps
+        plant.fast = True
+        parts = _parts(bench, args.steps)
+        altitude = -float(bench.plant.truth().pos_ned_m[2])
+        armed = bench.vehicle.commander.armed
+    out = {"fast": _q(samples[True]), "reference": _q(samples[False]), "parts_median_us": parts,
+           "log_writer_cpu_us_per_step": writer_cpu_ns / 1000 / max(fast_steps, 1) if writer is not None else None,
+           "armed": armed, "altitude_m": altitude, "noise": args.noise, "log": not args.no_log,
+           "streams": "onboard" if args.onboard else "normal",
+           "machine": f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared)"}
+    out["ratio_reference_over_fast"] = out["reference"]["median_us"] / out["fast"]["median_us"]
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"autopilot lockstep step, {args.blocks} x {args.steps} steps per path, armed={armed}, "
+          f"altitude {altitude:.2f} m, noise {args.noise}, log {'on' if not args.no_log else 'off'}, "
+          f"{out['streams']} streams; {out['machine']}")
+    for name in ("fast", "reference"):
+        q = out[name]
+        print(f"  {name:9s}: median {q['median_us']:6.1f}  p90 {q['p90_us']:6.1f}  p99 {q['p99_us']:6.1f} µs")
+    print(f"  reference / fast (medians): {out['ratio_reference_over_fast']:.2f}")
+    print("  parts of the fast step (medians, µs):")
+    for k, v in parts.items():
+        print(f"    {k:36s} {v:6.1f}")
+    if out["log_writer_cpu_us_per_step"] is not None:
+        print(f"  flight-log writer thread: {out['log_writer_cpu_us_per_step']:.1f} µs CPU per step (background)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

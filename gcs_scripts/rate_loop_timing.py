@@ -5,7 +5,9 @@
 
 Starts the stack itself (`lpv-sitl` + `lpv-autopilot`, two processes on loopback, random ports),
 arms and takes off through the GCS link (`gcs_scripts.common`), measures for `--duration`
-seconds, stops both by PID and prints a table (or one JSON object with `--json`).
+seconds, stops both by PID and prints a table (or one JSON object with `--json`). The plant sends
+ground truth (HIL_STATE_QUATERNION) only when the autopilot flies on it (`--param LPV_EST=0`) or
+with `--ground-truth`; `--param NAME=VALUE` sets autopilot parameters for the run.
 
 Real time: the plant link goes through a wire tap in this process (a UDP relay between autopilot
 and plant). Every HIL_ACTUATOR_CONTROLS datagram is timestamped by the kernel on arrival
@@ -21,8 +23,9 @@ is measured the same way: the machine's floor, reported as baseline_jitter_p99_u
 baseline_jitter_max_us and baseline_overruns beside the autopilot's figures (docs/timing.md).
 
 JSON keys: rate_hz, period_p50_us, jitter_p99_us, jitter_max_us (outside, |period - nominal|),
-overruns, compute_p99_us (inside), realtime_factor (lockstep), plus "inside"/"outside" details, and
-with --baseline the baseline_* keys and "baseline" details.
+overruns, compute_p99_us (inside), realtime_factor (lockstep), plus "inside"/"outside" details
+(lockstep: CPU time and run-queue wait per control step of each process, from
+/proc/PID/task/*/schedstat), and with --baseline the baseline_* keys and "baseline" details.
 """
 from __future__ import annotations
 
@@ -261,8 +264,10 @@ def measure(args) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         params = Path(tmp) / "params.json"
         params.write_text(json.dumps({**dict(args.param), "LPV_RATE_HZ": args.rate}))
+        ground_truth = args.ground_truth if args.ground_truth is not None else dict(args.param).get("LPV_EST") == 0
         plant = Child([py, "-m", "sitl.cli", "--mode", mode, "--port", "0", "--physics-hz", str(args.physics_hz),
-                       "--control-hz", str(args.rate), "--speed", "max"], SITL_LINE)
+                       "--control-hz", str(args.rate), "--speed", "max"] + ([] if ground_truth else ["--no-ground-truth"]),
+                      SITL_LINE)
         tap = None
         ap = None
         try:
@@ -307,6 +312,7 @@ def measure(args) -> dict:
             plant_lines = plant.stop()
     inside = parse_timing(ap_lines)
     out: dict = {"mode": mode, "nominal_rate_hz": args.rate, "duration_s": args.duration, "armed": armed,
+                 "ground_truth": ground_truth,
                  "machine": f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared)"}
     if tap is not None:
         outside = cadence(np.array(tap.arrivals_ns, dtype=np.int64), nominal_us)
@@ -382,6 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cpu", type=int, default=-1, help="pin the autopilot to this CPU (-1: no)")
     p.add_argument("--altitude", type=float, default=2.0, help="takeoff altitude [m]")
     p.add_argument("--fly", action=argparse.BooleanOptionalAction, default=True, help="arm and hover while measuring")
+    p.add_argument("--ground-truth", action=argparse.BooleanOptionalAction, default=None,
+                   help="the plant sends HIL_STATE_QUATERNION (default: only with --param LPV_EST=0, the truth "
+                        "estimator; the EKF flies on HIL_SENSOR and HIL_GPS)")
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                    help="an autopilot parameter for the run (repeatable), e.g. SDLOG_MODE=-1 or LPV_EST=0")
     p.add_argument("--baseline", action="store_true",

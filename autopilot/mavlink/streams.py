@@ -50,6 +50,7 @@ class StreamScheduler:
     mode: LinkMode
     intervals_us: dict[str, int] = field(default_factory=dict)  # 0 = off
     _next_due_us: dict[str, int] = field(default_factory=dict)
+    _next_any_us: int = 0  # no stream is due before this (a per-tick shortcut; 0: look)
 
     def __post_init__(self) -> None:
         for name in STREAMABLE:
@@ -72,6 +73,7 @@ class StreamScheduler:
             value = max(int(interval_us), int(1e6 / MAX_RATE_HZ))
         self.intervals_us[name] = value
         self._next_due_us.pop(name, None)
+        self._next_any_us = 0
         return True
 
     def interval_us(self, msg_id: int) -> int | None:
@@ -81,7 +83,10 @@ class StreamScheduler:
 
     def due(self, now_us: int) -> list[str]:
         """Streams due at `now_us`; each is rescheduled on its own grid (no burst after a gap)."""
+        if now_us < self._next_any_us:  # nothing due yet (the earliest next due time is later)
+            return []
         out = []
+        earliest = None
         for name, interval in self.intervals_us.items():
             if interval <= 0:
                 continue
@@ -90,5 +95,9 @@ class StreamScheduler:
                 out.append(name)
                 if nxt is None or now_us - nxt >= interval:
                     nxt = now_us  # first send, or fell behind: restart the grid, never catch up
-                self._next_due_us[name] = nxt + interval
+                nxt += interval
+                self._next_due_us[name] = nxt
+            if earliest is None or nxt < earliest:
+                earliest = nxt
+        self._next_any_us = earliest if earliest is not None else 0
         return out

@@ -100,6 +100,22 @@ def test_stream_gap_does_not_burst():
     assert "HEARTBEAT" not in s.due(5_004_000)
 
 
+def test_the_nothing_due_shortcut_changes_no_answer():
+    """`due` skips its loop while no stream can be due; with the shortcut disabled before every
+    call (the plain loop) the answers are the same, through random interval changes and gaps."""
+    rng = np.random.default_rng(3)
+    for mode in (LinkMode.NORMAL, LinkMode.ONBOARD):
+        fast, plain = StreamScheduler(mode), StreamScheduler(mode)
+        t = 0
+        for _ in range(20000):
+            t += int(rng.choice([1000, 4000, 4000, 4000, 250_000]))
+            if rng.random() < 0.002:
+                msg_id, interval = int(rng.choice(list(STREAMABLE.values()))), float(rng.choice([-1, 0, 5000, 300_000]))
+                assert fast.set_interval(msg_id, interval) == plain.set_interval(msg_id, interval)
+            plain._next_any_us = 0
+            assert fast.due(t) == plain.due(t)
+
+
 def test_lockstep_clock_follows_sensor_time_and_free_runs_without_plant():
     c = LockstepClock(wall_us=0, plant_timeout_us=500_000)
     assert c.on_sensor(1000, 10) == 1000 and c.now(20) == 1000

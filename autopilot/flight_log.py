@@ -49,12 +49,15 @@ class FlightLog:
     omega_max_rad_s : rotor speed of command 1.0 (actuator_motors)
     notice : where the logger's warnings go (STATUSTEXT)
     box : the design's scheduling box (lower, upper), logged with the LPV topics
+    threaded : encode and write in the logger's thread (real time: in the loop's slack); False: in
+        `service()` on the caller (lockstep: no GIL contention inside the step, docs/timing.md)
     """
 
     def __init__(self, log_dir: Path | None, params: ParamStore, sysid: int, compid: int, omega_max_rad_s: float,
-                 notice: Callable[[Severity, str], None], box: tuple | None = None) -> None:
+                 notice: Callable[[Severity, str], None], box: tuple | None = None, threaded: bool = True) -> None:
         self.params = params
-        self.logger = Logger(log_dir, LogIdentity(sys_uuid=f"LPVQUAD{sysid:08d}"), on_notice=notice)
+        self.logger = Logger(log_dir, LogIdentity(sys_uuid=f"LPVQUAD{sysid:08d}"), on_notice=notice,
+                             threaded=threaded)
         store = LogDirectory(log_dir, active=lambda: self.logger.current_path) if log_dir is not None else NoLogs()
         self.downloads = LogService(store)
         self._schedule = LogSchedule(LoggingMode(int(params["SDLOG_MODE"])))
@@ -127,6 +130,7 @@ class FlightLog:
         self.logger.on_param_change(spec.name, vehicle_topics.param_value(spec, value))
 
     def service(self) -> None:
+        self.logger.work()
         self.logger.service()
         self.downloads.service()
 

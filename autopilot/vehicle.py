@@ -93,7 +93,7 @@ class Vehicle:
         self._health = EstimatorHealth()
         self._health_inputs: int | None = None  # plant samples seen when `_health` was computed
         self.log = FlightLog(config.log_dir, params, config.sysid, config.compid,
-                             config.vehicle_params.omega_max_rad_s, self.gcs.statustext)
+                             config.vehicle_params.omega_max_rad_s, self.gcs.statustext, threaded=not config.lockstep)
         self.gcs.on_statustext(self.log.on_statustext)
         self.offboard.on_position_target(self.log.on_position_target)
         params.add_listener(self.log.on_param_change)

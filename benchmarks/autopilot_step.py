@@ -41,7 +41,6 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from autopilot.gains import DesignManager  # noqa: E402
 from autopilot.mavlink.link import Link, LinkMode, Transport  # noqa: E402
 from autopilot.params.store import ParamStore  # noqa: E402
-from autopilot.timing.runner import LOCKSTEP_SWITCH_INTERVAL_S  # noqa: E402
 from autopilot.vehicle import Vehicle, VehicleConfig  # noqa: E402
 from quadrotor.airframe import BRESCIANI  # noqa: E402
 from sitl.cli import build_parser, build_server  # noqa: E402
@@ -195,7 +194,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--onboard", action="store_true", help="an 'onboard' link's streams instead of 'normal'")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    sys.setswitchinterval(LOCKSTEP_SWITCH_INTERVAL_S)  # as `lpv-autopilot` in lockstep
     with tempfile.TemporaryDirectory() as tmp:
         bench = Bench(["--noise", args.noise], None if args.no_log else Path(tmp), args.onboard)
         bench.fly()

@@ -22,6 +22,7 @@ through pymavlink and the dispatch table.
 """
 from __future__ import annotations
 
+import gc
 import math
 import select
 import socket
@@ -223,10 +224,15 @@ class SitlServer:
         """Serve until `stop` is set (signal) or `max_wall_s` of wall time has passed."""
         self.stats.wall_start = time.monotonic()
         end = self.stats.wall_start + max_wall_s
-        if self.options.mode == "lockstep":
-            self._run_lockstep(end)
-        else:
-            self._run_realtime(end)
+        gc.collect()
+        gc.freeze()  # start-up objects leave the collector's view: its collections stay short
+        try:
+            if self.options.mode == "lockstep":
+                self._run_lockstep(end)
+            else:
+                self._run_realtime(end)
+        finally:
+            gc.unfreeze()
         return self.stats
 
     def _run_lockstep(self, end: float) -> None:

@@ -5,7 +5,8 @@ with input, telemetry and GC in the slack between steps).
 Lockstep: one `select.select` on every link (µs timeout, no epoll millisecond rounding); the
 control step runs inside `Vehicle.poll_plant`, once per HIL_SENSOR, and its answer leaves before
 anything else is done; GCS links are read only when they are readable; the service tick after
-each wake-up (docs/timing.md, "Lockstep speed").
+each wake-up (it also encodes the flight log: in lockstep the vehicle's logger has no thread of
+its own, docs/timing.md, "Lockstep speed").
 
 Real time, per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GCS input, streams
 and parameters (`Vehicle.service`), a young-generation GC, the stats refresh -> until the guard
@@ -20,6 +21,7 @@ docs/timing.md) and printed on exit as one stdout line `TIMING {json}`.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import select
 import sys
@@ -73,7 +75,6 @@ class _Cost:
 
 
 LOCKSTEP_WAIT_S = 0.002  # lockstep: the longest wait for input (then the service tick runs anyway)
-LOCKSTEP_SWITCH_INTERVAL_S = 50e-6  # lockstep: a woken control thread gets the GIL within this
 
 
 def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool]) -> TimingSummary:
@@ -84,25 +85,20 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool])
     no_fds: list = []
     wait = select.select
     poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
-    logger = vehicle.log.logger
     end = time.monotonic() + max_wall_s
-    # The flight logger's writer thread encodes only while this thread waits for the plant
-    # (caller_idle / caller_busy); when the next sample wakes this thread, the writer gives the
-    # GIL back within LOCKSTEP_SWITCH_INTERVAL_S instead of the default 5 ms time slice.
-    switch_interval = sys.getswitchinterval()
-    sys.setswitchinterval(LOCKSTEP_SWITCH_INTERVAL_S)
+    # start-up objects (numba, scipy, the design) leave the collector's view: its automatic
+    # collections then scan only what the flight made, not the whole heap
+    gc.collect()
+    gc.freeze()
     try:
         while not stop[0] and time.monotonic() < end:
-            logger.caller_idle()
             readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
-            logger.caller_busy()
             poll_plant()
             if len(readable) != 1 or readable[0] != plant_fd:  # GCS input, or the wait timed out
                 poll_gcs()
             service()
     finally:
-        logger.caller_idle()
-        sys.setswitchinterval(switch_interval)
+        gc.unfreeze()
         summary = meter.window.summary() if meter.window is not None else None
         if summary is not None:
             print("TIMING " + json.dumps({**summary.as_dict(), "mode": "lockstep"}), flush=True)

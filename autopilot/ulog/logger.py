@@ -14,19 +14,15 @@ On the caller's thread (the vehicle's; every method below is called from that on
     service()                       hands the thread's notices (file opened, disk full, directory
                                     not writable) to `on_notice(severity, text)` on this thread,
                                     for the shell to send as STATUSTEXT
-    caller_busy() / caller_idle()   the caller's work is on a critical path (a lockstep step) /
-                                    it waits: the thread encodes only while the caller is idle
-                                    (unless the ring is half full), so it does not take the GIL
-                                    in the middle of a step
 
 The thread encodes in bursts of about `BURST` samples (between bursts it gives up the GIL, so
-the control thread waits at most one burst; while the caller says it is busy the thread waits
-before each sample), and writes the file every `flush_interval_s`
+the control thread waits at most one burst), and writes the file every `flush_interval_s`
 (<= 1 s: a killed process loses at most that much), fsyncing every `fsync_interval_s`.
 A write error stops the file with a warning and the flight goes on.
 
-`threaded=False` runs nothing in the background: `pump()` does the thread's work on the caller
-(deterministic tests). File I/O is `autopilot.ulog.sink`, the bytes `autopilot.ulog.session`.
+`threaded=False` runs nothing in the background: `work()` does the thread's work on the caller
+(encode what is queued, write when the flush interval says; a lockstep vehicle calls it every
+service tick, docs/timing.md), `pump()` the same and writes at once (deterministic tests). File I/O is `autopilot.ulog.sink`, the bytes `autopilot.ulog.session`.
 The module is about 400 lines because the ring's two halves (producer on the caller,
 consumer in the thread) share its indices and are only correct read together.
 """
@@ -52,7 +48,6 @@ log = logging.getLogger(__name__)
 NEVER = 1 << 62  # a due time no sample reaches
 STEP = -1  # the ring entry of `write_step`
 BURST = 64  # samples encoded between two releases of the GIL
-CALLER_WAIT_S = 0.005  # longest pause for a busy caller before the next sample
 FLUSH_BYTES = 1 << 16  # write early when this much is buffered
 
 
@@ -105,8 +100,6 @@ class Logger:
         self._drop_first_us: int | None = None
         self._drop_last_us = 0
         self._wake = threading.Event()
-        self._caller_idle = threading.Event()  # clear: the caller is in a step, do not encode now
-        self._caller_idle.set()
         # ---- producer only -----------------------------------------------------------------
         self._due = [NEVER] * len(self.topics)
         self._interval_us = [0] * len(self.topics)
@@ -131,14 +124,6 @@ class Logger:
     @property
     def logging(self) -> bool:
         return self._logging
-
-    def caller_busy(self) -> None:
-        """The caller starts time-critical work: the writer pauses before its next sample."""
-        self._caller_idle.clear()
-
-    def caller_idle(self) -> None:
-        """The caller waits (e.g. for the plant): the writer may encode."""
-        self._caller_idle.set()
 
     def wants(self, topic: int, time_us: int) -> bool:
         """Whether a sample of `topic` at `time_us` would be kept (logging, in the profile, its
@@ -256,6 +241,18 @@ class Logger:
         self._drain()
         self._flush(force=True)
 
+    def work(self) -> None:
+        """threaded=False: the writer thread's tick on the caller (encode everything queued, write
+        and fsync when their intervals are due). Nothing while a thread does the work."""
+        if self._thread is not None or self._closed:
+            return
+        try:
+            self._drain()
+            self._flush()
+        except Exception:  # as in the thread: the next call starts clean, the flight goes on
+            log.exception("ulog writer")
+            self._fail(Severity.ERROR, "Logging failed: internal error")
+
     def close(self, timeout_s: float = 5.0) -> None:
         """Stop logging, write what is queued, end the thread."""
         if self._closed:
@@ -309,15 +306,11 @@ class Logger:
         """Encode the ring up to `limit` in bursts of about BURST samples (a step plan counts
         its topics), giving the GIL back between bursts."""
         slots, mask, buf = self._slots, self._mask, self._sink.buffer
-        idle, half = self._caller_idle, self._capacity // 2
         i = self._tail
         while i < limit:
             session = self._session
             work = 0
             while i < limit and work < BURST:
-                if not idle.is_set() and self._head - i < half:
-                    self._tail = i
-                    idle.wait(CALLER_WAIT_S)  # gives up the GIL until the caller waits again
                 topic, t, values, build = slots[i & mask]
                 slots[i & mask] = None
                 i += 1

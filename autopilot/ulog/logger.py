@@ -20,8 +20,9 @@ the control thread waits at most one burst), and writes the file every `flush_in
 (<= 1 s: a killed process loses at most that much), fsyncing every `fsync_interval_s`.
 A write error stops the file with a warning and the flight goes on.
 
-`threaded=False` runs nothing in the background: `pump()` does the thread's work on the caller
-(deterministic tests). File I/O is `autopilot.ulog.sink`, the bytes `autopilot.ulog.session`.
+`threaded=False` runs nothing in the background: `work()` does the thread's work on the caller
+(encode what is queued, write when the flush interval says; a lockstep vehicle calls it every
+service tick, docs/timing.md), `pump()` the same and writes at once (deterministic tests). File I/O is `autopilot.ulog.sink`, the bytes `autopilot.ulog.session`.
 The module is about 400 lines because the ring's two halves (producer on the caller,
 consumer in the thread) share its indices and are only correct read together.
 """
@@ -239,6 +240,18 @@ class Logger:
         """Do the writer's work now (threaded=False), flushing what is encoded."""
         self._drain()
         self._flush(force=True)
+
+    def work(self) -> None:
+        """threaded=False: the writer thread's tick on the caller (encode everything queued, write
+        and fsync when their intervals are due). Nothing while a thread does the work."""
+        if self._thread is not None or self._closed:
+            return
+        try:
+            self._drain()
+            self._flush()
+        except Exception:  # as in the thread: the next call starts clean, the flight goes on
+            log.exception("ulog writer")
+            self._fail(Severity.ERROR, "Logging failed: internal error")
 
     def close(self, timeout_s: float = 5.0) -> None:
         """Stop logging, write what is queued, end the thread."""

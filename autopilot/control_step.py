@@ -26,9 +26,11 @@ def normalised_controls(omega_rad_s, omega_max_rad_s: float) -> list[float]:
 
 
 class ControlStep:
-    """Runs the controller while armed: reset on the first armed step, one `step` per period,
-    rotor commands normalised to [0, 1] (zeros while disarmed), counters, optional flight log
-    (one JSON line per armed step: the setpoint given to the controller and the state)."""
+    """Runs the controller while armed: reset on the first armed step (the integrators start at
+    zero), one `step` per period with the integral action held while the vehicle is on the ground
+    (`landed`, the commander's landed state), rotor commands normalised to [0, 1] (zeros while
+    disarmed), counters, optional flight log (one JSON line per armed step: the setpoint given to
+    the controller and the state)."""
 
     def __init__(self, omega_max_rad_s: float, flight_log: Path | None = None) -> None:
         self.omega_max_rad_s = omega_max_rad_s
@@ -46,13 +48,14 @@ class ControlStep:
         return self.rho_outside_steps / self.armed_steps if self.armed_steps else 0.0
 
     def run(self, now_us: int, state: VehicleState | None, armed: bool,
-            setpoint: Callable[[], AttitudeAltitudeSetpoint], mode_name: str) -> None:
+            setpoint: Callable[[], AttitudeAltitudeSetpoint], mode_name: str, landed: bool = False) -> None:
         if armed and state is not None and self.controller is not None:
             sp = setpoint()
             if not self._was_flying:
                 self.controller.reset(state, sp)
                 self.rho_outside_steps = self.armed_steps = 0
             self.setpoint = sp
+            self.controller.hold_integrators(landed)
             out = self.controller.step(state, sp)
             self.output = out
             self.controls = normalised_controls(out.rotor_omega_cmd_rad_s, self.omega_max_rad_s)

@@ -1,9 +1,9 @@
 """What the parameters build: the verified gain design, the controller and the estimator, and
 how a parameter change reaches them.
 
-- DESIGN parameters (the LMI region, the box, the loop rate) are refused while armed; a change
-  re-designs the gains in a background worker (`autopilot.gains.DesignManager`) and the controller
-  is rebuilt once the new design is verified.
+- DESIGN parameters (the LMI region, the box, the integrators, the prefilter, the loop rate) are
+  refused while armed; a change re-designs the gains in a background worker
+  (`autopilot.gains.DesignManager`) and the controller is rebuilt once the new design is verified.
 - CONTROLLER parameters (scheme, limits, the estimator's) are refused while armed; a change
   rebuilds the controller (and the estimator, for LPV_EST and the estimator's own parameters).
 - RUNTIME parameters are read where they are used, at any time.
@@ -27,7 +27,7 @@ from quadrotor.airframe import VehicleParams
 
 log = logging.getLogger(__name__)
 
-ControllerFactory = Callable[[int, Any, VehicleParams, Any, float], Any]
+ControllerFactory = Callable[..., Any]  # (scheme, design, vehicle, limits, loop_hz, [integrator_limits])
 EstimatorFactory = Callable[[Mapping[str, float]], Estimator]
 
 
@@ -38,10 +38,19 @@ def reference_limits_from_params(p: Mapping[str, float]):
                                      max_climb_rate_m_s=max(p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]))
 
 
-def default_controller_factory(scheme: int, design: Any, vehicle: VehicleParams, limits: Any, loop_hz: float):
-    from autopilot.control.factory import make_controller
+def integrator_limits_from_params(p: Mapping[str, float]):
+    from autopilot.control.integral import IntegratorLimits
 
-    return make_controller(scheme, design, vehicle, limits, loop_hz)
+    return IntegratorLimits(z_max_m_s=float(p["LPV_INT_ZMAX"]), angle_max_rad_s=float(p["LPV_INT_AMAX"]))
+
+
+def default_controller_factory(scheme: int, design: Any, vehicle: VehicleParams, limits: Any, loop_hz: float,
+                               integrator_limits: Any = None):
+    from autopilot.control.factory import make_controller
+    from autopilot.control.integral import IntegratorLimits
+
+    return make_controller(scheme, design, vehicle, limits, loop_hz,
+                           integrator_limits=integrator_limits or IntegratorLimits())
 
 
 def default_estimator_factory(p: Mapping[str, float]) -> Estimator:
@@ -141,10 +150,13 @@ class FlightConfiguration:
         if spec.group is not ParamGroup.RUNTIME and self._armed():
             return "refused while armed"
         if spec.group is ParamGroup.DESIGN:
-            problem = region_problem({**self.params.as_dict(), spec.name: value})
+            candidate = {**self.params.as_dict(), spec.name: value}
+            problem = region_problem(candidate, self.vehicle)
             if problem is not None:  # STATUSTEXT is short: name the cause, log the details
                 log.info("refused %s=%g: %s", spec.name, value, problem)
-                return "region lacks pole -100" if "prefilter pole" in problem else "invalid LMI region"
+                if "prefilter pole" in problem:
+                    return f"region lacks pole -{DesignKey.from_params(candidate).options().prefilter_pole_rad_s(self.vehicle):g}"
+                return "invalid LMI design"
         return None
 
     def _on_param_change(self, spec: ParamSpec, value: float) -> None:
@@ -172,7 +184,8 @@ class FlightConfiguration:
             try:
                 self.controller = self._controller_factory(int(self.params["LPV_SCHEME"]), design, self.vehicle,
                                                            reference_limits_from_params(self.params),
-                                                           float(self.params["LPV_RATE_HZ"]))
+                                                           float(self.params["LPV_RATE_HZ"]),
+                                                           integrator_limits_from_params(self.params))
                 self.controller_error = ""
             except Exception as exc:  # the controller package missing or refusing the design
                 self.controller, self.controller_error = None, f"{type(exc).__name__}: {exc}"

@@ -13,6 +13,7 @@ import multiprocessing
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Mapping
 
+from autopilot.lpv.options import DesignOptions
 from autopilot.params.table import BOX_PRESETS
 from quadrotor.airframe import VehicleParams
 
@@ -26,8 +27,9 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class DesignKey:
     """The parameters a gain design depends on (LPV_BOX, LPV_ALPHA, LPV_DISK_R, LPV_DISK_Q,
-    LPV_CONE_DEG, LPV_RATE_HZ). The loop rate is part of the key because the design is verified
-    (discrete closed loop, ZOH) at that rate, although the cached solution does not depend on it."""
+    LPV_CONE_DEG, LPV_RATE_HZ, LPV_INT, LPV_PREFILT). The loop rate is part of the key because the
+    design is verified (discrete closed loop, ZOH) at that rate, although the cached solution does
+    not depend on it."""
 
     box: str
     alpha: float
@@ -35,28 +37,39 @@ class DesignKey:
     disk_q: float
     cone_deg: float
     loop_hz: float
+    integrators: int = DesignOptions().integrator_bits
+    prefilter: int = int(DesignOptions().prefilter)
 
     @staticmethod
     def from_params(p: Mapping[str, float]) -> "DesignKey":
         return DesignKey(BOX_PRESETS[int(p["LPV_BOX"])], float(p["LPV_ALPHA"]), float(p["LPV_DISK_R"]),
-                         float(p["LPV_DISK_Q"]), float(p["LPV_CONE_DEG"]), float(p["LPV_RATE_HZ"]))
+                         float(p["LPV_DISK_Q"]), float(p["LPV_CONE_DEG"]), float(p["LPV_RATE_HZ"]),
+                         int(p["LPV_INT"]), int(p["LPV_PREFILT"]))
 
     def region(self) -> "Region":
-        """The LMI region; raises ValueError for one that cannot be designed for (e.g. it does
-        not contain the prefilter pole)."""
+        """The LMI region; raises ValueError for one that is not a region."""
         from autopilot.lpv.regions import Region
 
         return Region(alpha=self.alpha, disk_r=self.disk_r, disk_q=self.disk_q, cone_deg=self.cone_deg)
 
+    def options(self) -> DesignOptions:
+        """The model options (integrators, prefilter); raises ValueError for invalid ones."""
+        return DesignOptions.from_bits(self.integrators, self.prefilter)
+
     def describe(self) -> str:
         return (f"box={self.box} alpha={self.alpha:g} disk=({self.disk_q:g},{self.disk_r:g}) "
-                f"cone={self.cone_deg:g} rate={self.loop_hz:g}")
+                f"cone={self.cone_deg:g} rate={self.loop_hz:g} int={self.integrators} prefilter={self.prefilter}")
 
 
-def region_problem(p: Mapping[str, float]) -> str | None:
-    """Why the region the parameters `p` describe cannot be designed for, or None."""
+def region_problem(p: Mapping[str, float], vehicle: VehicleParams) -> str | None:
+    """Why the region and options the parameters `p` describe cannot be designed for with the
+    controller's `vehicle` (not a region, options that do not describe a model, a region without
+    the prefilter pole), or None."""
+    from autopilot.lpv.regions import require_pole
+
     try:
-        DesignKey.from_params(p).region()
+        key = DesignKey.from_params(p)
+        require_pole(key.region(), key.options().prefilter_pole_rad_s(vehicle))
     except ValueError as exc:
         return str(exc)
     return None
@@ -67,7 +80,7 @@ def synthesize(vehicle: VehicleParams, key: DesignKey) -> "VerifiedDesign":
     after start-up. Raises SynthesisInfeasible, DesignNotVerified or ValueError."""
     from autopilot.lpv.design import load_or_synthesize
 
-    return load_or_synthesize(vehicle, box=key.box, region=key.region(), loop_hz=key.loop_hz)
+    return load_or_synthesize(vehicle, box=key.box, region=key.region(), loop_hz=key.loop_hz, options=key.options())
 
 
 def _verified(design: "VerifiedDesign") -> bool:

@@ -18,7 +18,7 @@ from typing import Callable
 
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
-from autopilot.commander.types import Observation
+from autopilot.commander.types import LandedState, Observation
 from autopilot.control_step import ControlStep
 from autopilot.estimation.interface import EstimatorHealth
 from autopilot.flight_config import ControllerFactory, FlightConfiguration, default_controller_factory
@@ -198,7 +198,7 @@ class Vehicle:
         self.control.run(now, state, armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
                                                   offboard_timeout_us, trajectory),
-                         mode.name)
+                         mode.name, landed=self.commander.landed_state is LandedState.ON_GROUND)
         compute_us = (time.perf_counter_ns() - t0) / 1000.0
         self.meter.record(now, compute_us)
         if self.log.enabled:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from autopilot.control.feedback_feedforward import FeedbackFeedforward
+from autopilot.control.integral import IntegratorLimits
 from autopilot.control.interface import AttitudeAltitudeController
 from autopilot.control.limits import ReferenceLimits
 from autopilot.control.lpv_controller import LpvController
@@ -27,6 +28,7 @@ def make_controller(
     *,
     trajectory: Trajectory | None = None,
     feedforward: str = "rigid",
+    integrator_limits: IntegratorLimits = IntegratorLimits(),
 ) -> AttitudeAltitudeController:
     """The controller of thesis scheme 1 (4.12), 2 (4.13–4.14) or 3 (4.15–4.16).
 
@@ -41,11 +43,16 @@ def make_controller(
     trajectory : optional analytic reference r(t) (then setpoints are ignored)
     feedforward : "rigid" (exact rigid-body inversion, default) or "design" (the thesis' design
         model) for the feed-forward rotor speeds (`autopilot.control.feedforward`)
+    integrator_limits : clamps of the integral action (used when the design has integrators)
+
+    The controller's model has the design's parameterisation and options (integrators, prefilter)
+    with `vehicle`'s parameters.
     """
     try:
         cls = SCHEMES[int(scheme)]
     except (KeyError, TypeError, ValueError):
         raise UnknownScheme(f"scheme must be 1, 2 or 3, got {scheme!r}") from None
     schedule = design.new_schedule()
-    return cls(schedule, schedule.polytope, LpvModel(vehicle), vehicle, limits, loop_hz,
-               trajectory=trajectory, feedforward=feedforward)
+    model = LpvModel(vehicle, design.box.parameterisation, design.model.options)
+    return cls(schedule, schedule.polytope, model, vehicle, limits, loop_hz,
+               trajectory=trajectory, feedforward=feedforward, integrator_limits=integrator_limits)

@@ -49,6 +49,10 @@ class ControlOutput:
     rho : scheduling vector used for K(rho) (8,), before clipping to the box
     rho_outside_box : True when rho left the design box this step (the guarantee was left)
     x_ref : augmented reference state the loop tracked (12,)
+    integrator_state : the integrator states xi[k+1] after this step, in the design's channel
+        order (z, phi, theta, psi; those integrated) [m s, rad s]; () without integral action
+    integrators_frozen : True when this step did not update them (held on the ground, or the
+        previous command saturated)
     """
 
     rotor_omega_cmd_rad_s: np.ndarray
@@ -56,6 +60,8 @@ class ControlOutput:
     rho: np.ndarray
     rho_outside_box: bool
     x_ref: np.ndarray = field(default_factory=lambda: np.zeros(12))
+    integrator_state: tuple[float, ...] = ()
+    integrators_frozen: bool = False
 
 
 class AttitudeAltitudeController(Protocol):
@@ -66,3 +72,7 @@ class AttitudeAltitudeController(Protocol):
 
     def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
         """Advance one control period (the period is fixed at construction)."""
+
+    def hold_integrators(self, hold: bool) -> None:
+        """Hold the integral action while `hold` (the vehicle is on the ground); a loop without
+        integrators ignores it."""

@@ -1,4 +1,5 @@
-"""What the three LPV schemes share: input sanitising, the reference, the prefilter and rho.
+"""What the three LPV schemes share: input sanitising, the reference, the prefilter, rho and the
+integral action.
 
 `LpvController.step` runs, every control period k:
 
@@ -8,10 +9,16 @@
    feed-forward u_ref[k+1] = f⁻¹(x_ref[k+1], x_ref''[k+1]) (design-model inverse); the
    prefilter feed-forward is the exact one-period inverse
    w_ref[k] = (u_ref[k+1] - a u_ref[k]) / (1 - a), so that xu follows u_ref without lag;
-3. rho[k] = scheduling_vector(x[k], xu[k]) (3.28) and its clipped copy inside the design box;
-4. the scheme's law gives the prefilter input w[k] (subclasses: `_law`);
-5. the prefilter advances, xu[k+1] = a xu[k] + (1 - a) w[k], clipped to [0, OMEGA_MAX]; xu[k+1]
-   is the rotor command for the coming period.
+3. rho[k] = scheduling_vector(x[k], xu[k]) (3.28), the design's parameters p[k] of it
+   (`autopilot.lpv.parameterisation`) and their clipped copy inside the design box;
+4. the scheme's law gives the prefilter input w[k] (subclasses: `_law`) from the error
+   e[k] = [x - x_r; xu - u_r; xi[k]] (`aug_error`; x_r, u_r the scheme's reference);
+5. the integrators advance, xi[k+1] = xi[k] + dt e_c[k], unless held (on the ground) or the last
+   period's rotor command saturated (`autopilot.control.integral`);
+6. the prefilter advances, xu[k+1] = a xu[k] + (1 - a) w[k]: the filter's state, clipped to
+   [0, OMEGA_MAX], is the rotor command for the coming period (plus the rotor-lag lead of
+   `motor_lag.py`); with the motor as prefilter the clipped input c[k] is the command and xu the
+   model of the rotor speeds (`autopilot.control.prefilter`).
 
 Angles are Euler angles; the yaw error is wrapped to [-pi, pi).
 """
@@ -22,6 +29,7 @@ import math
 import numpy as np
 
 from autopilot.control.feedforward import model_inverse
+from autopilot.control.integral import IntegralAction, IntegratorLimits
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from quadrotor.state import VehicleState
 from autopilot.control.limits import ReferenceLimits
@@ -30,7 +38,9 @@ from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import N_CH, N_ORDERS, ReferenceGenerator, SetpointTarget, Trajectory
 from quadrotor.frames import wrap_pi
 from autopilot.control.state import design_state_from_vehicle_state, design_state_values, scheduling_values
-from autopilot.lpv.model import IPSI, N_AUG, N_X, PREFILTER_POLE_RAD_S
+from autopilot.lpv.model import IPSI, N_X
+from autopilot.lpv.options import PrefilterMode
+from autopilot.lpv.parameterisation import values_function
 from quadrotor.airframe import VehicleParams
 
 W_ABS_MAX_FACTOR = 4.0  # |w| is bounded by this times OMEGA_MAX (keeps a wild gain finite)
@@ -41,10 +51,11 @@ class LpvController:
 
     Parameters
     ----------
-    schedule : gain schedule with `feedback(rho, e_aug) -> (4,)` = K(rho) e_aug (w = K x
-        stabilises A_aug + B_AUG K)
-    polytope : the design box with `clip(rho) -> (rho_clipped, outside)` (`autopilot.lpv.polytope`)
-    model : `LpvModel` of the design (used by the reference model of scheme 2)
+    schedule : gain schedule with `feedback(p, e_aug) -> (4,)` = K(p) e_aug (w = K x stabilises
+        A_aug + B_aug K)
+    polytope : the design box with `clip(p) -> (p_clipped, outside)` (`autopilot.lpv.polytope`)
+    model : `LpvModel` of the design: its prefilter (pole, mode) and integrator channels are the
+        controller's
     vehicle : the controller's vehicle parameters
     limits : reference generator limits
     loop_hz : control rate [Hz]
@@ -52,6 +63,7 @@ class LpvController:
         measured from the `time_us` of `reset` (or `t0_us`)
     feedforward : model inverted for the feed-forward rotor speeds, "rigid" (exact Newton–Euler,
         default) or "design" (the thesis' design model, p, q, r taken as Euler rates)
+    integrator_limits : clamps of the integrator states
     """
 
     scheme = 0
@@ -68,6 +80,7 @@ class LpvController:
         trajectory: Trajectory | None = None,
         t0_us: int | None = None,
         feedforward: str = "rigid",
+        integrator_limits: IntegratorLimits = IntegratorLimits(),
     ):
         if not (math.isfinite(loop_hz) and loop_hz > 0):
             raise ValueError(f"loop_hz must be positive, got {loop_hz!r}")
@@ -83,8 +96,16 @@ class LpvController:
         self.generator = ReferenceGenerator(limits, self.dt_s)
         self.setpoint_target = SetpointTarget(limits, self.dt_s)
         self.inverse = model_inverse(vehicle, feedforward)
-        self.prefilter = DiscretePrefilter(PREFILTER_POLE_RAD_S, self.dt_s, vehicle.omega_max_rad_s)
-        self.motor_lag = MotorLagCompensator(vehicle.motor_tau_s, self.dt_s, vehicle.omega_max_rad_s)
+        self.motor_prefilter = model.options.prefilter is PrefilterMode.MOTOR
+        self.prefilter = DiscretePrefilter(model.prefilter_pole_rad_s, self.dt_s, vehicle.omega_max_rad_s,
+                                           clip_input=self.motor_prefilter)
+        # the motor as prefilter is its own lag model: nothing to compensate
+        self.motor_lag = MotorLagCompensator(0.0 if self.motor_prefilter else vehicle.motor_tau_s, self.dt_s,
+                                             vehicle.omega_max_rad_s)
+        self._to_params = values_function(polytope.box.parameterisation)
+        self.integral = IntegralAction(model.integrator_channels, self.dt_s, integrator_limits)
+        self._hold_integrators = False
+        self._saturated = False
         self._w_abs_max = W_ABS_MAX_FACTOR * vehicle.omega_max_rad_s
         # buffers
         self.x = np.zeros(N_X)
@@ -95,7 +116,8 @@ class LpvController:
         self._u_ref_next = np.zeros(4)
         self.acc_ref = np.zeros(4)
         self.w_ref = np.zeros(4)
-        self._e_aug = np.zeros(N_AUG)
+        self._e_aug = np.zeros(model.n_aug)
+        self._e_list: list[float] = [0.0] * model.n_aug
         self._target = np.zeros((N_CH, N_ORDERS))
         self._or_ref = 0.0
         self._setpoint = AttitudeAltitudeSetpoint()
@@ -121,8 +143,15 @@ class LpvController:
         self._or_ref = 0.0
         self.inverse(self.x_ref, self.acc_ref, self.u_ref, self._or_ref)
         self.prefilter.reset(self.u_ref)
+        self.integral.reset()
+        self._saturated = False
         self.steps = 0
         self._reset_scheme(x)
+
+    def hold_integrators(self, hold: bool) -> None:
+        """Hold (do not update) the integrator states while `hold` (the vehicle on the ground:
+        the control step passes the commander's landed state before each `step`)."""
+        self._hold_integrators = bool(hold)
 
     def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
         x = self._measure(state)
@@ -141,21 +170,33 @@ class LpvController:
         # scheduling (plain floats: numpy's per-call overhead dominates on 4- and 8-vectors)
         rho_l = scheduling_values(x.tolist(), self.prefilter.xu.tolist())
         rho = np.array(rho_l)
-        rho_c, outside = self.polytope.clip(rho_l)
-        w, x_ref_aug = self._law(x, rho, rho_c)
+        p_c, outside = self.polytope.clip(self._to_params(rho_l))
+        w, x_ref_aug = self._law(x, rho, p_c)
+        # integrators: xi[k+1] from the error the law used (held on the ground, frozen after a
+        # saturated command)
+        integ = self.integral
+        if integ.channels:
+            integ.update(self._e_list, self._hold_integrators, self._saturated)
         wl = w.tolist()
         if not math.isfinite(sum(wl)):
             wl = self.w_ref.tolist()
         lim = self._w_abs_max
         wl = [lim if v > lim else -lim if v < -lim else v for v in wl]
         xu_next = self.prefilter.advance(wl)
-        cmd = self.motor_lag.command(xu_next, un, self.u_ref.tolist())
+        if self.motor_prefilter:
+            cmd = self.prefilter.last_command
+        else:
+            cmd = self.motor_lag.command(xu_next, un, self.u_ref.tolist())
+        hi = self.vehicle.omega_max_rad_s
+        self._saturated = any(c <= 0.0 or c >= hi for c in cmd) or any(c <= 0.0 or c >= hi for c in xu_next)
         out = ControlOutput(
             rotor_omega_cmd_rad_s=np.array(cmd),
             prefilter_input_rad_s=np.array(wl),
             rho=rho,
             rho_outside_box=outside,
             x_ref=x_ref_aug,
+            integrator_state=tuple(integ.xi),
+            integrators_frozen=integ.frozen,
         )
         # shift the reference
         self.x_ref, self._x_ref_next = self._x_ref_next, self.x_ref
@@ -193,19 +234,23 @@ class LpvController:
         return self.generator.clamp_target(self._target)
 
     def aug_error(self, x: list[float], xu: list[float], x_ref: list[float], u_ref: list[float]) -> np.ndarray:
-        """e_aug = [x - x_ref; xu - u_ref] with the yaw error wrapped, from plain floats (a shared
-        buffer; the readable numpy form is `autopilot.control.readable.aug_error`)."""
+        """e_aug = [x - x_ref; xu - u_ref; xi] with the yaw error wrapped, from plain floats (a shared
+        buffer; the readable numpy form is `autopilot.control.readable.aug_error`). The state part
+        is kept for the integrators' update of this period."""
         e = [a - b for a, b in zip(x, x_ref)]
         e[IPSI] = wrap_pi(e[IPSI])
         e += [a - b for a, b in zip(xu, u_ref)]
+        e += self.integral.xi
+        self._e_list = e
         self._e_aug[:] = e
         return self._e_aug
 
     def _reset_scheme(self, x: np.ndarray) -> None:  # pragma: no cover - overridden
         pass
 
-    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c) -> tuple[np.ndarray, np.ndarray]:
-        """w[k] and the augmented reference; `rho_c` is the clipped rho (a list of floats)."""
+    def _law(self, x: np.ndarray, rho: np.ndarray, p_c) -> tuple[np.ndarray, np.ndarray]:
+        """w[k] and the augmented reference; `rho` the measured scheduling vector, `p_c` the
+        design's parameters of it clipped into the box (a list of floats, for K)."""
         raise NotImplementedError
 
 

@@ -20,7 +20,9 @@ reference model's accelerations,
 
 and the prefilter lag is compensated with the planner's smooth feed-forward rate. Then
 
-    w = u_mm + (u_ref[k+1] - u_ref[k]) / (1 - a) + K(rho) ([x; xu] - [x̄; u_mm]).
+    w = u_mm + (u_ref[k+1] - u_ref[k]) / (1 - a) + K(p) [[x; xu] - [x̄; u_mm]; xi],
+
+the integrators (the design's channels) integrating x - x̄.
 
 The planner drives the reference model like in scheme 2: V realises
 x̄'' = a_des = x_ref'' + k_d (x_ref' - x̄') + k_p (x_ref - x̄), integrated exactly (constant
@@ -58,7 +60,7 @@ class ModelMatching(LpvController):
         self.reference_model_state[:] = x
         self._u_mm = self.u_ref.tolist()
 
-    def _law(self, x: np.ndarray, rho: np.ndarray, rho_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _law(self, x: np.ndarray, rho: np.ndarray, p_c) -> tuple[np.ndarray, np.ndarray]:
         xb = self.reference_model_state.tolist()
         a_des = reference_model_acceleration(self.x_ref.tolist(), self.acc_ref.tolist(), xb, self._kp, self._kd)
         veh = self.vehicle
@@ -70,7 +72,7 @@ class ModelMatching(LpvController):
         self._or_mm = u_mm[1] + u_mm[3] - u_mm[0] - u_mm[2]
         e = self.aug_error(xl, self.prefilter.xu.tolist(), xb, u_mm)
         # lag = (u_ref[k+1] - u_ref[k]) / (1 - a) = w_ref - u_ref
-        fb = self.schedule.feedback(rho_c, e).tolist()
+        fb = self.schedule.feedback(p_c, e).tolist()
         w = np.array([u + (wr - ur) * 1.0 + f
                       for u, wr, ur, f in zip(u_mm, self.w_ref.tolist(), self.u_ref.tolist(), fb)])
         x_ref_aug = np.array(xb + u_mm)

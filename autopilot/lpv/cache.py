@@ -1,7 +1,8 @@
 """On-disk cache of verified gain designs, keyed by everything the design depends on.
 
-Key: SHA-256 of the canonical JSON of (format version, vehicle parameters, box, region, loop rate,
-margin). A cache file holds the arrays (npz) and a JSON header with the key and a SHA-256 of the
+Key: SHA-256 of the canonical JSON of (format version, the design spec: vehicle parameters, box
+with its parameterisation, region, margin, model options; `autopilot.lpv.design.design_spec`).
+Format 2 added the model options (integrators, prefilter) and the box's parameterisation. A cache file holds the arrays (npz) and a JSON header with the key and a SHA-256 of the
 array bytes. On load the header key, the array digest and shapes are checked, and the caller
 re-verifies the gains independently: a corrupt, stale or tampered file is never trusted.
 """
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 class CacheMiss(LookupError):

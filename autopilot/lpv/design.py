@@ -18,8 +18,9 @@ import numpy as np
 from autopilot.lpv import cache
 from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.model import LpvModel
+from autopilot.lpv.options import DesignOptions
 from autopilot.lpv.polytope import Polytope
-from autopilot.lpv.regions import Region
+from autopilot.lpv.regions import Region, require_pole
 from autopilot.lpv.schedule import GainSchedule
 from autopilot.lpv.synthesis import Method, SynthesisInfeasible, WarmStart, synthesize
 from autopilot.lpv.verify import VerificationReport, verify
@@ -34,7 +35,7 @@ class DesignNotVerified(RuntimeError):
 
 @dataclass(frozen=True)
 class VerifiedDesign:
-    model: LpvModel
+    model: LpvModel  # carries the options (integrators, prefilter) and the parameterisation
     box: SchedulingBox
     polytope: Polytope
     region: Region
@@ -58,18 +59,34 @@ class VerifiedDesign:
         return GainSchedule(Polytope(self.box), self.vertex_gains)
 
 
+    @property
+    def options(self) -> DesignOptions:
+        return self.model.options
+
+
 PACKAGED_CACHE_DIR = Path(__file__).with_name("data")
 
+# Named designs (box preset, model options), both shipped in PACKAGED_CACHE_DIR for Region():
+# "default" is the product's certified integral design, "thesis" the thesis' (no integrators,
+# 100 rad/s prefilter, the thesis box).
+DESIGN_PRESETS: dict[str, tuple[str, DesignOptions]] = {
+    "default": ("flight", DesignOptions()),
+    "thesis": ("thesis", DesignOptions.thesis()),
+}
 
-def design_spec(vehicle: VehicleParams, box: SchedulingBox, region: Region, margin: float) -> dict:
-    """What the solution depends on. The loop rate is not in it: it only enters the verification
-    (ZOH check), which runs on every load, so a design solved for 250 Hz is re-verified, not
-    re-solved, at 1 kHz."""
+
+def design_spec(vehicle: VehicleParams, box: SchedulingBox, region: Region, margin: float,
+                options: DesignOptions) -> dict:
+    """What the solution depends on: the vehicle, the box (its parameterisation and bounds), the
+    region, the margin and the model options (integrators and their scale, the prefilter and its
+    pole). The loop rate is not in it: it only enters the verification (ZOH check), which runs on
+    every load, so a design solved for 250 Hz is re-verified, not re-solved, at 1 kHz."""
     return {
         "vehicle": vehicle.as_dict(),
-        "box": {"name": box.name, "lower": box.rho_lower.tolist(), "upper": box.rho_upper.tolist()},
+        "box": box.as_dict(),
         "region": region.as_dict(),
         "margin": float(margin),
+        "options": options.as_dict(vehicle),
     }
 
 
@@ -92,28 +109,23 @@ def find_warm_start(
     margin: float,
     dirs: tuple[Path, ...],
     shapes: dict[str, tuple[int, ...]],
+    options: DesignOptions,
 ) -> tuple[WarmStart, str] | None:
-    """The cached design of the same vehicle, box and margin whose region is nearest to `region`.
-
-    Entries written since the fast path carry their spec in the metadata; an entry without one
-    (the packaged default) is recognised by the key of the default region. Only a starting point:
-    the new solve is checked and verified on its own.
+    """The cached design of the same vehicle, box, margin and options whose region is nearest to
+    `region` (every entry carries its spec in the metadata). Only a starting point: the new solve
+    is checked and verified on its own.
     """
-    same = {k: design_spec(vehicle, box, region, margin)[k] for k in ("vehicle", "box", "margin")}
+    same = {k: design_spec(vehicle, box, region, margin, options)[k] for k in ("vehicle", "box", "margin", "options")}
     same_json = json.dumps(same, sort_keys=True, default=float)
-    default_key = cache.design_key(design_spec(vehicle, box, Region(), margin))
     best = None
     for where in dirs:
         for key, meta in cache.scan(where):
             spec = meta.get("spec")
-            if isinstance(spec, dict):
-                if json.dumps({k: spec.get(k) for k in same}, sort_keys=True, default=float) != same_json:
-                    continue
-                other = spec.get("region")
-            elif key == default_key:
-                other = Region().as_dict()
-            else:
+            if not isinstance(spec, dict):
                 continue
+            if json.dumps({k: spec.get(k) for k in same}, sort_keys=True, default=float) != same_json:
+                continue
+            other = spec.get("region")
             if not isinstance(other, dict) or other == region.as_dict():
                 continue
             dist = _region_distance(region.as_dict(), other)
@@ -130,10 +142,11 @@ def find_warm_start(
 
 def load_or_synthesize(
     vehicle: VehicleParams,
-    box: SchedulingBox | str = "thesis",
+    box: SchedulingBox | str = "flight",
     region: Region | None = None,
     loop_hz: float = 250.0,
     *,
+    options: DesignOptions | None = None,
     margin: float = DEFAULT_MARGIN,
     use_cache: bool = True,
     cache_dir: Path | str | None = None,
@@ -142,7 +155,9 @@ def load_or_synthesize(
     method: Method = Method.FAST,
     warm_start: bool | None = None,
 ) -> VerifiedDesign:
-    """Verified vertex gains for (vehicle, box, region, loop rate), from the cache or solved now.
+    """Verified vertex gains for (vehicle, box, region, options, loop rate), from the cache or
+    solved now. The defaults are the product's design (box `flight`, `Region()`,
+    `DesignOptions()`); the thesis' is box `thesis` with `DesignOptions.thesis()`.
 
     On a miss the design is solved with `method`; with `warm_start` (default: whenever the cache
     is used) the fast method starts from the nearest cached design of the same vehicle, box and
@@ -153,14 +168,19 @@ def load_or_synthesize(
     ------
     SynthesisInfeasible : the LMIs have no solution for this region and box
     DesignNotVerified : the solver's answer failed independent verification
+    ValueError : a loop rate, box, options or region that cannot be designed for (e.g. a region
+        without the prefilter pole: `RegionExcludesPole`)
     """
     if not loop_hz > 0.0:
         raise ValueError(f"loop_hz must be > 0, got {loop_hz}")
     box = SchedulingBox.by_name(box) if isinstance(box, str) else box
     region = region or Region()
-    model = LpvModel(vehicle)
+    options = DesignOptions() if options is None else options
+    model = LpvModel(vehicle, box.parameterisation, options)
+    require_pole(region, model.prefilter_pole_rad_s)
     poly = Polytope(box)
-    key = cache.design_key(design_spec(vehicle, box, region, margin))
+    spec = design_spec(vehicle, box, region, margin, options)
+    key = cache.design_key(spec)
     cdir = Path(cache_dir) if cache_dir is not None else cache.default_cache_dir()
     shapes = {
         "x_lyap": (model.n_aug, model.n_aug),
@@ -174,7 +194,8 @@ def load_or_synthesize(
             loop_hz=loop_hz, margin=0.5 * margin,
         )
         if not report.verified:
-            raise DesignNotVerified(f"{region.describe()} over {box.describe()}: " + "; ".join(report.failures))
+            raise DesignNotVerified(f"{region.describe()} over {box.describe()} ({options.describe()}): "
+                                    + "; ".join(report.failures))
         return VerifiedDesign(
             model=model, box=box, polytope=poly, region=region, loop_hz=loop_hz,
             x_lyap=arrays["x_lyap"], vertex_gains=arrays["vertex_gains"], state_scaling=arrays["state_scaling"],
@@ -212,7 +233,8 @@ def load_or_synthesize(
     t0 = time.perf_counter()
     warm, warm_note = None, ""
     if (use_cache if warm_start is None else warm_start) and method is Method.FAST:
-        found = find_warm_start(vehicle, box, region, margin, (cdir, PACKAGED_CACHE_DIR) if use_packaged else (cdir,), shapes)
+        found = find_warm_start(vehicle, box, region, margin, (cdir, PACKAGED_CACHE_DIR) if use_packaged else (cdir,), shapes,
+                                options)
         if found is not None:
             warm, warm_note = found
             if progress:
@@ -225,7 +247,8 @@ def load_or_synthesize(
     design = dataclasses.replace(design, iterations=res.iterations, warm_start=warm_note, solver_note=res.note,
                                  solve_cpu_s=res.solve_cpu_s)
     if use_cache:
-        meta = {"solver": res.solver, "solve_s": res.solve_s, "spec": design_spec(vehicle, box, region, margin)}
+        meta = {"solver": res.solver, "solve_s": res.solve_s, "solve_cpu_s": res.solve_cpu_s,
+                "iterations": res.iterations, "spec": spec}
         path = cache.save(cdir, key, arrays, meta)
         if progress:
             progress(f"stored {path} ({time.perf_counter() - t0:.1f} s total)")

@@ -16,8 +16,14 @@ rho = (O1, O2, O3, O4, cos(phi) cos(theta), phi', theta', psi'); the coupling pr
 half on each rate as in the thesis (3.34–3.39), the gravity term stays affine in c (docs/lpv_design.md §2: the
 thesis' a23 = -g / (2 max(|x3|, eps)) is unbounded near hover and is not used).
 
-Apkarian prefilter (3.42–3.46): xu' = -100 xu + 100 w, u = xu, so that the augmented model
-[x; xu]' = A_aug(rho) [x; xu] + B_AUG w + c_aug has a constant input matrix.
+Apkarian prefilter (3.42–3.46): xu' = -p xu + p w, u = xu, so that the augmented model
+[x; xu]' = A_aug(rho) [x; xu] + B_aug w + c_aug has a constant input matrix; p = 100 rad/s in the
+thesis (B_AUG), or 1/motor_tau_s when the motor itself is the prefilter (`autopilot.lpv.options`).
+
+Integral action (docs/lpv_design.md §1): xi_c' = e_c for the integrated channels c, appended as
+[x; xu; xi], A_big(p) = [[A_aug(p), 0], [C_I, 0]], B = [0; p I; 0]. The box parameters p are those
+of a parameterisation of rho (`autopilot.lpv.parameterisation`); `LpvModel(vehicle)` alone is the
+thesis' model (rotor parameters, 100 rad/s, no integrators).
 """
 from __future__ import annotations
 
@@ -26,14 +32,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.lpv.options import CHANNELS, DesignOptions
+from autopilot.lpv.parameterisation import Parameterisation, n_params, params_from_rho, thesis_rho, thrust_row_speeds
 from quadrotor.airframe import VehicleParams
 
 IZ_DOT, IZ, IPHI_DOT, IPHI, ITHETA_DOT, ITHETA, IPSI_DOT, IPSI = range(8)
 N_X = 8
 N_U = 4
-N_AUG = N_X + N_U
+N_AUG = N_X + N_U  # design and prefilter states; integrators follow
 N_RHO = 8
-PREFILTER_POLE_RAD_S = 100.0
+PREFILTER_POLE_RAD_S = 100.0  # the thesis' prefilter
+CHANNEL_POSITION = {"z": IZ, "phi": IPHI, "theta": ITHETA, "psi": IPSI}
+CHANNEL_RATE = {"z": IZ_DOT, "phi": IPHI_DOT, "theta": ITHETA_DOT, "psi": IPSI_DOT}
+if tuple(CHANNEL_POSITION) != CHANNELS:  # pragma: no cover - a table error, caught at import
+    raise ValueError("CHANNEL_POSITION and autopilot.lpv.options.CHANNELS disagree")
 
 RHO_NAMES = ("omega1", "omega2", "omega3", "omega4", "cphi_ctheta", "phi_dot", "theta_dot", "psi_dot")
 
@@ -136,28 +148,48 @@ class DesignCoefficients:
 
 
 class LpvModel:
-    """A(rho), B(rho), c and the prefiltered (augmented) form of the design model.
+    """A(rho), B(rho), c and the augmented form [x; xu; xi] of the design model (module docstring).
 
-    The synthesis pipeline uses `a_aug(rho)`, `b_aug`, `n_aug`, `n_u` (and `b(rho)` for the
-    default state scaling); a model with more states (e.g. integral action) provides the same.
+    The synthesis pipeline uses `a_aug(p)` (p: the box parameters), `b_aug`, `n_aug`, `n_u`,
+    `input_block(p)` (for the default state scaling) and the integrator layout
+    (`integrator_positions`, `integrator_scale_per_s`).
 
-    Every entry of A and B is multi-affine in rho, so the bounding-box polytope with multilinear
+    Every entry of A_aug is multi-affine in p, so the bounding-box polytope with multilinear
     weights is exact inside the box (Apkarian, Gahinet & Becker 1995).
+
+    Parameters
+    ----------
+    vehicle : the controller's model of the vehicle
+    parameterisation : the coordinates of the box (default: the thesis' rotor speeds)
+    options : integrators and prefilter (default: the thesis' model, `DesignOptions.thesis()`)
     """
 
-    def __init__(self, vehicle: VehicleParams):
+    def __init__(self, vehicle: VehicleParams, parameterisation: Parameterisation = Parameterisation.ROTOR,
+                 options: DesignOptions | None = None):
         self.vehicle = vehicle
+        self.parameterisation = Parameterisation(parameterisation)
+        self.options = options = DesignOptions.thesis() if options is None else options
+        self.n_params = n_params(self.parameterisation)
+        self.prefilter_pole_rad_s = options.prefilter_pole_rad_s(vehicle)
+        self.integrator_channels = options.integrators
+        self.integrator_positions = tuple(CHANNEL_POSITION[c] for c in options.integrators)
+        self.integrator_scale_per_s = options.integrator_scale_per_s
+        self.n_int = len(self.integrator_positions)
         # dimensions and the constant input matrix of the augmented model: the synthesis,
-        # verification and symmetry code read them here, so an extended model can reuse them
-        self.n_aug, self.n_u = N_AUG, N_U
-        self.b_aug = B_AUG
+        # verification and symmetry code read them here
+        self.n_aug, self.n_u = N_AUG + self.n_int, N_U
+        b_aug = np.zeros((self.n_aug, N_U))
+        b_aug[N_X:N_AUG] = self.prefilter_pole_rad_s * np.eye(N_U)
+        b_aug.setflags(write=False)
+        self.b_aug = b_aug
         self.coefficients = k = DesignCoefficients.from_vehicle(vehicle)
         self._b_m, self._bl_x, self._bl_y, self._d_z = k.b_m, k.bl_x, k.bl_y, k.d_z
         c = np.zeros(N_X)
         c[IZ_DOT] = -k.g
         c.setflags(write=False)
         self.c = c
-        c_aug = np.concatenate([c, np.zeros(N_U)])
+        c_aug = np.zeros(self.n_aug)
+        c_aug[:N_X] = c
         c_aug.setflags(write=False)
         self.c_aug = c_aug
 
@@ -179,7 +211,7 @@ class LpvModel:
         return a
 
     def b(self, rho: np.ndarray) -> np.ndarray:
-        """B(rho) (8, 4): thrust and torques as (coefficient x O_k) x O_k."""
+        """B(rho) (8, 4) of the thesis rho: thrust and torques as (coefficient x O_k) x O_k."""
         o1, o2, o3, o4, cc = rho[0], rho[1], rho[2], rho[3], rho[4]
         b = np.zeros((N_X, N_U))
         b[IZ_DOT] = cc * self._b_m * np.array([o1, o2, o3, o4])
@@ -188,15 +220,29 @@ class LpvModel:
         b[IPSI_DOT] = self._d_z * np.array([o1, -o2, o3, -o4])
         return b
 
-    def a_aug(self, rho: np.ndarray) -> np.ndarray:
-        """A_aug(rho) = [[A(rho), B(rho)], [0, -100 I]] (3.44, 3.47)."""
-        out = np.zeros((N_AUG, N_AUG))
-        out[:N_X, :N_X] = self.a(rho)
-        out[:N_X, N_X:] = self.b(rho)
-        out[N_X:, N_X:] = -PREFILTER_POLE_RAD_S * np.eye(N_U)
+    def input_block(self, p: np.ndarray) -> np.ndarray:
+        """B(p) (8, 4) at box parameters p: the thesis B with the altitude row (b/m) g(p)
+        (`autopilot.lpv.parameterisation.thrust_row_speeds`)."""
+        b = self.b(thesis_rho(self.parameterisation, p))
+        b[IZ_DOT] = self._b_m * thrust_row_speeds(self.parameterisation, p)
+        return b
+
+    def a_aug(self, p: np.ndarray) -> np.ndarray:
+        """A_big(p) = [[A(rho), B(p), 0], [0, -pole I, 0], [C_I, 0, 0]] (3.44, 3.47 with integrators)."""
+        out = np.zeros((self.n_aug, self.n_aug))
+        out[:N_X, :N_X] = self.a(thesis_rho(self.parameterisation, p))
+        out[:N_X, N_X:N_AUG] = self.input_block(p)
+        out[N_X:N_AUG, N_X:N_AUG] = -self.prefilter_pole_rad_s * np.eye(N_U)
+        for k, pos in enumerate(self.integrator_positions):
+            out[N_AUG + k, pos] = 1.0
         return out
 
     def vector_field_lpv(self, x: np.ndarray, omega_rad_s: np.ndarray) -> np.ndarray:
-        """A(rho) x + B(rho) u + c with rho = scheduling_vector(x, u); equals design_vector_field."""
-        rho = scheduling_vector(x, omega_rad_s)
-        return self.a(rho) @ x + self.b(rho) @ np.asarray(omega_rad_s, dtype=float) + self.c
+        """A(p) x + B(p) u + c with p the box parameters of rho = scheduling_vector(x, u) (the
+        model's parameterisation); equals design_vector_field."""
+        p = params_from_rho(self.parameterisation, scheduling_vector(x, omega_rad_s))
+        return (self.a(thesis_rho(self.parameterisation, p)) @ x
+                + self.input_block(p) @ np.asarray(omega_rad_s, dtype=float) + self.c)
+
+    def describe(self) -> str:
+        return f"{self.parameterisation.value} parameters, {self.options.describe()}"

@@ -1,4 +1,4 @@
-"""Bounding-box polytope of the scheduling vector with multilinear vertex weights (Apkarian).
+"""Bounding-box polytope of the scheduling parameters with multilinear vertex weights (Apkarian).
 
 Vertex i takes rho_j = upper_j where bit j of i is set, lower_j otherwise. The weights
 
@@ -21,8 +21,8 @@ class Polytope:
 
     def __init__(self, box: SchedulingBox):
         self.box = box
-        self.lower = box.rho_lower.copy()
-        self.upper = box.rho_upper.copy()
+        self.lower = box.lower_array
+        self.upper = box.upper_array
         self.n_params = self.lower.size
         self.n_vertices = 1 << self.n_params
         idx = np.arange(self.n_vertices)
@@ -35,7 +35,8 @@ class Polytope:
         self.clip_count = 0
 
     def clip(self, rho) -> tuple[list[float], bool]:
-        """rho clipped into the box, and whether it was outside (the guarantee was left).
+        """The parameters rho (of the box's parameterisation) clipped into the box, and whether
+        they were outside (the guarantee was left).
 
         Non-finite entries are replaced by the box centre and count as outside. Plain floats (it
         runs every control step; the readable numpy form is `autopilot.control.readable.clip_to_box`).

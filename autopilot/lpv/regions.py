@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.lpv.model import PREFILTER_POLE_RAD_S
+
+
+class RegionExcludesPole(ValueError):
+    """The region does not contain the prefilter pole (refused before any solve)."""
 
 
 @dataclass(frozen=True)
@@ -18,7 +21,8 @@ class Region:
     cone_deg : cone |Im z| < -Re z tan(t), t = half-angle from the negative real axis [deg]; None to omit
 
     Only the half-plane holds under time-varying rho (quadratic stability with a common X); the
-    disk and cone hold for frozen rho (Chilali, Gahinet & Apkarian 1999).
+    disk and cone hold for frozen rho (Chilali, Gahinet & Apkarian 1999). A region to design for
+    must also contain the prefilter pole (`require_pole`).
     """
 
     alpha: float | None = 1.0
@@ -37,11 +41,6 @@ class Region:
             raise ValueError(f"disk radius must be > 0, got {self.disk_r}")
         if self.cone_deg is not None and not (0.0 < self.cone_deg < 90.0):
             raise ValueError(f"cone half-angle must be in (0, 90) deg, got {self.cone_deg}")
-        if not self.contains(-PREFILTER_POLE_RAD_S):
-            raise ValueError(
-                f"{self.describe()} does not contain the prefilter pole -{PREFILTER_POLE_RAD_S:g}: "
-                "no gain can move it (docs/lpv_design.md §3)"
-            )
 
     def contains(self, z: complex, tol: float = 0.0) -> bool:
         """Whether z lies in the region, with `tol` of slack inward (tol > 0 is stricter)."""
@@ -82,3 +81,12 @@ class Region:
         if self.cone_deg is not None:
             parts.append(f"cone {self.cone_deg:g} deg")
         return "region {" + ", ".join(parts) + "}"
+
+
+def require_pole(region: Region, pole_rad_s: float) -> None:
+    """Raise `RegionExcludesPole` unless -pole lies in the region. The product designs only for
+    regions that contain the open-loop pole of the prefilter rows (100 rad/s, or 1/motor_tau_s with
+    the motor as prefilter; docs/lpv_design.md §3)."""
+    if not region.contains(-pole_rad_s):
+        raise RegionExcludesPole(f"{region.describe()} does not contain the prefilter pole -{pole_rad_s:g} "
+                                 "(docs/lpv_design.md §3)")

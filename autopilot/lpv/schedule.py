@@ -6,8 +6,9 @@ forming index a and the high n_b bits index b (vertex i = a + 2^n_a b),
     pi_i = wa_a(t_0..t_{n_a-1}) * wb_b(t_{n_a}..t_{N-1}),
     K(rho) = sum_a wa_a sum_b wb_b K_{a + 2^n_a b},
 
-so two small weight vectors (16 entries each for N = 8, built in plain Python from the 8 floats)
-and two matrix-vector products replace the 256-entry weight vector. Allocation-free after
+so two small weight vectors (16 entries each for N = 8; 16 and 32 for the 9 parameters of the
+thrust-gain box, 512 vertices), built in plain Python from the parameters, and two matrix-vector
+products replace the 2^N-entry weight vector. Allocation-free after
 construction apart from the two 16-entry Python lists: numpy writes into preallocated buffers.
 The returned arrays are views into internal buffers, valid until the next call; copy them to keep.
 """
@@ -64,7 +65,9 @@ class GainSchedule:
         self.last_outside = False
 
     def _coordinates(self, rho) -> list[float]:
-        """Box coordinates t in [0, 1] of rho, clipped; sets last_outside."""
+        """Box coordinates t in [0, 1] of rho (the box's parameters), clipped; sets last_outside."""
+        if len(rho) != len(self._lower):
+            raise ValueError(f"the box has {len(self._lower)} parameters, got {len(rho)}")
         t = []
         outside = False
         for r, lo, inv in zip(rho, self._lower, self._inv_span):

@@ -6,7 +6,12 @@ through the two vertical diagonal planes (which swap roll and pitch, reverse yaw
 of opposite spin). Such a map acts as a signed permutation T of the augmented state, a permutation P
 of the inputs and a permutation g of the box vertices with
 
-    A_aug(v_g(i)) = T A_aug(v_i) T^-1,      T B_AUG = B_AUG P.
+    A_aug(v_g(i)) = T A_aug(v_i) T^-1,      T B_aug = B_aug P.
+
+On integrator states T acts as on their channel's position (xi_z fixed, xi_psi changes sign under
+the reflections, xi_phi <-> ±xi_theta); on the box parameters as the rotor permutation acts on the
+parameterisation's rotor coordinates (`parameterisation.rotor_parameter_map`: for the thrust-gain
+form the mean, cc mean and cc are invariant and the differentials are permuted with signs).
 
 If (X, Y_i) solves the vertex LMIs, so does (T X T', P Y_g^-1(i) T'); by convexity the group average
 does too, so an invariant solution exists and the LMIs at one vertex per orbit imply all others.
@@ -19,7 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.lpv.model import IPHI, IPHI_DOT, IPSI, IPSI_DOT, ITHETA, ITHETA_DOT, IZ, IZ_DOT, N_RHO, N_U, N_X, LpvModel
+from autopilot.lpv.model import (CHANNEL_POSITION, IPHI, IPHI_DOT, IPSI, IPSI_DOT, ITHETA, ITHETA_DOT, IZ, IZ_DOT,
+                                 N_AUG, N_U, N_X, LpvModel)
+from autopilot.lpv.parameterisation import Parameterisation, rotor_parameter_map
 from autopilot.lpv.polytope import Polytope
 
 
@@ -61,27 +68,37 @@ _QUADROTOR_MAPS = {
 }
 
 
-def quadrotor_candidates() -> list[SymmetryCandidate]:
+def quadrotor_candidates(parameterisation: Parameterisation = Parameterisation.ROTOR,
+                         integrators: tuple[str, ...] = ()) -> list[SymmetryCandidate]:
     """The three candidate maps of the prefiltered quadrotor model (module docstring).
 
-    State [x (8); xu (4)]: T acts on the design states as listed and as P on the prefilter states;
-    rho = (O1..O4, cos phi cos theta, phi', theta', psi'): rotors as P, the product fixed, the
-    rates as T acts on them. A model with more states builds its own candidates (same form).
+    State [x (8); xu (4); xi]: T acts on the design states as listed, as P on the prefilter states
+    and on each integrator as on its channel's position; a map that sends an integrated channel to
+    one without an integrator is no candidate. Parameters: `rotor_parameter_map`.
     """
     out = []
+    n = N_AUG + len(integrators)
+    channel_of = {pos: c for c, pos in CHANNEL_POSITION.items()}
     for name, (state_map, rotor_perm) in _QUADROTOR_MAPS.items():
-        t = np.zeros((N_X + N_U, N_X + N_U))
+        t = np.zeros((n, n))
         for new, sign, old in state_map:
             t[new, old] = sign
         p = np.zeros((N_U, N_U))
         for new, old in enumerate(rotor_perm):
             p[new, old] = 1.0
-        t[N_X:, N_X:] = p
+        t[N_X:N_AUG, N_X:N_AUG] = p
+        ok = True
+        for k, ch in enumerate(integrators):
+            pos = CHANNEL_POSITION[ch]
+            new = int(np.flatnonzero(t[:N_X, pos])[0])
+            if channel_of[new] not in integrators:
+                ok = False
+                break
+            t[N_AUG + integrators.index(channel_of[new]), N_AUG + k] = t[new, pos]
+        if not ok:
+            continue
         rates = [IPHI_DOT, ITHETA_DOT, IPSI_DOT]
-        r = np.zeros((N_RHO, N_RHO))
-        r[:4, :4] = p
-        r[4, 4] = 1.0
-        r[5:, 5:] = t[np.ix_(rates, rates)]
+        r = rotor_parameter_map(parameterisation, p, t[np.ix_(rates, rates)])
         out.append(SymmetryCandidate(name, t, p, r))
     return out
 
@@ -94,10 +111,12 @@ def find_symmetries(
 ) -> list[Symmetry]:
     """The candidate symmetries that hold exactly for this model and box (checked at every vertex).
 
-    `candidates` defaults to `quadrotor_candidates()`; a candidate whose shapes do not fit the
-    model (another state or input dimension) is skipped, as is one that fails a check.
+    `candidates` defaults to `quadrotor_candidates` of the model's parameterisation and
+    integrators; a candidate whose shapes do not fit the model (another state or input dimension)
+    is skipped, as is one that fails a check.
     """
-    candidates = quadrotor_candidates() if candidates is None else candidates
+    if candidates is None:
+        candidates = quadrotor_candidates(model.parameterisation, model.integrator_channels)
     b = model.b_aug
     n, m = b.shape
     a_v = np.array([model.a_aug(v) for v in poly.vertices])

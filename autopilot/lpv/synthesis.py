@@ -38,7 +38,7 @@ import numpy as np
 
 from autopilot.lpv.ipm import IpmFailed, IpmSettings, solve_fast
 from autopilot.lpv.lmi import LmiProblem, PosedLmis, certificate_margins, symmetric_basis
-from autopilot.lpv.model import IPHI_DOT, IPSI, IPSI_DOT, IZ, IZ_DOT, LpvModel
+from autopilot.lpv.model import IPHI_DOT, IPSI, IPSI_DOT, IZ, IZ_DOT, N_AUG, LpvModel
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.reference import SOLVER_OPTIONS, SynthesisInfeasible, Ticker, solve_reference
 from autopilot.lpv.regions import Region
@@ -83,16 +83,19 @@ class SynthesisResult:
 def state_scaling(model: LpvModel, poly: Polytope) -> np.ndarray:
     """Diagonal S that balances the input gains of the z, attitude and yaw channels.
 
-    The largest |B(rho)| entry of each channel's acceleration row over the box is brought to the
-    roll row's value; the kinematic row of each channel takes the same scale (keeps A_s[z, z'] = 1).
-    States beyond the design and prefilter states of `model` keep scale 1.
+    The largest |B(p)| entry of each channel's acceleration row over the box is brought to the
+    roll row's value; the kinematic row of each channel takes the same scale (keeps A_s[z, z'] = 1);
+    an integrator state takes its channel's position scale times `model.integrator_scale_per_s`.
+    The prefilter states keep scale 1.
     """
-    b_max = np.max(np.abs(np.array([model.b(v) for v in poly.vertices])), axis=(0, 2))
+    b_max = np.max(np.abs(np.array([model.input_block(v) for v in poly.vertices])), axis=(0, 2))
     ref = b_max[IPHI_DOT]
     s = np.ones(model.n_aug)
     for rate, pos in ((IZ_DOT, IZ), (IPSI_DOT, IPSI)):
         if b_max[rate] > 0.0:
             s[rate] = s[pos] = ref / b_max[rate]
+    for k, pos in enumerate(model.integrator_positions):
+        s[N_AUG + k] = s[pos] * model.integrator_scale_per_s
     return s
 
 

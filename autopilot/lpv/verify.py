@@ -4,9 +4,16 @@ Nothing from the solver is trusted: given X and the vertex gains K_i, this recom
   1. X > 0 (Lyapunov matrix positive definite);
   2. every vertex LMI's largest eigenvalue (scaled coordinates, as posed) below -margin;
   3. every vertex closed loop A_i + B K_i with its eigenvalues inside the region;
-  4. frozen-parameter closed loops A(rho) + B K(rho) at random interior rho inside the region;
-  5. the ZOH-discretised closed loop at the loop rate stable (spectral radius < 1) at every
-     vertex and at the random points.
+  4. frozen-parameter closed loops A(p) + B K(p) at random interior p inside the region;
+  5. the decay rate the common Lyapunov matrix proves, for any variation of p in the box:
+     with P = X^-1 and V = e' P e, V' <= -2 r V where
+         2 r = min over points of -lambda_max(P^-1/2 (A_cl' P + P A_cl) P^-1/2),
+     evaluated at every vertex (A_cl(p) is a convex combination of the vertex loops and the
+     expression is convex in A_cl, so the vertices bound the box) and at the random points;
+     r >= alpha is required (it is the half-plane LMI read as a rate);
+  6. the closed loop at the loop rate stable (spectral radius < 1) at every vertex and random
+     point, discretised as the controller runs it: [x; xu] by the zero-order hold of w, the
+     integrator states by forward Euler, xi[k+1] = xi[k] + dt e_c[k] (`discrete_closed_loop`).
 A result is `verified` only if all hold.
 """
 from __future__ import annotations
@@ -37,6 +44,7 @@ class VerificationReport:
     discrete_ok: bool
     max_discrete_radius: float
     max_gain_norm: float
+    min_decay_rate: float  # r of check 5 [1/s]: V = e' X^-1 e decays at least as e^{-2 r t}
     failures: tuple[str, ...]
 
     def as_dict(self) -> dict:
@@ -45,29 +53,79 @@ class VerificationReport:
 
 def lmi_max_eigs(region: Region, a_s: np.ndarray, b_s: np.ndarray, x_s: np.ndarray, y_s: np.ndarray) -> list[float]:
     """Largest eigenvalue of each of the region's LMIs at one vertex (scaled coordinates)."""
+    return [float(v[0]) for v in lmi_max_eigs_batched(region, a_s[None], b_s, x_s, y_s[None])]
+
+
+def lmi_max_eigs_batched(region: Region, a_s: np.ndarray, b_s: np.ndarray, x_s: np.ndarray,
+                         y_s: np.ndarray) -> list[np.ndarray]:
+    """Per LMI of the region, the largest eigenvalue at each of N vertices (a_s (N, n, n),
+    y_s (N, m, n); scaled coordinates), with M = A X + B Y written out:
+    half-plane M + M' + 2 alpha X, disk [[-r X, q X + M], [q X + M', -r X]],
+    cone [[s (M + M'), c (M - M')], [c (M' - M), s (M + M')]]."""
     m = a_s @ x_s + b_s @ y_s
+    mt = np.swapaxes(m, 1, 2)
+    xb = np.broadcast_to(x_s, m.shape)
     out = []
     if region.alpha is not None:
-        out.append(np.linalg.eigvalsh(m + m.T + 2.0 * region.alpha * x_s)[-1])
+        out.append(np.linalg.eigvalsh(m + mt + 2.0 * region.alpha * xb)[:, -1])
     if region.disk_r is not None:
         r, q = region.disk_r, region.disk_q
-        out.append(np.linalg.eigvalsh(np.block([[-r * x_s, q * x_s + m], [q * x_s + m.T, -r * x_s]]))[-1])
+        top = np.concatenate([-r * xb, q * xb + m], axis=2)
+        bottom = np.concatenate([q * xb + mt, -r * xb], axis=2)
+        out.append(np.linalg.eigvalsh(np.concatenate([top, bottom], axis=1))[:, -1])
     if region.cone_deg is not None:
         t = math.radians(region.cone_deg)
-        s, c = math.sin(t), math.cos(t)
-        out.append(np.linalg.eigvalsh(np.block([[s * (m + m.T), c * (m - m.T)], [c * (m.T - m), s * (m + m.T)]]))[-1])
+        sn, c = math.sin(t), math.cos(t)
+        top = np.concatenate([sn * (m + mt), c * (m - mt)], axis=2)
+        bottom = np.concatenate([c * (mt - m), sn * (m + mt)], axis=2)
+        out.append(np.linalg.eigvalsh(np.concatenate([top, bottom], axis=1))[:, -1])
     return out
 
 
-def discrete_radius(a_aug: np.ndarray, b_aug: np.ndarray, gain: np.ndarray, dt_s: float) -> float:
-    """Spectral radius of the ZOH closed loop x+ = (Phi + Gamma K) x, Phi = e^{A dt}, w held over dt."""
+def discrete_closed_loop(a_aug: np.ndarray, b_aug: np.ndarray, gain: np.ndarray, dt_s: float,
+                         integrator_positions: tuple[int, ...] = ()) -> np.ndarray:
+    """The closed loop over one period as the controller runs it: F = Phi + Gamma K.
+
+    The first n - n_i states ([x; xu]) by the zero-order hold of w over dt (Phi_p = e^{A_p dt}),
+    the n_i integrator states (last) by forward Euler, xi[k+1] = xi[k] + dt x_pos[k]:
+
+        Phi = [[Phi_p, 0], [dt C_I, I]],   Gamma = [Gamma_p; 0],   C_I picks the positions.
+
+    Batched: a_aug (..., n, n) and gain (..., m, n) give (..., n, n).
+    """
     n, m = b_aug.shape
-    big = np.zeros((n + m, n + m))
-    big[:n, :n] = a_aug
-    big[:n, n:] = b_aug
-    e = scipy.linalg.expm(big * dt_s)
-    phi, gamma = e[:n, :n], e[:n, n:]
-    return float(np.max(np.abs(np.linalg.eigvals(phi + gamma @ gain))))
+    n_i = len(integrator_positions)
+    n_p = n - n_i
+    lead = np.broadcast_shapes(np.shape(a_aug)[:-2], np.shape(gain)[:-2])
+    big = np.zeros(lead + (n_p + m, n_p + m))
+    big[..., :n_p, :n_p] = np.asarray(a_aug)[..., :n_p, :n_p]
+    big[..., :n_p, n_p:] = b_aug[:n_p]
+    flat = big.reshape(-1, n_p + m, n_p + m) * dt_s  # one expm per matrix: scipy's batched form is slower here
+    e = np.array([scipy.linalg.expm(b) for b in flat]).reshape(big.shape)
+    phi = np.zeros(lead + (n, n))
+    phi[..., :n_p, :n_p] = e[..., :n_p, :n_p]
+    for k, pos in enumerate(integrator_positions):
+        phi[..., n_p + k, pos] = dt_s
+        phi[..., n_p + k, n_p + k] = 1.0
+    gamma = np.zeros(lead + (n, m))
+    gamma[..., :n_p, :] = e[..., :n_p, n_p:]
+    return phi + gamma @ gain
+
+
+def discrete_radius(a_aug: np.ndarray, b_aug: np.ndarray, gain: np.ndarray, dt_s: float,
+                    integrator_positions: tuple[int, ...] = ()) -> float:
+    """Spectral radius of `discrete_closed_loop` (w held over dt; integrators forward Euler); the
+    largest over a batch."""
+    return float(np.max(np.abs(np.linalg.eigvals(discrete_closed_loop(a_aug, b_aug, gain, dt_s,
+                                                                     integrator_positions)))))
+
+
+def decay_rate(a_cl_s: np.ndarray, x_s_half: np.ndarray, x_s_half_inv: np.ndarray) -> float:
+    """r with V' <= -2 r V for V = e' X^-1 e under e' = A_cl e (scaled coordinates, X^1/2 given):
+    2 r = -lambda_max(X^1/2 A' X^-1/2 + X^-1/2 A X^1/2) (check 5 of the module docstring); the
+    smallest over a batch a_cl_s (..., n, n)."""
+    m = x_s_half_inv @ a_cl_s @ x_s_half
+    return float(-0.5 * np.linalg.eigvalsh(m + np.swapaxes(m, -1, -2))[..., -1].max())
 
 
 def verify(
@@ -100,39 +158,44 @@ def verify(
         failures.append(f"X not positive definite (min eig {x_min:.3g})")
     b_s = s_mat @ b_aug
     dt = 1.0 / loop_hz
-    worst_lmi = -np.inf
-    max_re, max_abs, min_dist, max_rad = -np.inf, 0.0, np.inf, 0.0
-    for i, v in enumerate(poly.vertices):
-        a = model.a_aug(v)
-        k = vertex_gains[i]
-        a_s = s_mat @ a @ s_inv
-        y_s = (k @ s_inv) @ x_s  # K_s = K S^-1, Y_s = K_s X_s
-        worst_lmi = max(worst_lmi, max(lmi_max_eigs(region, a_s, b_s, x_s, y_s)))
-        a_cl = a + b_aug @ k
-        eig = np.linalg.eigvals(a_cl)
-        max_re = max(max_re, float(eig.real.max()))
-        max_abs = max(max_abs, float(np.abs(eig).max()))
-        min_dist = min(min_dist, region.distance_inside(eig))
-        max_rad = max(max_rad, discrete_radius(a, b_aug, k, dt))
+    ints = tuple(model.integrator_positions)
+    lam, vec = np.linalg.eigh(x_s)
+    lam = np.maximum(lam, 1e-300)
+    x_half, x_half_inv = (vec * np.sqrt(lam)) @ vec.T, (vec / np.sqrt(lam)) @ vec.T
+    # vertices (batched: every vertex at once)
+    a_v = np.array([model.a_aug(v) for v in poly.vertices])
+    a_s = s_mat @ a_v @ s_inv
+    y_s = (vertex_gains @ s_inv) @ x_s  # K_s = K S^-1, Y_s = K_s X_s
+    worst_lmi = max(float(v.max()) for v in lmi_max_eigs_batched(region, a_s, b_s, x_s, y_s))
+    a_cl = a_v + b_aug @ vertex_gains
+    eig = np.linalg.eigvals(a_cl)
+    max_re, max_abs = float(eig.real.max()), float(np.abs(eig).max())
+    min_dist = region.distance_inside(eig.ravel())
+    min_rate = decay_rate(s_mat @ a_cl @ s_inv, x_half, x_half_inv)
+    max_rad = discrete_radius(a_v, b_aug, vertex_gains, dt, ints)
     min_lmi_margin = float(-worst_lmi)
     if not min_lmi_margin >= margin:
         failures.append(f"LMI margin {min_lmi_margin:.3g} below required {margin:.3g}")
     if not min_dist > 0.0:
         failures.append(f"vertex eigenvalue outside the region (distance {min_dist:.3g})")
 
+    # random interior points, frozen
     rng = np.random.default_rng(seed)
-    interior_fail, min_dist_int = 0, np.inf
-    for _ in range(n_interior):
-        rho = rng.uniform(poly.lower, poly.upper)
-        k = np.tensordot(poly.weights(rho), vertex_gains, axes=1)
-        a = model.a_aug(rho)
-        eig = np.linalg.eigvals(a + b_aug @ k)
-        d = region.distance_inside(eig)
-        min_dist_int = min(min_dist_int, d)
-        interior_fail += int(not d > 0.0)
-        max_rad = max(max_rad, discrete_radius(a, b_aug, k, dt))
+    pts = rng.uniform(poly.lower, poly.upper, (n_interior, poly.n_params))
+    k_int = np.tensordot(np.array([poly.weights(p) for p in pts]), vertex_gains, axes=1)
+    a_int = np.array([model.a_aug(p) for p in pts])
+    a_cl_int = a_int + b_aug @ k_int
+    eig_int = np.linalg.eigvals(a_cl_int)
+    dist = np.array([region.distance_inside(e) for e in eig_int])
+    interior_fail = int(np.sum(~(dist > 0.0)))
+    min_dist_int = float(dist.min()) if n_interior else math.inf
+    if n_interior:
+        min_rate = min(min_rate, decay_rate(s_mat @ a_cl_int @ s_inv, x_half, x_half_inv))
+        max_rad = max(max_rad, discrete_radius(a_int, b_aug, k_int, dt, ints))
     if interior_fail:
         failures.append(f"{interior_fail}/{n_interior} interior frozen-rho closed loops outside the region")
+    if region.alpha is not None and not min_rate >= region.alpha:
+        failures.append(f"common-X decay rate {min_rate:.4g} below alpha {region.alpha:g}")
     discrete_ok = bool(max_rad < 1.0)
     if not discrete_ok:
         failures.append(f"ZOH closed loop at {loop_hz:g} Hz unstable (spectral radius {max_rad:.4f})")
@@ -151,17 +214,19 @@ def verify(
         discrete_ok=discrete_ok,
         max_discrete_radius=max_rad,
         max_gain_norm=max_gain,
+        min_decay_rate=float(min_rate),
         failures=tuple(failures),
     )
 
 
 def min_stable_loop_hz(model: LpvModel, poly: Polytope, vertex_gains: np.ndarray, lo_hz: float = 5.0, hi_hz: float = 5000.0) -> float:
     """Lowest loop rate at which every vertex ZOH closed loop is stable (bisection on log rate)."""
-    a_v = [model.a_aug(v) for v in poly.vertices]
+    a_v = np.array([model.a_aug(v) for v in poly.vertices])
     b_aug = np.asarray(model.b_aug, dtype=float)
+    ints = tuple(model.integrator_positions)
 
     def stable(hz: float) -> bool:
-        return all(discrete_radius(a, b_aug, k, 1.0 / hz) < 1.0 for a, k in zip(a_v, vertex_gains))
+        return discrete_radius(a_v, b_aug, vertex_gains, 1.0 / hz, ints) < 1.0
 
     if not stable(hi_hz):
         return math.inf

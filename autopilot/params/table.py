@@ -11,7 +11,10 @@ import enum
 import math
 from dataclasses import dataclass
 
+from autopilot.control.integral import IntegratorLimits
 from autopilot.estimation.ekf_config import EKF2_PARAMS
+from autopilot.lpv.box import PRESET_NAMES
+from autopilot.lpv.options import CHANNELS, DesignOptions, PrefilterMode
 from autopilot.lpv.regions import Region
 from px4.wire import ParamType
 
@@ -57,10 +60,13 @@ class ParamSpec:
         return True
 
 
-BOX_PRESETS: tuple[str, ...] = ("thesis", "wide")  # LPV_BOX index -> autopilot.lpv.box preset
-# The region parameters default to the design's default region (the gains shipped in
-# autopilot/lpv/data), so a fresh vehicle flies without a solve.
+BOX_PRESETS: tuple[str, ...] = PRESET_NAMES  # LPV_BOX index -> autopilot.lpv.box preset
+# The design parameters default to the design's defaults (region, box "flight", integrators on z
+# and psi, the motor as prefilter: the gains shipped in autopilot/lpv/data), so a fresh vehicle
+# flies without a solve. LPV_BOX 0, LPV_INT 0, LPV_PREFILT 0 is the thesis' design (also shipped).
 _REGION = Region()
+_OPTIONS = DesignOptions()
+_INT_LIMITS = IntegratorLimits()
 
 _I, _F = ParamType.INT32, ParamType.REAL32
 _D, _C, _R = ParamGroup.DESIGN, ParamGroup.CONTROLLER, ParamGroup.RUNTIME
@@ -73,17 +79,33 @@ PARAMS: tuple[ParamSpec, ...] = (
               "Control loop rate; the gains are verified for this rate (discrete closed loop)", _D),
     ParamSpec("LPV_ALPHA", _F, _REGION.alpha, 0.05, 20.0, "1/s", "LMI region: half-plane Re z < -alpha (decay rate)", _D),
     ParamSpec("LPV_DISK_R", _F, _REGION.disk_r, 101.0, 10000.0, "1/s",
-              "LMI region: disk radius r (|z + q| < r; must contain the prefilter pole -100)", _D),
+              "LMI region: disk radius r (|z + q| < r; the region must contain the prefilter pole: -100, "
+              "or -1/motor tau with LPV_PREFILT 1)", _D),
     ParamSpec("LPV_DISK_Q", _F, _REGION.disk_q, 0.0, 10000.0, "1/s", "LMI region: disk centre -q", _D),
     ParamSpec("LPV_CONE_DEG", _F, _REGION.cone_deg, 1.0, 89.0, "deg",
               "LMI region: cone half-angle t (|Im z| < -Re z tan t)", _D),
-    ParamSpec("LPV_BOX", _I, 0, 0, len(BOX_PRESETS) - 1, "", "Scheduling box preset", _D,
-              tuple(enumerate(BOX_PRESETS))),
+    ParamSpec("LPV_BOX", _I, BOX_PRESETS.index("flight"), 0, len(BOX_PRESETS) - 1, "",
+              "Scheduling box preset (docs/lpv_design.md §1)", _D,
+              ((0, "thesis: rotors 100-500 rad/s, rates 0.5 rad/s, tilt 60 deg"),
+               (1, "wide: rotors 50-500 rad/s, rates 2 rad/s, tilt 65 deg"),
+               (2, "flight: thrust-gain form, mean rotor 100-500, differentials 10/10/40 rad/s, rates 2 rad/s, "
+                   "tilt 65 deg"))),
+    ParamSpec("LPV_INT", _I, _OPTIONS.integrator_bits, 0, (1 << len(CHANNELS)) - 1, "",
+              "Integral action in the LMI design, bitmask: 1 altitude, 2 roll, 4 pitch, 8 yaw (0: none, the "
+              "thesis' design)", _D),
+    ParamSpec("LPV_PREFILT", _I, int(_OPTIONS.prefilter), 0, 1, "",
+              "Apkarian prefilter of the LMI design (docs/lpv_design.md §1)", _D,
+              ((int(PrefilterMode.FILTER), "the thesis' 100 rad/s filter"),
+               (int(PrefilterMode.MOTOR), "the motor's own lag (pole 1/motor tau)"))),
     ParamSpec("LPV_EST", _I, 1, 0, 1, "", "State source (docs/estimation.md)", _C,
               ((0, "HIL_STATE_QUATERNION (ground truth: the thesis' full-state measurement)"),
                (1, "EKF on HIL_SENSOR and HIL_GPS"))),
     ParamSpec("LPV_PLANT_TO", _F, 0.5, 0.05, 10.0, "s",
               "Plant data timeout: no HIL_SENSOR/HIL_STATE_QUATERNION for this long = plant lost"),
+    ParamSpec("LPV_INT_ZMAX", _F, _INT_LIMITS.z_max_m_s, 0.0, 20.0, "m s",
+              "Integral action: largest |altitude integrator state| (anti-windup clamp)", _C),
+    ParamSpec("LPV_INT_AMAX", _F, _INT_LIMITS.angle_max_rad_s, 0.0, 5.0, "rad s",
+              "Integral action: largest |attitude integrator state| (anti-windup clamp)", _C),
     # --- reference limits ------------------------------------------------------------------
     ParamSpec("LPV_TILT_MAX", _F, 35.0, 1.0, 60.0, "deg", "Largest roll/pitch setpoint accepted (larger are clipped)", _C),
     ParamSpec("MC_ROLLRATE_MAX", _F, 220.0, 1.0, 1800.0, "deg/s", "Largest roll-rate feed-forward accepted (larger is clipped)"),

@@ -259,7 +259,7 @@ def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
         # a region without the prefilter pole cannot be designed for: refused at once
         pv = f.set_param("LPV_DISK_Q", 5000.0)
         assert pv is not None and pv.param_value == 0.0
-        assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "region lacks pole -100" in m.text, 1.0), \
+        assert f.wait(lambda m: m.get_type() == "STATUSTEXT" and "region lacks pole -50" in m.text, 1.0), \
             f.statustexts
         # a new loop rate: the design is re-verified (ZOH at 500 Hz) in the worker process;
         # until it is, the pre-arm check refuses, with the reason

@@ -13,7 +13,8 @@ from quadrotor.airframe import BRESCIANI, VehicleParams
 
 
 def default_design():
-    """The certified default LMI design (autopilot.lpv.design; shipped and cached, loads in ~0.2 s)."""
+    """The certified default LMI design (autopilot.lpv.design: box flight, z and psi integrators, the
+    motor as prefilter; shipped, loads and re-verifies in ~1 s)."""
     from autopilot.lpv.design import load_or_synthesize
 
     return load_or_synthesize(BRESCIANI)
@@ -60,3 +61,11 @@ def fly_design_model(controller, x0: np.ndarray, duration_s: float, setpoint, su
         for _ in range(substeps):
             x = rk4(lambda s: design_vector_field(s, u, vehicle), x, dt / substeps)
     return xs, refs, cmds
+
+
+def thesis_design():
+    """The thesis' design (box thesis, no integrators, 100 rad/s prefilter; shipped)."""
+    from autopilot.lpv.design import load_or_synthesize
+    from autopilot.lpv.options import DesignOptions
+
+    return load_or_synthesize(BRESCIANI, "thesis", options=DesignOptions.thesis())

@@ -19,6 +19,7 @@ from autopilot.lpv.ipm import IpmFailed, IpmSettings, _nt_scaling, solve_fast
 from autopilot.lpv.ipm_blocks import Operators, families
 from autopilot.lpv.lmi import LmiProblem, certificate_margins, region_lmi_value, region_lmis, symmetric_basis
 from autopilot.lpv.model import LpvModel
+from autopilot.lpv.options import DesignOptions
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.reference import reference_problem
 from autopilot.lpv.regions import Region
@@ -27,6 +28,7 @@ from autopilot.lpv.synthesis import Method, PosedLmis, SynthesisInfeasible, pose
 from autopilot.lpv.verify import lmi_max_eigs
 from quadrotor.airframe import BRESCIANI
 
+THESIS = DesignOptions.thesis()
 REGIONS = [Region(), Region(alpha=2.0, disk_r=250.0, disk_q=10.0, cone_deg=30.0), Region(alpha=0.5, disk_r=None, cone_deg=None)]
 
 
@@ -154,7 +156,8 @@ def test_infeasible_region_is_declared_by_the_reference_path_only():
 def test_warm_start_from_the_packaged_design_gives_a_certificate():
     model, poly = LpvModel(BRESCIANI), Polytope(SchedulingBox.thesis())
     shapes = {"x_lyap": (12, 12), "vertex_gains": (256, 4, 12), "state_scaling": (12,)}
-    found = find_warm_start(BRESCIANI, SchedulingBox.thesis(), Region(alpha=1.5), 1e-3, (PACKAGED_CACHE_DIR,), shapes)
+    found = find_warm_start(BRESCIANI, SchedulingBox.thesis(), Region(alpha=1.5), 1e-3, (PACKAGED_CACHE_DIR,), shapes,
+                            THESIS)
     assert found is not None
     warm, path = found
     subset = np.arange(0, 256, 16)
@@ -165,20 +168,22 @@ def test_warm_start_from_the_packaged_design_gives_a_certificate():
     assert res.solver == "IPM" and x_min >= 1.0 and lmi_margin >= 1e-3
 
 
-def test_warm_start_picks_the_nearest_region_of_the_same_box(tmp_path):
+def test_warm_start_picks_the_nearest_region_of_the_same_box_and_options(tmp_path):
     box = SchedulingBox.thesis()
     shapes = {"x_lyap": (12, 12), "vertex_gains": (256, 4, 12), "state_scaling": (12,)}
     for alpha, fill in ((3.0, 3.0), (1.2, 1.2)):
         region = Region(alpha=alpha)
-        spec = design_spec(BRESCIANI, box, region, 1e-3)
+        spec = design_spec(BRESCIANI, box, region, 1e-3, THESIS)
         arrays = {"x_lyap": fill * np.eye(12), "vertex_gains": np.zeros((256, 4, 12)), "state_scaling": np.ones(12)}
         cache.save(tmp_path, cache.design_key(spec), arrays, {"spec": spec})
-    other = design_spec(BRESCIANI, SchedulingBox.wide(), Region(alpha=1.4), 1e-3)  # another box: never used
-    cache.save(tmp_path, cache.design_key(other), {"x_lyap": 9.0 * np.eye(12), "vertex_gains": np.zeros((256, 4, 12)),
-                                                   "state_scaling": np.ones(12)}, {"spec": other})
-    warm, path = find_warm_start(BRESCIANI, box, Region(alpha=1.4), 1e-3, (tmp_path,), shapes)
+    for other in (design_spec(BRESCIANI, SchedulingBox.wide(), Region(alpha=1.4), 1e-3, THESIS),  # another box
+                  design_spec(BRESCIANI, box, Region(alpha=1.4), 1e-3, DesignOptions(integrators=(), prefilter=1))):
+        cache.save(tmp_path, cache.design_key(other), {"x_lyap": 9.0 * np.eye(12), "vertex_gains": np.zeros((256, 4, 12)),
+                                                       "state_scaling": np.ones(12)}, {"spec": other})  # never used
+    warm, path = find_warm_start(BRESCIANI, box, Region(alpha=1.4), 1e-3, (tmp_path,), shapes, THESIS)
     assert warm.x_lyap[0, 0] == 1.2
-    assert find_warm_start(BRESCIANI.replace(mass_kg=2.0), box, Region(alpha=1.4), 1e-3, (tmp_path,), shapes) is None
+    assert find_warm_start(BRESCIANI.replace(mass_kg=2.0), box, Region(alpha=1.4), 1e-3, (tmp_path,), shapes,
+                           THESIS) is None
 
 
 def test_candidates_of_another_dimension_are_skipped():

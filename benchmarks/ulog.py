@@ -148,7 +148,7 @@ def bench_control_step(seconds: float, rate_hz: float, root: Path) -> None:
     sp = AttitudeAltitudeSetpoint(altitude_m=10.0)
     c = make_controller(1, design, BRESCIANI, ReferenceLimits(), rate_hz, trajectory=thesis_scenario(1).trajectory())
     c.reset(states[0], sp)
-    box = (design.box.rho_lower.tolist(), design.box.rho_upper.tolist())
+    box = (list(design.box.lower), list(design.box.upper), design.box.parameterisation.value)
     now_us = time.time_ns() // 1000
     loggers = {kind: Logger(root / kind) for kind in ("built", "deferred", "step_args", "step")}
     built, deferred, stepped = loggers["built"], loggers["deferred"], loggers["step"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import enum
 from typing import Any, Sequence
 
+from autopilot.lpv.parameterisation import Parameterisation, params_from_rho_values
 from autopilot.lpv.vertex_weights import dominant_vertices
 from autopilot.ulog.topic import NAN, Topic, derived, fixed, live, same_time
 
@@ -64,11 +65,16 @@ class TopicId(enum.IntEnum):
 
 def _schedule_vertices(values: Sequence[Any], box: Any) -> tuple:
     """lpv_schedule's derived fields: the dominant vertices of rho (values[0:8]) in `box`
-    ((lower, upper) of the design, from `Logger.start`); none known: index 0xFFFF, weight NaN."""
+    ((lower, upper) of the design's parameters, from `Logger.start`, optionally with the
+    parameterisation's name third: rho is then mapped to the box parameters first); none known:
+    index 0xFFFF, weight NaN."""
     k = N_DOMINANT_VERTICES
     if box is None:
         return (0xFFFF,) * k + (NAN,) * k
-    idx, w = dominant_vertices(values[0:8], box[0], box[1], k)
+    params = values[0:8]
+    if len(box) > 2:
+        params = params_from_rho_values(Parameterisation(box[2]), list(params))
+    idx, w = dominant_vertices(params, box[0], box[1], k)
     return tuple(idx) + tuple(w)
 
 

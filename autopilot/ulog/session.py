@@ -46,7 +46,8 @@ class SessionStart:
     params : (name, value) at the start; an int is logged as int32_t, a float as float
     profile : SDLOG_PROFILE bits
     reason : why the log started ("armed", "boot"), logged as the first string
-    box : (lower, upper) of the LPV design box, for lpv_schedule's vertex weights (None: unknown)
+    box : (lower, upper[, parameterisation]) of the LPV design box, for lpv_schedule's vertex
+        weights (None: unknown; `autopilot.ulog.registry._schedule_vertices`)
     """
 
     time_us: int
@@ -54,7 +55,7 @@ class SessionStart:
     params: tuple[tuple[str, int | float], ...] = ()
     profile: int = 1
     reason: str = ""
-    box: tuple[Sequence[float], Sequence[float]] | None = None
+    box: tuple | None = None
 
 
 class Rejection(enum.Enum):

@@ -271,7 +271,13 @@ def test_design_change_while_disarmed_swaps_only_verified_gains(tmp_path):
         done = f.wait(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith(("New gains", "Gains failed")),
                       1e6)
         assert done is not None and done.text == "New gains verified and active", f.statustexts
-        assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+        result = None
+        for _ in range(10):  # the commander sees the swapped controller from the next control step on
+            result = f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            if result == mavlink.MAV_RESULT_ACCEPTED:
+                break
+            f.fly(0.2)
+        assert result == mavlink.MAV_RESULT_ACCEPTED, f.statustexts[-4:]
         assert f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_ACCEPTED
     finally:
         f.close()

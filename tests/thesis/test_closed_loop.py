@@ -14,7 +14,7 @@ from thesis.scenario import thesis_scenario
 def design():
     from autopilot.lpv.design import load_or_synthesize
 
-    return load_or_synthesize(BRESCIANI)  # the certified default design (shipped, cached)
+    return load_or_synthesize(BRESCIANI)  # the certified default design (shipped, re-verified on load)
 
 
 @pytest.mark.parametrize("scheme", [1, 2, 3])
@@ -22,11 +22,6 @@ def test_every_scheme_tracks_scenario_1_on_the_rigid_plant(design, scheme):
     res = run_scenario(thesis_scenario(1), scheme, design, model="rigid")
     m = res.metrics
     for name in ("phi", "theta", "psi", "z"):
-        if scheme == 2 and name == "psi":
-            # known gap (docs/results.md): scheme 2's design-model reference leaves a ~0.5 deg yaw
-            # residual on the rigid plant that touches the 2 % band (0.9 deg) until late in the run
-            assert m.channels[name].settled and m.channels[name].settling_s < 15.0, name
-            continue
         assert m.channels[name].settling_s < 1.5, name
     assert m.worst("rms_err", ("phi", "theta", "psi")) < math.radians(0.5)
     assert m.channels["z"].rms_err < 0.02
@@ -52,3 +47,13 @@ def test_cli_rejects_bad_input(tmp_path, capsys):
     assert "unknown key" in capsys.readouterr().err
     assert main(["--scenario", "1", "--disk-r", "50"]) == 2  # a region without the prefilter pole
     assert "prefilter pole" in capsys.readouterr().err
+
+
+def test_cli_flies_the_thesis_design_too(capsys):
+    """The thesis' design (box thesis, no integrators, 100 rad/s prefilter) stays selectable."""
+    assert main(["--scenario", "1", "--scheme", "1", "--design", "thesis", "--json"]) == 0
+    thesis = json.loads(capsys.readouterr().out)
+    assert main(["--scenario", "1", "--scheme", "1", "--json"]) == 0
+    default = json.loads(capsys.readouterr().out)
+    assert thesis["settling_s"]["worst"] < 1.5 and default["settling_s"]["worst"] < 1.5
+    assert thesis["rho_outside_frac"] > 0.0 == default["rho_outside_frac"]  # the thesis box is left at times

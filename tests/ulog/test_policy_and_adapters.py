@@ -65,6 +65,22 @@ def test_vertex_weights_match_the_definition_and_the_polytope_for_random_rho():
         assert list(top) == sorted(w, reverse=True)[:4] and [w[i] for i in idx] == list(top)
 
 
+def test_the_logged_vertices_of_a_thrust_gain_box_are_those_of_its_parameters():
+    """A box logged with its parameterisation: rho (8) is mapped to the 9 parameters first."""
+    from autopilot.lpv.parameterisation import Parameterisation, params_from_rho
+    from autopilot.ulog.registry import _schedule_vertices
+
+    box = SchedulingBox.flight()
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        rho = np.concatenate([rng.uniform(200, 320, 4), [rng.uniform(0.3, 1)], rng.uniform(-1, 1, 3)])
+        got = _schedule_vertices(list(rho) + [False, 0.0], (box.lower, box.upper, box.parameterisation.value))
+        p = params_from_rho(Parameterisation.THRUST_GAIN, rho)
+        idx, w = dominant_vertices(p.tolist(), box.lower, box.upper, 4)
+        assert got[:4] == idx and max(idx) < 512
+        np.testing.assert_allclose(got[4:], w, rtol=1e-12)
+
+
 def test_a_nan_parameter_takes_the_box_centre():
     w = vertex_weights([math.nan, 0.0], [0.0, 0.0], [1.0, 1.0])
     np.testing.assert_allclose(w, [0.5, 0.5, 0.0, 0.0])

@@ -10,9 +10,13 @@ same run so that their ratio is meaningful on a shared machine):
   * a region change (alpha 1 -> 1.5) solved cold and warm-started from the packaged design;
   * an infeasible region: the fast path giving up plus the reference's certificate, against the
     reference alone;
+  * the product's default design (box flight, 512 vertices, 128 orbit representatives, 14 states:
+    z and psi integrators, the motor as prefilter) cold with the fast path (and the reference
+    path with --reference-512, ~2 min);
   * per-call time of K(rho) and of K(rho) + the feedback law w = K(rho) e (median over 20k calls).
 
     PYTHONPATH=. .venv/bin/python benchmarks/synthesis.py [--repeat N] [--skip-small] [--skip-infeasible]
+        [--reference-512]
 """
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ from autopilot.lpv.box import SchedulingBox
 from autopilot.lpv.design import PACKAGED_CACHE_DIR, find_warm_start
 from autopilot.lpv.lmi import certificate_margins
 from autopilot.lpv.model import LpvModel
+from autopilot.lpv.options import DesignOptions
 from autopilot.lpv.polytope import Polytope
 from autopilot.lpv.regions import Region
 from autopilot.lpv.schedule import GainSchedule
@@ -74,6 +79,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-small", action="store_true", help="only the 256-vertex product path")
     ap.add_argument("--skip-infeasible", action="store_true", help="skip the infeasible-region case")
+    ap.add_argument("--reference-512", action="store_true", help="also solve the 512-vertex default with the reference path")
     args = ap.parse_args()
     model, poly, region = LpvModel(BRESCIANI), Polytope(SchedulingBox.thesis()), Region()
     print(f"{region.describe()} over box 'thesis', margin 1e-3, medians of {args.repeat}")
@@ -92,7 +98,8 @@ def main() -> None:
 
     new_region = Region(alpha=1.5)
     shapes = {"x_lyap": (12, 12), "vertex_gains": (256, 4, 12), "state_scaling": (12,)}
-    warm, path = find_warm_start(BRESCIANI, SchedulingBox.thesis(), new_region, 1e-3, (PACKAGED_CACHE_DIR,), shapes)
+    warm, path = find_warm_start(BRESCIANI, SchedulingBox.thesis(), new_region, 1e-3, (PACKAGED_CACHE_DIR,), shapes,
+                                 DesignOptions.thesis())
     t_cold, c_cold, r_cold = solve_times(model, poly, new_region, None, args.repeat)
     t_warm, c_warm, r_warm = solve_times(model, poly, new_region, None, args.repeat, warm_start=warm)
     print(f"region change to {new_region.describe()} (256 vertices, fast path):")
@@ -111,12 +118,24 @@ def main() -> None:
                 outcome = "infeasible (" + str(exc).rsplit("(", 1)[-1]
             print(f"infeasible {bad.describe()}, {label}: {time.perf_counter() - t0:.1f} s -> {outcome}")
 
-    sched = GainSchedule(poly, res.vertex_gains)
-    rho = 0.5 * (poly.lower + poly.upper) + 0.1 * (poly.upper - poly.lower)
-    e = np.linspace(-1, 1, 12)
-    k_us = per_call_us(lambda: sched.gain(rho))
-    fb_us = per_call_us(lambda: sched.feedback(rho, e))
-    print(f"K(rho): {k_us:.1f} us/call   K(rho) + feedback w = K e: {fb_us:.1f} us/call")
+    box512 = SchedulingBox.flight()
+    model512, poly512 = LpvModel(BRESCIANI, box512.parameterisation, DesignOptions()), Polytope(box512)
+    t512, c512, r512 = solve_times(model512, poly512, region, None, args.repeat)
+    print(f"default design (box flight, {poly512.n_vertices} vertices, {r512.n_lmi_vertices} posed, n = {model512.n_aug}),"
+          f" fast path cold: {statistics.median(t512):.2f} s, CPU {c512:.2f} s ({r512.iterations} it; "
+          f"{check(model512, poly512, region, None, r512)}); runs {[round(t, 2) for t in t512]}")
+    if args.reference_512:
+        tr, cr, rr = solve_times(model512, poly512, region, None, 1, method=Method.REFERENCE)
+        print(f"  reference path: {tr[0]:.1f} s, CPU {cr:.1f} s ({check(model512, poly512, region, None, rr)})")
+
+    for label, p, g in (("256 vertices, 12 states", poly, res.vertex_gains), ("512 vertices, 14 states", poly512,
+                                                                             r512.vertex_gains)):
+        sched = GainSchedule(p, g)
+        rho = 0.5 * (p.lower + p.upper) + 0.1 * (p.upper - p.lower)
+        e = np.linspace(-1, 1, g.shape[2])
+        k_us = per_call_us(lambda: sched.gain(rho))
+        fb_us = per_call_us(lambda: sched.feedback(rho, e))
+        print(f"{label}: K(rho) {k_us:.1f} us/call   K(rho) + feedback w = K e: {fb_us:.1f} us/call")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """One period of the augmented design model with rho frozen, in plain floats (scheme 2's
 reference model, thesis 3.42–3.47).
 
-    x' = A(rho) x + B(rho) xu(t) + c,   xu(t) = w + (xu - w) e^{-100 t}   (w held, exact prefilter)
+    x' = A(rho) x + B(rho) xu(t) + c,   xu(t) = w + (xu - w) e^{-p t}   (w held, exact prefilter, p its pole)
 
 Only a few entries of A_aug depend on rho (docs/lpv_design.md §1): the rate couplings and the gyroscopic
 term of the three attitude-rate rows, and B(rho) = M(cc) diag(O1..O4) with the constant matrix
@@ -31,7 +31,7 @@ class DesignModelStep:
     ----------
     vehicle : the controller's vehicle parameters
     dt_s : period [s]
-    prefilter_decay : e^{-100 dt} of the Apkarian prefilter
+    prefilter_decay : e^{-p dt} of the Apkarian prefilter (the motor's with the motor as prefilter)
     """
 
     def __init__(self, vehicle: VehicleParams, dt_s: float, prefilter_decay: float):

@@ -9,7 +9,7 @@ Control law (4.6): u = K(rho) [x - G x̄] + M(rho) x̄ + Q V, with G, M, Q solvi
 conditions C̄ = C G (4.7), G B̄ = B Q (4.8), G Ā(rho) = B M(rho) + A(rho) G (4.9).
 
 Exact matching is impossible here (docs/control_schemes.md): in the prefiltered form the inputs
-enter only the prefilter rows (B_AUG = [0; 100 I]) while V enters the acceleration rows, so
+enter only the prefilter rows (B = [0; p I], p the prefilter pole) while V enters the acceleration rows, so
 (4.8) has no solution; in the plain form B depends on rho (on the rotor speeds themselves), so
 Q and M must depend on rho too and the matching holds only pointwise. We therefore take G = I
 (4.7 with C = C̄ = I) and solve (4.8)–(4.9) pointwise on the nonlinear design model: the matching

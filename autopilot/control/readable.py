@@ -125,8 +125,8 @@ def integrate_period(a8: np.ndarray, b8: np.ndarray, c8: np.ndarray, x: np.ndarr
     """One period of x' = A x + B xu(t) + c with the prefilter solved exactly for w held
     (`autopilot.control.design_model_step.DesignModelStep.advance`).
 
-    xu(t) = w + (xu - w) e^{-100 t} (3.42–3.46, zero-order hold); x by RK4 with that xu(t).
-    `decay` = e^{-100 dt}. Linear in (x, xu, w, c), so two systems integrated with the same A, B
+    xu(t) = w + (xu - w) e^{-p t} (3.42–3.46, zero-order hold); x by RK4 with that xu(t).
+    `decay` = e^{-p dt}. Linear in (x, xu, w, c), so two systems integrated with the same A, B
     have a difference that obeys the same linear recursion exactly (the scheme-2 error model).
     """
     half = np.sqrt(decay)

@@ -85,9 +85,10 @@ class DesignOptions:
                 "prefilter": self.prefilter.name.lower(), "prefilter_pole_rad_s": self.prefilter_pole_rad_s(vehicle)}
 
     def describe(self) -> str:
-        ints = ",".join(self.integrators) or "none"
+        ints = f"integrators {','.join(self.integrators)} (scale {self.integrator_scale_per_s:g}/s)" \
+            if self.integrators else "no integrators"
         pf = "motor" if self.prefilter is PrefilterMode.MOTOR else f"{THESIS_PREFILTER_POLE_RAD_S:g} rad/s filter"
-        return f"integrators {ints} (scale {self.integrator_scale_per_s:g}/s), prefilter {pf}"
+        return f"{ints}, prefilter {pf}"
 
 
 def parse_integrators(text: str) -> tuple[str, ...]:

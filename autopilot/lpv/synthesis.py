@@ -202,7 +202,7 @@ def synthesize(
     if margin <= 0.0:
         raise ValueError(f"margin must be > 0, got {margin}")
     posed = pose(model, poly, region, margin, use_symmetry=use_symmetry, vertex_subset=vertex_subset, scaling=scaling)
-    describe = f"{region.describe()} over {poly.box.describe()}"
+    describe = f"{region.describe()} over {poly.box.describe()} ({model.describe()})"
     t0, c0 = time.perf_counter(), time.process_time()
     note, iterations = "", 0
     x_s = None

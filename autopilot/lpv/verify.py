@@ -120,6 +120,48 @@ def discrete_radius(a_aug: np.ndarray, b_aug: np.ndarray, gain: np.ndarray, dt_s
                                                                      integrator_positions)))))
 
 
+def motor_mismatch_radius(model: LpvModel, p: np.ndarray, gain: np.ndarray, dt_s: float, plant_tau_s: float) -> float:
+    """Spectral radius of the frozen loop at parameters p when the real motor's time constant is
+    `plant_tau_s` and the controller keeps its model (not certified: the certificate assumes the
+    modelled motor). Discrete state [x; O; xu; xi]: the plant [x; O] with
+    x' = A x + B(p) O, O' = (c - O)/tau_plant (O = c for tau_plant = 0) under the held command c;
+    the controller's xu[k+1] = a xu[k] + (1 - a) w[k], w = K [x; xu; xi], xi by forward Euler;
+    c = clip(w) with the motor as prefilter, c = xu[k+1] with the filter (the lead of
+    `motor_lag.py` acts on the reference only). Linear: clipping is not modelled."""
+    a = model.a_aug(p)
+    n_x, n_u = 8, model.n_u
+    pos = tuple(model.integrator_positions)
+    n_o = n_u if plant_tau_s > 0.0 else 0
+    n_c = n_x + n_o
+    cont = np.zeros((n_c + n_u, n_c + n_u))
+    cont[:n_x, :n_x] = a[:n_x, :n_x]
+    if n_o:
+        cont[:n_x, n_x:n_c] = a[:n_x, n_x:n_x + n_u]
+        cont[n_x:n_c, n_x:n_c] = -np.eye(n_u) / plant_tau_s
+        cont[n_x:n_c, n_c:] = np.eye(n_u) / plant_tau_s
+    else:
+        cont[:n_x, n_c:] = a[:n_x, n_x:n_x + n_u]
+    e = scipy.linalg.expm(cont * dt_s)
+    phi, gamma = e[:n_c, :n_c], e[:n_c, n_c:]
+    beta = math.exp(-model.prefilter_pole_rad_s * dt_s)
+    dim = n_c + n_u + len(pos)
+    w_row = np.zeros((n_u, dim))  # w = K_x x + K_u xu + K_xi xi
+    w_row[:, :n_x] = gain[:, :n_x]
+    w_row[:, n_c:n_c + n_u] = gain[:, n_x:n_x + n_u]
+    w_row[:, n_c + n_u:] = gain[:, n_x + n_u:]
+    xu_next = (1.0 - beta) * w_row
+    xu_next[:, n_c:n_c + n_u] += beta * np.eye(n_u)
+    cmd = w_row if model.options.prefilter.name == "MOTOR" else xu_next
+    f = np.zeros((dim, dim))
+    f[:n_c, :n_c] = phi
+    f[:n_c] += gamma @ cmd
+    f[n_c:n_c + n_u] = xu_next
+    for k, ps in enumerate(pos):
+        f[n_c + n_u + k, ps] = dt_s
+        f[n_c + n_u + k, n_c + n_u + k] = 1.0
+    return float(np.max(np.abs(np.linalg.eigvals(f))))
+
+
 def decay_rate(a_cl_s: np.ndarray, x_s_half: np.ndarray, x_s_half_inv: np.ndarray) -> float:
     """r with V' <= -2 r V for V = e' X^-1 e under e' = A_cl e (scaled coordinates, X^1/2 given):
     2 r = -lambda_max(X^1/2 A' X^-1/2 + X^-1/2 A X^1/2) (check 5 of the module docstring); the

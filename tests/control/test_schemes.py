@@ -250,3 +250,21 @@ def test_scheme2_error_model_is_exact_when_the_plant_is_the_design_model(name):
     assert np.linalg.norm(errs[0]) > 0.01  # a real initial error ...
     assert np.linalg.norm(errs[-1][:8]) < 0.05 * np.linalg.norm(errs[0][:8])  # ... that decays
     assert np.max(np.abs(x[[3, 5]] - [0.5, -0.4])) < 0.02  # while the manoeuvre is flown
+
+
+def test_the_frozen_loops_with_another_motor():
+    """With the motor as prefilter, the loop whose real motor has the modelled time constant is
+    the verified one (same spectral radius at every vertex); with a real motor from 0 (ideal) to
+    2.5x the modelled one every frozen vertex loop stays stable (not certified: a necessary
+    condition; flights tolerate up to ~45 ms, docs/lpv_design.md §5), and far beyond it does not."""
+    from autopilot.lpv.verify import motor_mismatch_radius
+
+    model, poly, gains = DESIGN.model, DESIGN.polytope, DESIGN.vertex_gains
+    tau, dt = BRESCIANI.motor_tau_s, 1.0 / 250.0
+    nominal = discrete_radius(np.array([model.a_aug(v) for v in poly.vertices]), model.b_aug, gains, dt,
+                              model.integrator_positions)
+    assert max(motor_mismatch_radius(model, v, k, dt, tau) for v, k in zip(poly.vertices, gains)) == \
+        pytest.approx(nominal, abs=1e-9)
+    for plant_tau in (0.0, 0.5 * tau, 2.5 * tau):
+        assert max(motor_mismatch_radius(model, v, k, dt, plant_tau) for v, k in zip(poly.vertices[::7], gains[::7])) < 1.0
+    assert max(motor_mismatch_radius(model, v, k, dt, 1.0) for v, k in zip(poly.vertices[::7], gains[::7])) > 1.0

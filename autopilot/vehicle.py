@@ -19,7 +19,7 @@ from typing import Callable
 from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
-from autopilot.commander.types import Observation
+from autopilot.commander.types import LandedState, Observation
 from autopilot.control_step import ControlStep
 from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
@@ -244,7 +244,7 @@ class Vehicle:
         self.control.run(now, state, armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
                                                   offboard_timeout_us, trajectory, loop),
-                         mode.name)
+                         mode.name, landed=self.commander.landed_state is LandedState.ON_GROUND)
         if loop.command is None:  # no horizontal control this step: the next one starts afresh
             self.position.reset()
         compute_us = (time.perf_counter_ns() - t0) / 1000.0

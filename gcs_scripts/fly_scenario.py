@@ -42,6 +42,9 @@ STALL_WARN_S = 0.1  # vehicle time without a setpoint or a telemetry sample wort
 CRASH_ALTITUDE_M = 0.5  # below this above home during the scenario: the vehicle hit the ground
 
 
+EXIT_FLIGHT_FAILED = 3  # exit status when the flight itself failed (1: any other error, 2: bad scenario)
+
+
 class FlightFailed(VehicleError):
     """The flight itself failed (crash, failsafe, failure detector, disarm in the air)."""
 TILT_MAX_PARAM_DEG = 60.0  # LPV_TILT_MAX's upper bound
@@ -64,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lookahead", type=float, default=0.1,
                    help="trajectory samples are sent this long before their time [s of vehicle time]")
     p.add_argument("--model", default="rigid", help="plant model the stack runs (label in the report)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="the plant's parameter overrides the stack runs (its --param), for the metrics' hover "
+                        "speed and OMEGA_MAX; repeatable")
     p.add_argument("--json", action="store_true", help="print one JSON object (keys of lpv-thesis --json)")
     p.add_argument("--out", type=Path, help="write the figure (PNG) and the telemetry CSV here")
     p.add_argument("--wall-timeout", type=float, default=600.0, help="give up after this many wall seconds")
@@ -198,10 +204,12 @@ def fly(args, scenario) -> tuple:
 
 def evaluate(args, scenario, rec, t0, duration):
     """Metrics, report dict and figure inputs from the recording, via thesis/."""
-    from quadrotor.airframe import BRESCIANI
+    from quadrotor.airframe import BRESCIANI, parse_param_overrides
     from thesis.metrics import run_metrics
     from thesis.run import RunResult
     import numpy as np
+
+    plant = BRESCIANI.replace(**parse_param_overrides(args.param))
 
     log = merge(rec, t0, t0 + duration)
     gap = float(max(log.time_s[1:] - log.time_s[:-1]))
@@ -211,8 +219,8 @@ def evaluate(args, scenario, rec, t0, duration):
     t = log.time_s - t0
     reference = scenario.reference(t)
     response = np.column_stack([log.euler_rad, log.altitude_m - scenario.initial.altitude_m])
-    metrics = run_metrics(t, reference, response, log.rotor_omega_cmd_rad_s, BRESCIANI.omega_max_rad_s,
-                          BRESCIANI.hover_omega_rad_s, log.rho_outside_box)
+    metrics = run_metrics(t, reference, response, log.rotor_omega_cmd_rad_s, plant.omega_max_rad_s,
+                          plant.hover_omega_rad_s, log.rho_outside_box)
     result = RunResult(scenario, args.scheme, args.model, log, reference, response, metrics)
     return result, log, reference, response
 
@@ -231,7 +239,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rec, t0, duration = fly(args, scenario)
         result, log, reference, response = evaluate(args, scenario, rec, t0, duration)
-    except (VehicleError, ValueError) as exc:
+    except FlightFailed as exc:
+        print(f"fly_scenario: error: {exc}", file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
+    except (VehicleError, ValueError, KeyError) as exc:
         print(f"fly_scenario: error: {exc}", file=sys.stderr)
         return 1
     report = json_report(result, label)

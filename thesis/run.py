@@ -1,6 +1,7 @@
 """One scenario flown by one scheme on the nonlinear plant (sitl in-process simulation)."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,9 +10,12 @@ from autopilot.control.factory import make_controller
 from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.control.limits import ReferenceLimits
 from quadrotor.airframe import BRESCIANI, VehicleParams
+from quadrotor.state import VehicleState
+from sitl.environment import CALM, Environment
 from sitl.initial import InitialCondition
 from sitl.plant import Plant
 from sitl.simulate import SimulationLog, simulate
+from sitl.truth import PlantTruth, vehicle_state_from_truth
 from thesis.metrics import RunMetrics, run_metrics
 from thesis.scenario import Scenario
 
@@ -35,6 +39,36 @@ def initial_condition(scenario: Scenario) -> InitialCondition:
     return InitialCondition(d_m=-ini.altitude_m, phi_rad=ini.phi_rad, theta_rad=ini.theta_rad, psi_rad=ini.psi_rad)
 
 
+Watch = Callable[[PlantTruth], None]
+"""Called with the plant's truth every control period before the controller runs; it may raise to
+abort the flight (e.g. on divergence or a wall-time budget: `thesis.campaign.watch`)."""
+
+
+def watched(watch: Watch | None, observe: Callable[[PlantTruth], VehicleState]) -> Callable[[PlantTruth], VehicleState]:
+    """`observe` with `watch` called on the truth first (`observe` itself when `watch` is None)."""
+    if watch is None:
+        return observe
+
+    def observe_watched(truth: PlantTruth) -> VehicleState:
+        watch(truth)
+        return observe(truth)
+
+    return observe_watched
+
+
+def score_log(scenario: Scenario, log: SimulationLog, plant_vehicle: VehicleParams
+              ) -> tuple[np.ndarray, np.ndarray, RunMetrics]:
+    """Reference, response [phi, theta, psi, z_rel] and the metrics of a flown `log` of `scenario`."""
+    t = log.time_s - log.time_s[0]
+    reference = scenario.reference(t)
+    response = np.column_stack([log.euler_rad, log.altitude_m - scenario.initial.altitude_m])
+    metrics = run_metrics(
+        t, reference, response, log.rotor_omega_cmd_rad_s, plant_vehicle.omega_max_rad_s,
+        plant_vehicle.hover_omega_rad_s, log.rho_outside_box,
+    )
+    return reference, response, metrics
+
+
 def run_scenario(
     scenario: Scenario,
     scheme: int,
@@ -47,22 +81,22 @@ def run_scenario(
     loop_hz: float = 250.0,
     physics_hz: float = 1000.0,
     feedforward: str = "rigid",
+    environment: Environment = CALM,
+    watch: Watch | None = None,
 ) -> RunResult:
     """Fly `scenario` with scheme 1, 2 or 3 on the `model` plant ("rigid" or "thesis").
 
     `design` is the verified LMI design (`autopilot.lpv.design.load_or_synthesize`); `feedforward`
-    the model the controller inverts ("rigid" or "design", `autopilot.control.feedforward`).
+    the model the controller inverts ("rigid" or "design", `autopilot.control.feedforward`);
+    `environment` the plant's world (ground, drag, wind and gusts; default calm); `watch` a hook
+    on the truth every control period (`Watch`; its exception ends the flight and propagates).
     """
-    plant = Plant(model=model, vehicle=plant_vehicle, initial=initial_condition(scenario), physics_hz=physics_hz)
+    plant = Plant(model=model, vehicle=plant_vehicle, environment=environment, initial=initial_condition(scenario),
+                  physics_hz=physics_hz)
     controller = make_controller(scheme, design, controller_vehicle, limits, loop_hz, trajectory=scenario.trajectory(),
                                  feedforward=feedforward)
     hold = AttitudeAltitudeSetpoint(psi_rad=scenario.initial.psi_rad, altitude_m=scenario.initial.altitude_m)
-    log = simulate(plant, controller, hold, scenario.duration_s, control_hz=loop_hz)
-    t = log.time_s - log.time_s[0]
-    reference = scenario.reference(t)
-    response = np.column_stack([log.euler_rad, log.altitude_m - scenario.initial.altitude_m])
-    metrics = run_metrics(
-        t, reference, response, log.rotor_omega_cmd_rad_s, plant_vehicle.omega_max_rad_s,
-        plant_vehicle.hover_omega_rad_s, log.rho_outside_box,
-    )
+    log = simulate(plant, controller, hold, scenario.duration_s, control_hz=loop_hz,
+                   observe=watched(watch, vehicle_state_from_truth))
+    reference, response, metrics = score_log(scenario, log, plant_vehicle)
     return RunResult(scenario, int(scheme), model, log, reference, response, metrics)

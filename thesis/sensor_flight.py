@@ -47,7 +47,7 @@ from sitl.sampler import SampleBundle, Sampler, SampleRates
 from sitl.sensors import NOISE_PRESETS, SensorSuite
 from sitl.simulate import SimulationLog, simulate
 from sitl.truth import PlantTruth
-from thesis.run import initial_condition
+from thesis.run import Watch, initial_condition, watched
 from thesis.scenario import Scenario
 
 
@@ -255,10 +255,17 @@ def fly_on_ekf(
     *,
     model: str = "rigid",
     vehicle: VehicleParams = BRESCIANI,
+    controller_vehicle: VehicleParams | None = None,
     loop_hz: float = 250.0,
     physics_hz: float = 1000.0,
+    watch: Watch | None = None,
 ) -> SensorRunResult:
-    """Fly `scenario` with `scheme` (default gains in `design`) on the EKF estimate."""
+    """Fly `scenario` with `scheme` (default gains in `design`) on the EKF estimate.
+
+    `vehicle` is the plant's (and its sensors'); `controller_vehicle` the model the controller
+    uses (default: the same; another for a model mismatch); `watch` a hook on the truth every
+    control period (`thesis.run.Watch`; its exception ends the flight and propagates).
+    """
     o = options
     if not math.isclose(o.rates.imu_hz, loop_hz):
         raise ValueError(f"lockstep: the IMU rate ({o.rates.imu_hz} Hz) must equal the loop rate ({loop_hz} Hz)")
@@ -267,8 +274,9 @@ def fly_on_ekf(
                       wind=Wind(steady_ned_m_s=o.wind_ned_m_s, gust_std_m_s=o.gust_std_m_s, seed=o.seed))
     plant = Plant(model=model, vehicle=vehicle, environment=env, initial=initial_condition(scenario), physics_hz=physics_hz)
     observer = EkfObserver(plant, o, vehicle)
-    controller = make_controller(scheme, design, vehicle, ReferenceLimits(), loop_hz, trajectory=scenario.trajectory())
+    controller = make_controller(scheme, design, vehicle if controller_vehicle is None else controller_vehicle,
+                                 ReferenceLimits(), loop_hz, trajectory=scenario.trajectory())
     hold = AttitudeAltitudeSetpoint(psi_rad=scenario.initial.psi_rad, altitude_m=scenario.initial.altitude_m)
-    log = simulate(plant, controller, hold, scenario.duration_s, control_hz=loop_hz, observe=observer)
+    log = simulate(plant, controller, hold, scenario.duration_s, control_hz=loop_hz, observe=watched(watch, observer))
     est = observer.log()
     return SensorRunResult(scenario, log, est, estimate_metrics(est))

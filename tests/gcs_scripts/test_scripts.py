@@ -168,6 +168,6 @@ def test_fly_scenario_exits_non_zero_and_says_why_when_the_flight_fails(tmp_path
                          "--settle", "1", "--json", timeout_s=600)
     finally:
         stack.stop()
-    assert res.returncode == 1, res.stderr[-3000:]
+    assert res.returncode == 3, res.stderr[-3000:]  # EXIT_FLIGHT_FAILED: the flight failed, not the script
     assert "flight failed" in res.stderr and "Failure detector: roll beyond FD_FAIL_R" in res.stderr
     assert not res.stdout.strip()  # no report for a failed flight

@@ -2,7 +2,7 @@
 
     python gcs_scripts/fly_scenario.py [--url udpin:127.0.0.1:14540] --scenario 1 [--scheme 1]
                                        [--scenario-file my.toml] [--duration S] [--settle 5]
-                                       [--json] [--out DIR] [--model rigid]
+                                       [--json] [--out DIR] [--model rigid] [--param m=1.2]
 
 Arms, takes off to the scenario's initial altitude, switches to OFFBOARD, holds the scenario's
 initial attitude for `--settle` seconds, streams the scenario's attitude/altitude setpoints (with
@@ -13,6 +13,9 @@ Metrics (thesis.metrics), the table and `--json` (same keys as `lpv-thesis --jso
 (LPV_SCHEME, LPV_TILT_MAX, LPV_OFB_TRAJ) are restored afterwards. By default the scenario goes out as
 trajectory samples stamped with the vehicle time they are for (`--lookahead` ahead; the vehicle
 interpolates them, docs/mavlink.md "Offboard trajectories"); `--hold` streams PX4-style setpoints.
+`--param` names the plant's parameter overrides (the stack's `--param`), so that the control effort
+is measured from that plant's hover speed. Exit status: 0 flown, 3 the flight failed (a crash, a
+failsafe, the failure detector), 1 any other error, 2 a bad scenario.
 """
 from __future__ import annotations
 

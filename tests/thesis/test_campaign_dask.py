@@ -29,6 +29,7 @@ def run_cli(capsys, out, *extra):
     return json.loads(printed[-1])
 
 
+@pytest.mark.process
 def test_a_tiny_campaign_on_two_workers_then_resumed(tmp_path, capsys):
     first = run_cli(capsys, tmp_path)
     assert (first["runs"], first["new"], first["skipped"], first["workers"]) == (4, 4, 0, 2)

@@ -20,6 +20,8 @@ class Descendants:
 
     def __enter__(self):
         self.seen: dict[int, tuple[psutil.Process, str]] = {}
+        # children from before (e.g. the resource tracker an earlier Dask test's workers left) are not ours
+        self._before = {p.pid for p in psutil.Process().children(recursive=True)}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
         self._thread.start()
@@ -29,6 +31,8 @@ class Descendants:
         me = psutil.Process()
         while not self._stop.wait(0.05):
             for child in me.children(recursive=True):
+                if child.pid in self._before:
+                    continue
                 try:  # read again each time: between fork and exec a child shows its parent's command line
                     module = next((a for a in child.cmdline() if a in STACK_MODULES), "")
                 except psutil.Error:
@@ -81,7 +85,8 @@ def test_a_sitl_run_is_a_row_and_its_processes_are_gone():
     assert row["backend"] == "sitl" and row["plant_mass_kg"] == pytest.approx(1.2)
     assert row["rms_err_worst_deg"] < 2.0 and row["saturation_frac"] == 0.0
     assert 0.0 < row["control_effort_rad_s"] < 100.0 and math.isfinite(row["settling_phi_s"])
-    assert procs.modules() == set(STACK_MODULES) and procs.alive() == []
+    assert procs.modules() == set(STACK_MODULES), procs.seen
+    assert procs.alive() == [], procs.seen
 
 
 @pytest.mark.process
@@ -90,5 +95,5 @@ def test_a_sitl_run_over_its_budget_is_stopped_by_pid_and_is_a_timeout_row():
     with Descendants() as procs:
         row = execute_run(spec, RunOptions(timeout_s=10.0))  # takeoff, 5 s settle, 3 s flight, landing: longer
     assert row["status"] == "timeout" and "did not finish in 10 s" in row["reason"]
-    assert {"stack.cli", "sitl.cli"} <= procs.modules()
-    assert procs.alive() == []
+    assert {"stack.cli", "sitl.cli"} <= procs.modules(), procs.seen
+    assert procs.alive() == [], procs.seen

@@ -174,6 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:  # the scheduler cannot be reached, the directory cannot be written
         print(f"lpv-campaign: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"lpv-campaign: interrupted; the finished runs are kept in {args.out / 'runs.jsonl'}: "
+              "the same command resumes", file=sys.stderr)
+        return 130
     if args.json:
         print(json.dumps(outcome.summary, allow_nan=False))
     else:

@@ -1,8 +1,8 @@
 """Summary figures of a campaign: each metric against each mismatch that varies, per scheme.
 
 `sweep_figure(rows, axis)` draws, for one varied parameter (a mismatch scale or the gust level),
-a grid of panels: rows = metrics (`SWEEP_METRICS`: worst-angle RMS error and worst settling time),
-columns = scenarios. Every finished run is a dot at its parameter value (coloured by scheme,
+a grid of panels: rows = metrics (`SWEEP_METRICS`: RMS error after settling and settling time,
+of the worst angle and of the altitude), columns = scenarios. Every finished run is a dot at its parameter value (coloured by scheme,
 jittered sideways so schemes do not hide one another); the line is the median over all other
 parameters (seeds, the other mismatches) at each value -- at each decile bin for a Monte Carlo,
 whose values are all distinct. A run whose channels never settled is drawn as a triangle at the
@@ -20,8 +20,15 @@ import numpy as np
 from thesis.campaign.spec import MISMATCHES
 
 SWEEP_AXES = (*MISMATCHES, "gust_std_m_s")
-SWEEP_METRICS = (("rms_err_worst_deg", "RMS error after settling,\nworst angle [deg]"),
-                 ("settling_worst_s", "settling time,\nworst channel [s]"))
+# (name, axis label, value of a row): the angles and the altitude apart (a persistent altitude
+# offset would otherwise hide every angle's settling time behind "never settled")
+SWEEP_METRICS = (
+    ("rms_angle", "RMS error after settling,\nworst angle [deg]", lambda r: r["rms_err_worst_deg"]),
+    ("rms_z", "RMS error after settling,\naltitude [m]", lambda r: r["rms_err_z_m"]),
+    ("settling_angle", "settling time,\nworst angle [s]",
+     lambda r: max(r["settling_phi_s"], r["settling_theta_s"], r["settling_psi_s"])),
+    ("settling_z", "settling time,\naltitude [s]", lambda r: r["settling_z_s"]),
+)
 SCHEME_COLOURS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green"}
 LOG_SCALE_RATIO = 30.0  # RMS panels switch to a log axis when the values span more than this
 MAX_DISTINCT_FOR_LINES = 8  # more distinct values than this: medians over decile bins
@@ -65,23 +72,24 @@ def sweep_figure(rows: list[dict], axis: str, path: Path) -> Path:
     values = sorted({r[axis] for r in rows})
     span = (values[-1] - values[0]) or 1.0
     jitter = {k: (i - (len(schemes) - 1) / 2) * 0.012 * span for i, k in enumerate(schemes)}
-    fig, axes = plt.subplots(len(SWEEP_METRICS), len(scenarios), figsize=(max(6.5, 4.2 * len(scenarios)), 6.6),
+    height_in = 2.6 * len(SWEEP_METRICS) + 1.0
+    fig, axes = plt.subplots(len(SWEEP_METRICS), len(scenarios), figsize=(max(6.5, 4.2 * len(scenarios)), height_in),
                              squeeze=False, sharex=True)
     for j, sc in enumerate(scenarios):
         in_sc = [r for r in rows if r["scenario"] == sc]
-        for i, (metric, ylabel) in enumerate(SWEEP_METRICS):
+        for i, (metric, ylabel, value) in enumerate(SWEEP_METRICS):
             ax = axes[i][j]
             ok = [r for r in in_sc if not r["failed"]]
-            finite = [r[metric] for r in ok if math.isfinite(r[metric])]
+            finite = [value(r) for r in ok if math.isfinite(value(r))]
             top = max(finite) * 1.15 if finite else 1.0
             if metric.startswith("settling"):
-                top = max([top] + [r["duration_s"] for r in ok if not math.isfinite(r[metric])])
+                top = max([top] + [r["duration_s"] for r in ok if not math.isfinite(value(r))])
             for k in schemes:
                 mine = [r for r in ok if r["scheme"] == k]
                 if not mine:
                     continue
                 x = np.array([r[axis] for r in mine], dtype=float)
-                y = np.array([r[metric] for r in mine], dtype=float)
+                y = np.array([value(r) for r in mine], dtype=float)
                 fin = np.isfinite(y)
                 c = SCHEME_COLOURS.get(k, "k")
                 ax.scatter(x[fin] + jitter[k], y[fin], s=12, color=c, alpha=0.45, linewidths=0)
@@ -114,8 +122,8 @@ def sweep_figure(rows: list[dict], axis: str, path: Path) -> Path:
         fig.legend(list(legend.values()), list(legend), loc="upper center", ncol=len(legend), fontsize=8, frameon=False,
                    bbox_to_anchor=(0.5, 0.995))
     fig.suptitle(f"{len(rows)} runs against {AXIS_LABELS.get(axis, axis)}\n"
-                 "dots: runs; ▲: never settled; lines: median over the other parameters", fontsize=9, y=0.955)
-    fig.tight_layout(rect=(0, 0, 1, 0.91))
+                 "dots: runs; ▲: never settled; lines: median over the other parameters", fontsize=9, y=1 - 0.3 / height_in)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.7 / height_in))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -7,6 +7,9 @@ process), and the outcome. Settling is +inf for a channel that never settled; ev
 in a failed run. `COLUMNS` is the single source of the schema: the Parquet/CSV writers, the row
 builders and the column table of docs/campaign.md (a test holds them together) all read it.
 
+A row is a dict keyed by the column names: the currency of both the JSON lines and Arrow
+(`Table.from_pylist`); the table is built in `COLUMNS` order and types.
+
 `ResultStore` keeps `runs.jsonl` in the campaign directory: one JSON object per finished run,
 appended and flushed to disk as the run finishes, so a campaign that is stopped loses nothing but
 the runs in flight; a line cut by a crash is skipped when read back.

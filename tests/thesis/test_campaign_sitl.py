@@ -10,7 +10,6 @@ from thesis.campaign.runner import RunOptions, execute_run
 from thesis.campaign.sitl_run import plant_param_args, stack_argv
 from thesis.campaign.spec import Backend, RunSpec
 
-
 STACK_MODULES = ("stack.cli", "sitl.cli", "autopilot.main", "gcs_scripts.fly_scenario")
 
 

@@ -6,8 +6,18 @@ import sys
 import pytest
 
 from quadrotor.airframe import BRESCIANI
-from thesis.campaign.spec import (MISMATCH_FIELDS, MISMATCHES, Backend, CampaignAxes, Estimator, RunSpec, SpecError,
-                                  draw, grid, monte_carlo)
+from thesis.campaign.spec import (
+    MISMATCH_FIELDS,
+    MISMATCHES,
+    Backend,
+    CampaignAxes,
+    Estimator,
+    RunSpec,
+    SpecError,
+    draw,
+    grid,
+    monte_carlo,
+)
 
 
 def test_the_run_id_is_the_same_in_another_process():

@@ -11,7 +11,16 @@ import pytest
 
 from thesis.campaign.engine import pending, summarize
 from thesis.campaign.spec import RunSpec
-from thesis.campaign.table import COLUMN_NAMES, COLUMNS, METRIC_NAMES, ResultStore, Status, make_row, metric_values, write_tables
+from thesis.campaign.table import (
+    COLUMN_NAMES,
+    COLUMNS,
+    METRIC_NAMES,
+    ResultStore,
+    Status,
+    make_row,
+    metric_values,
+    write_tables,
+)
 from thesis.metrics import run_metrics
 from thesis.scenario import thesis_scenario
 
@@ -47,7 +56,8 @@ def test_a_row_has_every_column_and_a_failed_row_no_metrics():
     bad = make_row(spec, Status.DIVERGED, reason="hit the ground at t = 3.000 s")
     for row in (ok, bad):
         assert list(row) == list(COLUMN_NAMES)
-    assert ok["failed"] is False and ok["status"] == "ok" and ok["reason"] == "" and math.isfinite(ok["settling_worst_s"])
+    assert ok["failed"] is False and ok["status"] == "ok" and ok["reason"] == ""
+    assert math.isfinite(ok["settling_worst_s"])
     assert ok["plant_mass_kg"] == pytest.approx(1.3) and ok["wind_e_m_s"] == 1.0
     assert ok["duration_s"] == thesis_scenario(3).duration_s
     assert bad["failed"] is True and bad["status"] == "diverged" and "ground" in bad["reason"]

@@ -20,8 +20,8 @@ import math
 import sys
 from pathlib import Path
 
-from thesis.campaign.spec import (MISMATCHES, Backend, CampaignAxes, Estimator, SpecError, grid, monte_carlo)
 from sitl.sensors import NOISE_PRESETS
+from thesis.campaign.spec import MISMATCHES, Backend, CampaignAxes, Estimator, SpecError, grid, monte_carlo
 
 
 def _list(kind, name: str):
@@ -90,7 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"plant {what} / nominal (default 1)")
     g.add_argument("--wind", type=_winds, default=((0.0, 0.0, 0.0),), metavar="N,E,D[;N,E,D]",
                    help="steady wind vectors [m/s] (default 0,0,0)")
-    g.add_argument("--gust-std", type=_list(float, "--gust-std"), default=(0.0,), help="gust std per axis [m/s] (default 0)")
+    g.add_argument("--gust-std", type=_list(float, "--gust-std"), default=(0.0,),
+                   help="gust std per axis [m/s] (default 0)")
     g.add_argument("--noise", choices=sorted(NOISE_PRESETS), default="realistic", help="sensor preset for the EKF")
     g.add_argument("--seeds", type=_positive_int, default=1,
                    help="seeds 0..N-1 of sensor noise and gusts (only where something is random; default 1)")
@@ -99,8 +100,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "[min, max] of its values, the wind one of the vectors, seed = draw index")
     g.add_argument("--mc-seed", type=int, default=0, help="seed of the Monte Carlo draws (default 0)")
     g.add_argument("--model", choices=("rigid", "thesis"), default="rigid", help="plant model (default rigid)")
-    g.add_argument("--duration", type=_positive_float, default=None, help="fly only the first S seconds of each scenario")
-    g.add_argument("--ekf-warmup", type=float, default=15.0, help="EKF time on the stand before an in-process flight [s]")
+    g.add_argument("--duration", type=_positive_float, default=None,
+                   help="fly only the first S seconds of each scenario")
+    g.add_argument("--ekf-warmup", type=float, default=15.0,
+                   help="EKF time on the stand before an in-process flight [s] (default 15)")
     g.add_argument("--box", default="thesis", help="scheduling box of the gain design (thesis|wide)")
     g.add_argument("--alpha", type=float, default=None, help="LMI region decay rate [1/s] (default: the design's)")
     g.add_argument("--disk-r", type=float, default=None, help="LMI region disk radius [1/s]")

@@ -8,7 +8,9 @@ the client appends every row to the store the moment its task completes, so a st
 keeps everything that finished, and a restarted one submits only the runs without a row
 (`retry_failed`: also those whose row is a failure). A task that raises on the worker (a lost
 worker, a cancelled task) still becomes a row, with status "error": a campaign never crashes on
-one run. At the end the campaign's rows (in run order) are written as Parquet and CSV, with the
+one run. The campaign as a whole is bounded too, by n x (run budget + 60 s) for n runs (their
+sequential worst case): past that, the unfinished runs are cancelled and become "timeout" rows.
+An existing cluster must offer a worker within 60 s. At the end the campaign's rows (in run order) are written as Parquet and CSV, with the
 summary figures and `summary.json`.
 """
 from __future__ import annotations
@@ -29,6 +31,8 @@ from thesis.campaign.spec import Backend, RunSpec
 from thesis.campaign.table import ResultStore, Status, make_row, write_tables
 
 TABLE_STEM = "runs"
+WORKERS_TIMEOUT_S = 60.0  # for a cluster's first worker
+TASK_OVERHEAD_S = 60.0  # per run, beyond its budget: scheduling, the design load
 SUMMARY_FILE = "summary.json"
 
 
@@ -137,26 +141,41 @@ def _run_on_dask(todo: list[RunSpec], store: ResultStore, options: RunOptions, s
     from tqdm import tqdm
 
     with dask_client(scheduler, workers) as client:
+        client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)  # an existing cluster may have none yet
         n_workers = len(client.scheduler_info().get("workers", {}))
         keys = [f"lpv-campaign-run-{s.run_id}" for s in todo]
         futures = client.map(execute_run, todo, options=options, key=keys, retries=0)
         spec_of = dict(zip(keys, todo))
+        left = dict(zip(keys, futures))
+        # every run is bounded by its own budget; this bounds the campaign even if a worker hangs
+        deadline_s = len(todo) * (options.timeout_s + TASK_OVERHEAD_S)
         failed = 0
         with tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not progress, desc="lpv-campaign",
                   dynamic_ncols=True) as bar:
+
+            def record(row: dict) -> None:
+                nonlocal failed
+                store.append(row)
+                failed += bool(row["failed"])
+                bar.set_postfix(failed=failed, refresh=False)
+                bar.update(1)
+
             try:
-                for fut in as_completed(futures):
+                for fut in as_completed(futures, timeout=deadline_s):
                     spec = spec_of[fut.key]
                     try:
                         row = fut.result()
                     except Exception as exc:  # noqa: BLE001 - lost worker, cancelled task: a row, not a crash
                         row = make_row(spec, Status.ERROR, reason=f"task failed on the cluster: "
                                                                   f"{type(exc).__name__}: {exc}"[:500])
-                    store.append(row)
-                    failed += bool(row["failed"])
-                    bar.set_postfix(failed=failed, refresh=False)
-                    bar.update(1)
+                    record(row)
+                    left.pop(fut.key, None)
                     fut.release()
+            except TimeoutError:
+                client.cancel(list(left.values()))
+                for key in left:
+                    record(make_row(spec_of[key], Status.TIMEOUT,
+                                    reason=f"not finished within the campaign's bound of {deadline_s:g} s"))
             except BaseException:
                 client.cancel(futures)
                 raise

@@ -2,13 +2,13 @@
 
 `sweep_figure(rows, axis)` draws, for one varied parameter (a mismatch scale or the gust level),
 a grid of panels: rows = metrics (`SWEEP_METRICS`: RMS error after settling and settling time,
-of the worst angle and of the altitude), columns = scenarios. Every finished run is a dot at its parameter value (coloured by scheme,
-jittered sideways so schemes do not hide one another); the line is the median over all other
-parameters (seeds, the other mismatches) at each value -- at each decile bin for a Monte Carlo,
-whose values are all distinct. A run whose channels never settled is drawn as a triangle at the
-top of its settling panel; a failed run (diverged, timeout, error) as a red cross at the top of
-every panel of its column. RMS panels whose values span more than 30x use a log axis.
-Files: `sweep_<axis>.png`.
+of the worst angle and of the altitude), columns = scenarios. Every finished run is a dot at its
+parameter value (coloured by scheme, jittered sideways so schemes do not hide one another); the
+line is the median over all other parameters (seeds, the other mismatches) at each value -- at
+each decile bin for a Monte Carlo, whose values are all distinct. A run whose channels never
+settled is drawn as a triangle at the top of its settling panel; a failed run (diverged,
+timeout, error) as a red cross at the top of every panel of its column. RMS panels whose values
+span more than 30x use a log axis. Files: `sweep_<axis>.png`.
 """
 from __future__ import annotations
 
@@ -122,7 +122,8 @@ def sweep_figure(rows: list[dict], axis: str, path: Path) -> Path:
         fig.legend(list(legend.values()), list(legend), loc="upper center", ncol=len(legend), fontsize=8, frameon=False,
                    bbox_to_anchor=(0.5, 0.995))
     fig.suptitle(f"{len(rows)} runs against {AXIS_LABELS.get(axis, axis)}\n"
-                 "dots: runs; ▲: never settled; lines: median over the other parameters", fontsize=9, y=1 - 0.3 / height_in)
+                 "dots: runs; ▲: never settled; lines: median over the other parameters",
+                 fontsize=9, y=1 - 0.3 / height_in)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.7 / height_in))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

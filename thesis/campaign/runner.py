@@ -39,7 +39,8 @@ class RunOptions:
 @functools.lru_cache(maxsize=4)
 def load_design(box: str, alpha: float | None, disk_r: float | None, cone_deg: float | None):
     """The verified gain design (from the on-disk cache; once per worker process and region)."""
-    from thesis.cli import load_design as load, study_region
+    from thesis.cli import load_design as load
+    from thesis.cli import study_region
 
     return load(box, LOOP_HZ, study_region(alpha, disk_r, cone_deg))
 

@@ -174,7 +174,8 @@ class RunSpec:
     @property
     def label(self) -> str:
         """A short human-readable description (progress, figures, reports)."""
-        mism = " ".join(f"{n.removesuffix('_scale')}x{getattr(self, n):g}" for n in MISMATCHES if getattr(self, n) != 1.0)
+        mism = " ".join(f"{n.removesuffix('_scale')}x{getattr(self, n):g}"
+                        for n in MISMATCHES if getattr(self, n) != 1.0)
         world = []
         if self.wind_ned_m_s != (0.0, 0.0, 0.0):
             world.append("wind " + ",".join(f"{w:g}" for w in self.wind_ned_m_s))
@@ -240,7 +241,8 @@ class CampaignAxes:
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise SpecError(f"seeds must be an integer >= 1, got {self.seeds!r}")
         bad = set(self.common) - {f.name for f in dataclasses.fields(RunSpec)}
-        if bad or {"scenario", "scheme", "estimator", "seed", "wind_ned_m_s", "gust_std_m_s", *MISMATCHES} & set(self.common):
+        axes = {"scenario", "scheme", "estimator", "seed", "wind_ned_m_s", "gust_std_m_s", *MISMATCHES}
+        if bad or axes & set(self.common):
             raise SpecError(f"common: not a shared RunSpec field: {sorted(set(self.common))}")
 
 

@@ -57,7 +57,8 @@ def _metric_columns() -> list[Column]:
                            f"settling time of {ch} (2 % band; +inf: never settled)"
                            if ch != WORST else "largest settling time over the four channels"))
     for ch in (*CHANNEL_NAMES, WORST):
-        cols.append(Column(f"overshoot_{ch}_pct", "float", "%", f"overshoot of {ch}" if ch != WORST else "largest overshoot"))
+        cols.append(Column(f"overshoot_{ch}_pct", "float", "%",
+                           f"overshoot of {ch}" if ch != WORST else "largest overshoot"))
     for metric, what in (("max_abs_err", "largest absolute error"), ("rms_err", "RMS error after settling"),):
         for ch in (*CHANNEL_NAMES, WORST):
             unit = "m" if ch == "z" else "deg"
@@ -65,11 +66,14 @@ def _metric_columns() -> list[Column]:
             cols.append(Column(f"{metric}_{ch}_{unit}", "float", unit, doc))
     for ch in (*CHANNEL_NAMES, WORST):
         cols.append(Column(f"rel_err_{ch}_pct", "float", "%",
-                           f"largest error after settling of {ch} / amplitude" if ch != WORST else "largest relative error"))
+                           f"largest error after settling of {ch} / amplitude" if ch != WORST
+                           else "largest relative error"))
     cols += [
         Column("saturation_frac", "float", "", "share of control periods with a rotor command at 0 or OMEGA_MAX"),
-        Column("control_effort_rad_s", "float", "rad/s", "RMS of the rotor commands' deviation from the plant's hover speed"),
-        Column("rho_outside_frac", "float", "", "share of control periods with the scheduling vector outside the design box"),
+        Column("control_effort_rad_s", "float", "rad/s",
+               "RMS of the rotor commands' deviation from the plant's hover speed"),
+        Column("rho_outside_frac", "float", "",
+               "share of control periods with the scheduling vector outside the design box"),
     ]
     return cols
 
@@ -228,7 +232,8 @@ def write_tables(rows: list[dict], out_dir: Path, stem: str = "runs") -> tuple[P
     out_dir.mkdir(parents=True, exist_ok=True)
     table = arrow_table(rows)
     paths = out_dir / f"{stem}.parquet", out_dir / f"{stem}.csv"
-    for path, write in ((paths[0], lambda p: pq.write_table(table, p)), (paths[1], lambda p: pacsv.write_csv(table, p))):
+    writers = ((paths[0], lambda p: pq.write_table(table, p)), (paths[1], lambda p: pacsv.write_csv(table, p)))
+    for path, write in writers:
         tmp = path.with_name(path.name + ".tmp")
         write(str(tmp))
         os.replace(tmp, path)

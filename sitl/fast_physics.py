@@ -169,9 +169,10 @@ def _wrap_pi(a):
 
 
 @njit(cache=True)
-def _steps(rigid, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground):
+def _steps(rigid, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact):
     """In place x ← `n` steps of `Plant.step`; STEP_OK, or the index of the step whose attitude
-    degenerated (x is then the state before that step)."""
+    degenerated (x is then the state before that step). `impact[0]` accumulates the downward speed
+    the ground contact removed (the impact the accelerometer feels)."""
     m = x.shape[0]
     r0 = m - 4
     k1, k2, k3, k4 = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
@@ -227,6 +228,7 @@ def _steps(rigid, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, groun
         if xn[2] >= ground:
             xn[2] = ground
             if xn[5] > 0.0:
+                impact[0] += xn[5]
                 xn[5] = 0.0
         for i in range(m):
             x[i] = xn[i]
@@ -234,15 +236,15 @@ def _steps(rigid, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, groun
 
 
 @njit(cache=True)
-def rigid_steps(x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground):
+def rigid_steps(x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact):
     """`n` rigid-body physics steps in place (see `_steps`)."""
-    return _steps(True, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground)
+    return _steps(True, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact)
 
 
 @njit(cache=True)
-def thesis_steps(x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground):
+def thesis_steps(x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact):
     """`n` thesis-model physics steps in place (see `_steps`)."""
-    return _steps(False, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground)
+    return _steps(False, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact)
 
 
 @njit(cache=True)
@@ -319,5 +321,5 @@ def warm_up() -> None:
         if m == 17:
             x[6] = 1.0
         u = np.zeros(4)
-        steps(x, u, c, False, steady, gusts, 0, 0.001, 1, False, 1.0, math.inf)
+        steps(x, u, c, False, steady, gusts, 0, 0.001, 1, False, 1.0, math.inf, np.zeros(1))
         truth(x, u, 0.0, c, False, steady, gusts, False, 9.8, out)

@@ -6,7 +6,9 @@ The one place where the vector field is integrated; the in-process simulation an
 1. the rotor command is held (zero-order hold) and saturated to [0, OMEGA_MAX];
 2. one RK4 step of `f(t, x, u, params)` with `dt = 1 / physics_hz`;
 3. the quaternion is renormalised, rotor speeds are clipped to [0, OMEGA_MAX], and the state is
-   projected onto the ground (`d <= ground`, no downward speed on it: an inelastic contact).
+   projected onto the ground (`d <= ground`, no downward speed on it: an inelastic contact). The
+   downward speed the contact removes is accumulated (`take_impact_dv_down`): the impact's
+   velocity change, which the accelerometer feels (`sitl.sensors.Sensors.imu`).
 
 Time is kept as an integer step count, so `time_us` is exact and deterministic.
 
@@ -84,6 +86,7 @@ class Plant:
         self.steps = 0
         self.command = [omega0] * 4
         self._u = np.array(self.command)
+        self._impact = np.zeros(1)  # downward speed removed by ground contact, for the accelerometer
         self._project_ground()
 
     @property
@@ -130,6 +133,7 @@ class Plant:
             if x[2] >= ground:  # inelastic ground contact: no tunnelling, no bounce
                 x[2] = ground
                 if x[5] > 0.0:
+                    self._impact[0] += x[5]
                     x[5] = 0.0
             self.steps += 1
         self.x = x
@@ -138,13 +142,20 @@ class Plant:
         x = np.array(self.x, dtype=np.float64)
         ground = math.inf if self._ground is None else self._ground
         status = self.model.fast_steps(x, self._u, self._c, self._windy, self._steady, self._gusts, self.steps,
-                                       self.dt_s, n_steps, self.coefficients.rotor_lag, self._omega_max, ground)
+                                       self.dt_s, n_steps, self.coefficients.rotor_lag, self._omega_max, ground,
+                                       self._impact)
         if status != fast_physics.STEP_OK:  # x is the last good state
             self.steps += status
             self.x = x.tolist()
             raise FloatingPointError(f"{self.model.name} plant: attitude degenerated at step {self.steps}")
         self.steps += n_steps
         self.x = x.tolist()
+
+    def take_impact_dv_down(self) -> float:
+        """The downward speed [m/s] ground contacts removed since the last call (then zeroed)."""
+        dv = float(self._impact[0])
+        self._impact[0] = 0.0
+        return dv
 
     def advance(self, rotor_omega_cmd_rad_s: Sequence[float], n_steps: int) -> None:
         """`set_command` then `step(n_steps)`: one control period of a zero-order-hold controller."""

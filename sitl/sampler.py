@@ -175,7 +175,7 @@ class Sampler:
         if imu_due:
             mag = self.sensors.mag(truth) if self.mag.due(t_us) else None
             baro = self.sensors.baro(truth) if self.baro.due(t_us) else None
-            imu = self.sensors.imu(truth)
+            imu = self.sensors.imu(truth, self.plant.take_impact_dv_down())
         f = self.failures
         if f is not None:
             gps, mag, baro = f.gps(gps), f.mag(mag), f.baro(baro)

@@ -11,7 +11,9 @@ data-sheet figures of common flight-controller parts by `realistic_config` (docs
 
 Ideal readings (FRD body, NED world, R = dcm_frd_to_ned(q)):
 
-    accelerometer  f = R^T (a_ned - g e3)                       [m/s^2]
+    accelerometer  f = R^T (a_ned - g e3 + dv_contact / dt)     [m/s^2]
+                   (dv_contact: the velocity change of ground impacts since the previous sample,
+                   dt apart: a touchdown's shock, which the free acceleration a_ned lacks)
     gyroscope      omega_frd                                    [rad/s]
     magnetometer   m = R^T m_ned                                [gauss]
     barometer      p = 101325 (1 - 0.0065 h / 288.15)^5.2559    [Pa] (ISA troposphere, h MSL)
@@ -72,7 +74,9 @@ class MagNoise:
 @dataclass(frozen=True)
 class GpsNoise:
     """White noise per solution, a Gauss-Markov wander (stationary std, correlation time), the
-    delivery latency and the reported satellite count."""
+    delivery latency and the reported satellite count. The latency is a receiver's in every
+    preset, the noiseless one included (it is timing, not noise; the autopilot's EKF2_GPS_DELAY
+    default expects it)."""
 
     pos_h_std_m: float = 0.0
     pos_v_std_m: float = 0.0
@@ -80,7 +84,7 @@ class GpsNoise:
     wander_h_std_m: float = 0.0
     wander_v_std_m: float = 0.0
     wander_tau_s: float = 100.0
-    latency_s: float = 0.0
+    latency_s: float = 0.12  # UBLOX_LATENCY_S
     satellites: int = 10
 
 
@@ -249,6 +253,7 @@ class SensorSuite:
         self._baro_bias = self._draw(c.baro.alt_bias_std_m, 1)[0]
         self._mag_bias = self._draw(c.mag.bias_std_gauss, 3)
         self._gps_wander = (0.0, 0.0, 0.0)
+        self._imu_t_us: int | None = None
         if c.gps.wander_h_std_m > 0.0 or c.gps.wander_v_std_m > 0.0:  # start in the stationary distribution
             self._gps_wander = self._draw(c.gps.wander_h_std_m, 2) + self._draw(c.gps.wander_v_std_m, 1)
         self._last_us: dict[str, int] = {}
@@ -276,13 +281,20 @@ class SensorSuite:
         a0, a1, a2 = a.tolist() if isinstance(a, np.ndarray) else a
         return (a0 + b[0] + c[0], a1 + b[1] + c[1], a2 + b[2] + c[2])
 
-    def imu(self, truth: PlantTruth) -> ImuSample:
+    def imu(self, truth: PlantTruth, impact_dv_down_m_s: float = 0.0) -> ImuSample:
+        """The IMU's reading of `truth`; `impact_dv_down_m_s` is the downward speed ground contact
+        removed since the previous reading (`Plant.take_impact_dv_down`), felt as a shock."""
         n = self.config.imu
+        last_us, self._imu_t_us = self._imu_t_us, truth.time_us
+        sf = truth.specific_force_frd_m_s2
+        if impact_dv_down_m_s > 0.0 and last_us is not None and truth.time_us > last_us:
+            up = -impact_dv_down_m_s / ((truth.time_us - last_us) * 1e-6)  # NED acceleration of the impact
+            sf = np.asarray(sf) + np.asarray(_rotate_to_body(truth.q_ned_frd, (0.0, 0.0, up)))
         if n.accel_bias_rw_m_s2_rt_s > 0.0 or n.gyro_bias_rw_rad_s_rt_s > 0.0:
             dt = self._elapsed_s("imu", truth.time_us)
             self._accel_bias = self._walk(self._accel_bias, n.accel_bias_rw_m_s2_rt_s, dt)
             self._gyro_bias = self._walk(self._gyro_bias, n.gyro_bias_rw_rad_s_rt_s, dt)
-        accel = self._add(truth.specific_force_frd_m_s2, self._accel_bias, self._draw(n.accel_std_m_s2, 3))
+        accel = self._add(sf, self._accel_bias, self._draw(n.accel_std_m_s2, 3))
         gyro = self._add(truth.omega_frd_rad_s, self._gyro_bias, self._draw(n.gyro_std_rad_s, 3))
         return ImuSample(truth.time_us, _saturate(accel, n.accel_range_m_s2), _saturate(gyro, n.gyro_range_rad_s))
 

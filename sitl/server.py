@@ -90,6 +90,13 @@ class ServerStats:
     skipped_s: float = 0.0
     wall_start: float = field(default_factory=time.monotonic)
     sim_start_s: float = 0.0
+    max_height_m: float = -math.inf  # the highest the vehicle flew (up, above the NED origin)
+
+    def track(self, plant: Plant) -> None:
+        """The flight's extremes, for the summary (the truth, whatever the autopilot believes)."""
+        height = -plant.x[2]
+        if height > self.max_height_m:
+            self.max_height_m = height
 
     def summary(self, mode: str, plant: Plant) -> str:
         wall = max(time.monotonic() - self.wall_start, 1e-9)
@@ -98,7 +105,9 @@ class ServerStats:
             f"lpv-sitl: {mode} model={plant.model.name} sim={sim:.3f}s wall={wall:.2f}s "
             f"rtf={sim / wall:.3f} skipped={self.skipped_s:.3f}s steps={self.steps_total} sessions={self.sessions} "
             f"actuator_msgs={self.actuator_msgs} bad={self.bad_data} ignored={self.ignored_types} "
-            f"foreign={self.foreign} clipped={self.clipped_controls} tx={self.tx_datagrams}"
+            f"foreign={self.foreign} clipped={self.clipped_controls} tx={self.tx_datagrams} "
+            f"max_height={max(self.max_height_m, -plant.x[2]):.3f}m "
+            f"final_ned={plant.x[0]:.3f},{plant.x[1]:.3f},{plant.x[2]:.3f}m"
         )
 
 
@@ -220,6 +229,7 @@ class SitlServer:
         if self.options.mode == "lockstep":
             self.plant.step(self.substeps)
             self.stats.steps_total += self.substeps
+            self.stats.track(self.plant)
             self._pace()
             self._send(self.sampler.messages())
 
@@ -317,6 +327,7 @@ class SitlServer:
                 self.stats.steps_total += 1
                 if self.peer is not None:
                     self._send(self.sampler.messages())
+            self.stats.track(plant)
             next_step_wall = anchor + (plant.steps + 1) * dt
             timeout = max(0.0, min(POLL_S, next_step_wall - time.monotonic()))
             readable, _, _ = select.select([self.sock], [], [], timeout)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping
 
+from autopilot.commander.failsafes import FailsafeAction, SafetyFailsafe, SafetyInputs, SafetyMonitor, Trigger
 from autopilot.commander.land_detector import LandDetector
 from autopilot.commander.modes import SUPPORTED_MODES
 from autopilot.commander.monitors import FailureMonitors, OffboardLink, prearm_failures
@@ -22,6 +23,11 @@ from autopilot.navigation.navigator import PLAN_MODES, NavEvent, Navigator
 from px4.modes import FlightMode
 from px4.wire import Severity
 
+_SAFETY_FAILSAFES = {SafetyFailsafe.DATA_LINK: Failsafe.DATA_LINK, SafetyFailsafe.BATTERY_LOW: Failsafe.BATTERY,
+                     SafetyFailsafe.BATTERY_CRITICAL: Failsafe.BATTERY, SafetyFailsafe.BATTERY_EMERGENCY: Failsafe.BATTERY,
+                     SafetyFailsafe.GEOFENCE: Failsafe.GEOFENCE, SafetyFailsafe.MOTOR: Failsafe.MOTOR,
+                     SafetyFailsafe.IMU: Failsafe.IMU}
+
 ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF,
                            FlightMode.AUTO_MISSION, FlightMode.OFFBOARD})
 
@@ -31,7 +37,13 @@ class Commander:
 
     Parameters read (from `params`, by PX4 name): COM_OF_LOSS_T, COM_OBL_ACT, COM_DISARM_LAND,
     COM_DISARM_PRFLT, COM_EKF_FAIL_T, FD_FAIL_R, FD_FAIL_P, FD_FAIL_R_TTRI, FD_FAIL_P_TTRI,
-    MIS_TAKEOFF_ALT, LNDMC_TRIG_TIME, LNDMC_ALT_MAX, LNDMC_Z_VEL_MAX (and the navigator's).
+    MIS_TAKEOFF_ALT, LNDMC_TRIG_TIME, LNDMC_ALT_MAX, LNDMC_Z_VEL_MAX (and the navigator's and the
+    safety failsafes', `autopilot.commander.failsafes`).
+
+    Safety failsafes (data link, battery, geofence, motor, IMU) are carried out here: hold ->
+    AUTO LOITER, return -> AUTO RTL (AUTO LAND when a return is impossible), land -> AUTO LAND,
+    disarm and terminate -> motors off. The strongest action taken stays in force: a milder one
+    that fires later is only announced, until the operator chooses a mode or the vehicle is re-armed.
     """
 
     def __init__(self, clock: Callable[[], int], params: Mapping[str, float],
@@ -50,6 +62,9 @@ class Commander:
         self._arm_time_us = 0
         self._landed_since_us: int | None = None
         self._monitors = FailureMonitors(params)
+        self._safety = SafetyMonitor(params)
+        self._safety_action = FailsafeAction.NONE  # the strongest safety action in force
+        self._gcs_heartbeat_us: int | None = None
 
     # ---- state -----------------------------------------------------------------------------
     @property
@@ -104,10 +119,15 @@ class Commander:
         self._update_failure_detector()
         self._update_estimator_failsafe()
         self._update_land_detector()
+        self._update_safety_failsafes()
         for event in self.navigator.update(self._mode, obs, self._armed, self.in_air):
             self._on_navigation(event)
         self._update_offboard_loss()
         self._update_auto_disarm()
+
+    def gcs_heartbeat(self) -> None:
+        """A ground station's HEARTBEAT arrived (the data link failsafe's input)."""
+        self._gcs_heartbeat_us = self._clock()
 
     def offboard_setpoint_received(self, needs_position: bool = False) -> None:
         """An offboard setpoint arrived (`needs_position`: position or velocity control)."""
@@ -136,7 +156,9 @@ class Commander:
             return self._refuse(Verdict.DENIED, reason)
         self._armed = True
         self._arm_time_us = self._clock()
-        self._failsafes -= {Failsafe.ESTIMATOR, Failsafe.ATTITUDE, Failsafe.POSITION_LOSS}  # a new flight
+        self._failsafes -= {Failsafe.ESTIMATOR, Failsafe.ATTITUDE, Failsafe.POSITION_LOSS, *_SAFETY_FAILSAFES.values()}
+        self._safety.reset()  # a new flight
+        self._safety_action = FailsafeAction.NONE
         self._took_off_since_arm = False
         self._landed_since_us = None
         self.navigator.enter(self._mode, self._obs, self.in_air)
@@ -167,6 +189,7 @@ class Commander:
         if mode is FlightMode.AUTO_TAKEOFF:
             self.navigator.set_takeoff_altitude(float(self._p["MIS_TAKEOFF_ALT"]))
         self._enter(mode)
+        self._safety_action = FailsafeAction.NONE  # the operator has taken over
         return ACCEPTED
 
     def takeoff(self, altitude_m: float | None = None) -> Decision:
@@ -290,6 +313,43 @@ class Commander:
         self._enter(target)
         self._failsafes.add(Failsafe.OFFBOARD_LOSS)
         self._notify(Severity.CRITICAL, f"Failsafe: offboard lost, {'landing' if target is FlightMode.AUTO_LAND else 'holding'}")
+
+    def _update_safety_failsafes(self) -> None:
+        obs = self._obs
+        home_n, home_e, home_d = self.navigator.home_ned_m
+        distance = (math.hypot(obs.pos_ne_m[0] - home_n, obs.pos_ne_m[1] - home_e) if obs.horizontal_ok else None)
+        inputs = SafetyInputs(self._clock(), self._armed and self.in_air, self._gcs_heartbeat_us, obs.battery,
+                              distance, obs.altitude_m + home_d, obs.failed_motor, obs.motor_loss, obs.imu_fault)
+        for trigger in self._safety.update(inputs):
+            self._carry_out(trigger)
+
+    def _carry_out(self, t: Trigger) -> None:
+        failsafe = _SAFETY_FAILSAFES[t.failsafe]
+        if t.action is FailsafeAction.NONE:  # the condition has cleared
+            self._failsafes.discard(failsafe)
+            self._notify(t.severity, t.text)
+            return
+        if t.action is FailsafeAction.WARN or t.action <= self._safety_action or not self._armed:
+            self._notify(t.severity, t.text)
+            return
+        self._failsafes.add(failsafe)
+        self._safety_action = t.action
+        if t.action >= FailsafeAction.DISARM:
+            self._land.reset_on_ground()
+            self._do_disarm(t.text, t.severity)
+            return
+        self._notify(t.severity, t.text)
+        if t.action is FailsafeAction.HOLD:
+            self._enter(FlightMode.AUTO_LOITER)
+        elif t.action is FailsafeAction.RETURN:
+            reason = self.navigator.refusal(FlightMode.AUTO_RTL, self._obs, self._armed, self.in_air)
+            if reason is None:
+                self._enter(FlightMode.AUTO_RTL)
+            else:
+                self._enter(FlightMode.AUTO_LAND)
+                self._notify(Severity.CRITICAL, "Cannot return: no position, landing")
+        else:
+            self._enter(FlightMode.AUTO_LAND)
 
     def _update_auto_disarm(self) -> None:
         if not self._armed or self.in_air:

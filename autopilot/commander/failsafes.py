@@ -13,7 +13,8 @@ carries the action out (mode change, motors off) and reports it.
 | IMU | the IMU monitor finds the gyro or accelerometer off, stuck or garbage | terminate |
 
 Each fires once when its condition starts (a new trigger needs the condition to clear first);
-the battery levels fire once per level. Pure: values in, `Trigger`s out.
+the battery levels fire once per level. The operator's texts fit one STATUSTEXT (50 characters).
+Pure: values in, `Trigger`s out.
 """
 from __future__ import annotations
 
@@ -100,9 +101,17 @@ def _action(table: Mapping[int, FailsafeAction], value: float) -> FailsafeAction
     return table.get(int(value), FailsafeAction.NONE)
 
 
-def _text(what: str, action: FailsafeAction) -> str:
+STATUSTEXT_CHARS = 50
+
+
+def _text(what: str, action: FailsafeAction, short: str) -> str:
+    """The operator's text; with `short` (the failsafe's name) instead of `what` when too long."""
     words = ACTION_WORDS.get(action, "")
-    return f"Failsafe: {what}, {words}" if words else f"Warning: {what}"
+    for w in (what, short):
+        text = f"Failsafe: {w}, {words}" if words else f"Warning: {w}"
+        if len(text) <= STATUSTEXT_CHARS:
+            return text
+    return text[:STATUSTEXT_CHARS]
 
 
 class SafetyMonitor:
@@ -112,6 +121,7 @@ class SafetyMonitor:
     def __init__(self, params: Mapping[str, float]) -> None:
         self._p = params
         self._active: set[SafetyFailsafe] = set()
+        self._announced: set[SafetyFailsafe] = set()  # active with a trigger sent (their end is announced)
         self._battery_wait = {ChargeState.CRITICAL: Persistence(), ChargeState.EMERGENCY: Persistence()}
 
     @property
@@ -121,6 +131,7 @@ class SafetyMonitor:
     def reset(self) -> None:
         """A new flight (arming): every failsafe may fire again."""
         self._active.clear()
+        self._announced.clear()
         for p in self._battery_wait.values():
             p.reset()
 
@@ -128,8 +139,8 @@ class SafetyMonitor:
         if not s.flying:
             for p in self._battery_wait.values():
                 p.reset()
-            self._active.discard(SafetyFailsafe.DATA_LINK)
-            self._active.discard(SafetyFailsafe.GEOFENCE)
+            self._active -= {SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENCE}
+            self._announced -= {SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENCE}
             return []
         out: list[Trigger] = []
         p = self._p
@@ -154,13 +165,12 @@ class SafetyMonitor:
         hor, ver = float(p["GF_MAX_HOR_DIST"]), float(p["GF_MAX_VER_DIST"])
         outside_h = hor > 0 and s.distance_from_home_m is not None and s.distance_from_home_m > hor
         outside_v = ver > 0 and s.height_above_home_m > ver
-        what = (f"geofence breached ({'horizontal' if outside_h else 'vertical'} limit "
-                f"{hor if outside_h else ver:g} m)")
+        what = f"geofence ({s.distance_from_home_m:.0f} m from home)" if outside_h else f"geofence (height {ver:g} m)"
         self._edge(out, SafetyFailsafe.GEOFENCE, outside_h or outside_v, _action(GF_ACTION, p["GF_ACTION"]), what,
                    regained="Geofence: back inside")
         # a failed motor, a failed IMU
         self._edge(out, SafetyFailsafe.MOTOR, s.failed_motor is not None, _action(COM_ACT_FAIL_ACT, p["COM_ACT_FAIL_ACT"]),
-                   f"motor {s.failed_motor} failed ({s.motor_loss:.0%} thrust lost)")
+                   f"motor {s.failed_motor} lost {s.motor_loss:.0%} thrust")
         self._edge(out, SafetyFailsafe.IMU, s.imu_fault is not None, FailsafeAction.TERMINATE,
                    f"IMU failure ({s.imu_fault})")
         return out
@@ -170,7 +180,10 @@ class SafetyMonitor:
         if condition and fs not in self._active:
             self._active.add(fs)
             if action is not FailsafeAction.NONE:
-                out.append(Trigger(fs, action, _text(what, action)))
+                self._announced.add(fs)
+                out.append(Trigger(fs, action, _text(what, action, fs.value)))
         elif not condition and fs in self._active and regained is not None:
             self._active.discard(fs)
-            out.append(Trigger(fs, FailsafeAction.NONE, regained))
+            if fs in self._announced:
+                self._announced.discard(fs)
+                out.append(Trigger(fs, FailsafeAction.NONE, regained))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+from autopilot.battery import ChargeState
 from autopilot.commander.types import Observation, PrearmFailure
 
 
@@ -82,7 +83,8 @@ class OffboardLink:
 
 def prearm_failures(obs: Observation) -> list[PrearmFailure]:
     """The pre-arm checks that fail for `obs`, in the order they are evaluated."""
-    checks = ((obs.plant_alive, PrearmFailure.PLANT_LINK), (obs.estimator_valid, PrearmFailure.ESTIMATOR),
-              (obs.gains_verified, PrearmFailure.GAINS), (obs.controller_ready, PrearmFailure.CONTROLLER),
-              (obs.plant_rate_ok, PrearmFailure.PLANT_RATE))
+    checks = ((obs.imu_fault is None, PrearmFailure.IMU), (obs.plant_alive, PrearmFailure.PLANT_LINK),
+              (obs.estimator_valid, PrearmFailure.ESTIMATOR), (obs.gains_verified, PrearmFailure.GAINS),
+              (obs.controller_ready, PrearmFailure.CONTROLLER), (obs.plant_rate_ok, PrearmFailure.PLANT_RATE),
+              (obs.battery < ChargeState.CRITICAL, PrearmFailure.BATTERY))
     return [failure for ok, failure in checks if not ok]

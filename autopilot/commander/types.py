@@ -6,6 +6,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from autopilot.battery import ChargeState
 from autopilot.navigation.types import HorizontalTarget, Vec2
 from px4.wire import Severity
 from quadrotor.frames import GeodeticOrigin
@@ -63,11 +64,13 @@ class LandedState(enum.IntEnum):
 class PrearmFailure(enum.Enum):
     """Pre-arm checks, in the order they are evaluated; the value is the operator's text."""
 
+    IMU = "IMU failure"  # first: a failed IMU is why the estimator (and the plant link's freshness) fail
     PLANT_LINK = "plant link not alive"
     ESTIMATOR = "estimator not valid"
     GAINS = "no verified gains for the active parameters"
     CONTROLLER = "controller not ready"
     PLANT_RATE = "plant step differs from LPV_RATE_HZ (lockstep)"
+    BATTERY = "battery below the critical level"
 
 
 class Failsafe(enum.Enum):
@@ -76,6 +79,12 @@ class Failsafe(enum.Enum):
     ESTIMATOR = "estimator failed"
     ATTITUDE = "attitude failure (failure detector)"
     POSITION_LOSS = "horizontal position lost in an automatic mode"
+    # the safety failsafes of `autopilot.commander.failsafes` whose action changed the flight
+    DATA_LINK = "data link lost"
+    BATTERY = "battery level"
+    GEOFENCE = "geofence breached"
+    MOTOR = "motor failure"
+    IMU = "IMU failure"
 
 
 class OffboardLossAction(enum.IntEnum):
@@ -125,3 +134,7 @@ class Observation:
     vel_ne_m_s: Vec2 = (0.0, 0.0)
     horizontal_ok: bool = False  # the estimate's horizontal position and velocity may be flown on
     origin: GeodeticOrigin | None = None  # the local frame's geodetic origin (None before GPS)
+    battery: ChargeState = ChargeState.UNDEFINED  # the battery monitor's level (UNDEFINED: no battery)
+    failed_motor: int | None = None  # 1..4, from the rotor monitor (while armed)
+    motor_loss: float = 0.0  # that motor's thrust-loss estimate, 0..1
+    imu_fault: str | None = None  # the IMU monitor's finding, e.g. "gyro stuck" (None: healthy)

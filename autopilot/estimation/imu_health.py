@@ -9,10 +9,14 @@ be done is to see it and stop flying on it. Per sensor, on every HIL_SENSOR:
   sensor's readings change (accelerometer spread over those samples above `ACCEL_MOTION_M_S2` for
   the gyro, gyro spread above `GYRO_MOTION_RAD_S` for the accelerometer): a noiseless simulated
   IMU repeats itself at rest and in a converged hover, both sensors at once; a stuck sensor
-  repeats itself while the other one still moves;
+  repeats itself while the other one still moves. A gyro reading exactly zero is not taken for
+  stuck: a noiseless simulated gyro reads exactly zero whenever the vehicle does not rotate, e.g.
+  in a straight vertical climb while the accelerometer changes (a stuck gyro holds its last
+  reading, which has noise or motion in it);
 - **garbage**: at least `GARBAGE_JUMPS` jumps between consecutive samples larger than a rigid
   quadrotor can produce (`GYRO_JUMP_RAD_S`, `ACCEL_JUMP_M_S2` per sample) within the last
-  `GARBAGE_WINDOW` samples (one touchdown shock is one jump).
+  `GARBAGE_WINDOW` samples (a touchdown shock is two jumps, a bounce two more; garbage jumps at
+  nearly every sample).
 
 A sensor that has been good for `RECOVER_SAMPLES` samples is good again. A wrong (biased) sensor
 is not detected here: the EKF estimates the bias. Pure: per-sample values in, `ImuHealth` out.
@@ -28,7 +32,7 @@ OFF_SAMPLES = 5
 STUCK_SAMPLES = 25  # 0.1 s at 250 Hz
 ACCEL_MOTION_M_S2 = 0.01  # a BMI088's noise alone spreads 25 samples over ~0.08 m/s^2
 GYRO_MOTION_RAD_S = 0.001  # and ~0.01 rad/s
-GARBAGE_JUMPS = 3
+GARBAGE_JUMPS = 6  # a touchdown is two (into the shock and out of it); a hard one with a bounce four
 GARBAGE_WINDOW = 25
 GYRO_JUMP_RAD_S = 10.0  # 2500 rad/s^2 over a 4 ms sample: beyond any rotor torque
 ACCEL_JUMP_M_S2 = 100.0  # ~10 g in one sample
@@ -120,7 +124,7 @@ class ImuMonitor:
         gw, aw = self._gyro, self._accel
         gw.add(gyro_present, tuple(float(v) for v in gyro_frd_rad_s))
         aw.add(accel_present, tuple(float(v) for v in accel_frd_m_s2))
-        g = gw.judge(gw.identical() and aw.spread() > ACCEL_MOTION_M_S2)
+        g = gw.judge(gw.identical() and any(gw.window[-1]) and aw.spread() > ACCEL_MOTION_M_S2)
         a = aw.judge(aw.identical() and gw.spread() > GYRO_MOTION_RAD_S)
         if (g, a) != (self.health.gyro, self.health.accel):
             self.health = ImuHealth(g, a)

@@ -102,6 +102,14 @@ def on_setup_signing(ctx: HandlerContext, link: "Link", msg) -> None:
     ctx.gcs.statustext(outcome.severity, outcome.text)
 
 
+def on_heartbeat(ctx: HandlerContext, link: "Link", msg) -> None:
+    """A ground station's HEARTBEAT (type GCS, as QGroundControl, MAVProxy and MAVSDK send them)
+    keeps the data link alive (the data link loss failsafe, docs/safety.md); other components'
+    are ignored."""
+    if int(msg.type) == mavlink.MAV_TYPE_GCS:
+        ctx.commander.gcs_heartbeat()
+
+
 def on_ignore(ctx: HandlerContext, link: "Link", msg) -> None:
     """Messages a ground station sends routinely that need no answer."""
 
@@ -126,7 +134,7 @@ GCS_HANDLERS: dict[str, Handler] = {
     "LOG_REQUEST_END": on_log_message,
     "LOG_ERASE": on_log_message,
     "SETUP_SIGNING": on_setup_signing,
-    "HEARTBEAT": on_ignore,
+    "HEARTBEAT": on_heartbeat,
     "REQUEST_DATA_STREAM": on_ignore,
     "SYSTEM_TIME": on_ignore,
     "MANUAL_CONTROL": on_ignore,

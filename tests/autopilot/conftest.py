@@ -32,6 +32,7 @@ class Process:
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.info: dict = {}
+        self.output_tail = ""  # what the process printed on stdout after READY (read at stop)
         if ready_prefix is not None:
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline:
@@ -60,6 +61,11 @@ class Process:
             except subprocess.TimeoutExpired:
                 os.kill(self.proc.pid, signal.SIGKILL)
                 self.proc.wait(timeout=10)
+        if self.proc.stdout is not None and not self.proc.stdout.closed:
+            try:
+                self.output_tail = self.proc.stdout.read()
+            except (OSError, ValueError):
+                pass
         for f in (self.proc.stdout, self.proc.stderr):
             try:
                 f.close()

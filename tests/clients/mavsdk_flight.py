@@ -2,6 +2,7 @@
 connect, telemetry, params, arm, takeoff, offboard attitude, hold, land, disarm. Prints one
 `STEP name {json}` line per step; exits 0 only if every step succeeded."""
 import json
+import math
 import sys
 import time
 
@@ -74,8 +75,25 @@ def main(url: str) -> int:
 
     action.hold()
     wait_for("hold", lambda: telemetry.flight_mode() == FlightMode.HOLD, 10)
-    time.sleep(1.0)
-    step("hold", mode=telemetry.flight_mode().name, roll_deg=telemetry.attitude_euler().roll_deg)
+
+    def speed_m_s():
+        v = telemetry.velocity_ned()
+        return math.hypot(v.north_m_s, v.east_m_s)
+
+    # the hold brakes from the offboard drift (as PX4's does) and then stays where it stopped
+    rest_since = []
+
+    def at_rest():  # slower than 0.2 m/s for 1.5 s in a row
+        now = time.monotonic()
+        if speed_m_s() >= 0.2:
+            rest_since.clear()
+        elif not rest_since:
+            rest_since.append(now)
+        return bool(rest_since) and now - rest_since[0] >= 1.5
+
+    wait_for("hold to come to rest", at_rest, 30)
+    step("hold", mode=telemetry.flight_mode().name, roll_deg=telemetry.attitude_euler().roll_deg,
+         speed_m_s=speed_m_s())
 
     action.land()
     wait_for("land mode", lambda: telemetry.flight_mode() == FlightMode.LAND, 10)

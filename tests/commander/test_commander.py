@@ -2,6 +2,8 @@
 
 import pytest
 
+from autopilot.battery import ChargeState
+
 from autopilot.commander.commander import Commander
 from autopilot.commander.types import (Failsafe, GuidanceKind, LandedState, Observation, PrearmFailure, SystemStatus,
                                        Verdict)
@@ -55,10 +57,12 @@ def test_each_prearm_failure_refuses_arming_with_its_reason():
         c = Commander(clock, ParamStore(None))
         fields = {"plant_alive": True, "estimator_valid": True, "gains_verified": True, "controller_ready": True,
                   "plant_rate_ok": True}
-        key = {PrearmFailure.PLANT_LINK: "plant_alive", PrearmFailure.ESTIMATOR: "estimator_valid",
-               PrearmFailure.GAINS: "gains_verified", PrearmFailure.CONTROLLER: "controller_ready",
-               PrearmFailure.PLANT_RATE: "plant_rate_ok"}[failing]
-        fields[key] = False
+        key, bad = {PrearmFailure.PLANT_LINK: ("plant_alive", False),
+                    PrearmFailure.ESTIMATOR: ("estimator_valid", False),
+                    PrearmFailure.GAINS: ("gains_verified", False), PrearmFailure.CONTROLLER: ("controller_ready", False),
+                    PrearmFailure.PLANT_RATE: ("plant_rate_ok", False), PrearmFailure.IMU: ("imu_fault", "gyro stuck"),
+                    PrearmFailure.BATTERY: ("battery", ChargeState.CRITICAL)}[failing]
+        fields[key] = bad
         c.observe(Observation(**fields))
         d = c.arm()
         assert not d.accepted and failing.value in d.reason

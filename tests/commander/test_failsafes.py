@@ -1,5 +1,7 @@
 """The safety failsafes' triggers on their own: each condition, its delay, its action by parameter,
 once per condition, and nothing on the ground."""
+import dataclasses
+
 import pytest
 
 from autopilot.battery import ChargeState
@@ -57,11 +59,11 @@ def test_geofence_by_gf_action_and_back_inside():
     m = monitor(GF_MAX_HOR_DIST=20.0, GF_MAX_VER_DIST=10.0, GF_ACTION=3)
     assert m.update(SafetyInputs(0, True, distance_from_home_m=19.0, height_above_home_m=9.0)) == []
     (out,) = m.update(SafetyInputs(1, True, distance_from_home_m=21.0, height_above_home_m=5.0))
-    assert out.action is FailsafeAction.RETURN and "horizontal limit 20 m" in out.text
+    assert out.action is FailsafeAction.RETURN and out.text == "Failsafe: geofence (21 m from home), returning"
     (back,) = m.update(SafetyInputs(2, True, distance_from_home_m=5.0, height_above_home_m=5.0))
     assert back.text == "Geofence: back inside"
     (up,) = m.update(SafetyInputs(3, True, distance_from_home_m=5.0, height_above_home_m=10.5))
-    assert "vertical limit 10 m" in up.text
+    assert up.text == "Failsafe: geofence (height 10 m), returning"
     off = monitor(GF_MAX_HOR_DIST=0.0, GF_MAX_VER_DIST=0.0, GF_ACTION=4)
     assert off.update(SafetyInputs(0, True, distance_from_home_m=1e4, height_above_home_m=1e3)) == []
     no_pos = monitor(GF_MAX_HOR_DIST=20.0, GF_ACTION=4)
@@ -71,11 +73,19 @@ def test_geofence_by_gf_action_and_back_inside():
 def test_motor_and_imu_failures_fire_once_per_flight():
     m = monitor(COM_ACT_FAIL_ACT=2)
     (motor,) = m.update(SafetyInputs(0, True, failed_motor=3, motor_loss=0.97))
-    assert motor.action is FailsafeAction.LAND and motor.text == "Failsafe: motor 3 failed (97% thrust lost), landing"
+    assert motor.action is FailsafeAction.LAND and motor.text == "Failsafe: motor 3 lost 97% thrust, landing"
     assert m.update(SafetyInputs(1, True, failed_motor=3, motor_loss=0.97)) == []
     (imu,) = m.update(SafetyInputs(2, True, imu_fault="gyro stuck"))
     assert imu.action is FailsafeAction.TERMINATE and imu.severity is Severity.EMERGENCY
     assert imu.text == "Failsafe: IMU failure (gyro stuck), motors off"
     m.reset()
     assert len(m.update(SafetyInputs(3, True, imu_fault="accel off"))) == 1
+
+
+def test_every_text_fits_one_statustext():
+    m = monitor(GF_MAX_HOR_DIST=9000.0, GF_ACTION=3, NAV_DLL_ACT=6, COM_ACT_FAIL_ACT=3, COM_LOW_BAT_ACT=3)
+    worst = SafetyInputs(0, True, gcs_heartbeat_us=-10**9, battery=ChargeState.EMERGENCY, distance_from_home_m=9999.0,
+                         failed_motor=4, motor_loss=1.0, imu_fault="gyro garbage, accel garbage")
+    texts = [t.text for t in m.update(worst)] + [t.text for t in m.update(dataclasses.replace(worst, now_us=10**8))]
+    assert len(texts) >= 6 and max(len(t) for t in texts) <= 50, texts
     assert monitor(COM_ACT_FAIL_ACT=0).update(SafetyInputs(0, True, failed_motor=1)) == []

@@ -73,3 +73,14 @@ def test_a_sensor_recovers_after_a_run_of_good_samples():
     assert h == ImuHealth(accel=ImuFault.STUCK)
     h = m.update(math.nan, (math.nan,) * 3, True, (0.0, 0.0, 0.0))  # NaN: a jump, not a crash
     assert h.gyro is None
+
+
+def test_a_noiseless_gyro_at_zero_through_a_vertical_liftoff_is_not_stuck():
+    """Noiseless sensors, a straight climb: the accelerometer changes with the thrust while the
+    gyro reads exactly zero (no rotation); the same gyro holding a non-zero reading is stuck."""
+    m = ImuMonitor()
+    for k in range(100):
+        assert m.update(True, (0.0, 0.0, -9.80665 - 0.02 * k), True, (0.0, 0.0, 0.0)).ok
+    for k in range(30):
+        h = m.update(True, (0.0, 0.0, -9.80665 - 0.02 * k), True, (0.0, 0.003, 0.0))
+    assert h == ImuHealth(gyro=ImuFault.STUCK)

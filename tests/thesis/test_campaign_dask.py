@@ -41,7 +41,7 @@ def test_a_tiny_campaign_on_two_workers_then_resumed(tmp_path, capsys):
     assert set(rows) == {(1.0, 1.0), (1.0, 0.5), (2.5, 1.0), (2.5, 0.5)}
 
     # the campaign's numbers are those of the same case flown directly
-    design = load_design("thesis", None, None, None)
+    design = load_design()  # the default design: what the campaign flies
     scenario = dataclasses.replace(thesis_scenario(1), duration_s=DURATION_S)
     for (m, b), row in rows.items():
         if row["failed"]:
@@ -52,6 +52,7 @@ def test_a_tiny_campaign_on_two_workers_then_resumed(tmp_path, capsys):
         for name in METRIC_NAMES:
             assert row[name] == pytest.approx(expected[name], rel=1e-12, abs=1e-12), (m, b, name)
         assert row["status"] == "ok" and row["reason"] == "" and row["duration_s"] == DURATION_S
+        assert (row["design"], row["box"]) == ("default", "flight")
 
     bad = rows[(2.5, 0.5)]
     assert bad["failed"] and bad["status"] == "diverged" and bad["reason"]

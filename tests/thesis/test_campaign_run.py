@@ -6,6 +6,7 @@ import re
 
 import pytest
 
+from autopilot.lpv.options import DesignOptions
 from quadrotor.airframe import BRESCIANI
 from thesis.campaign.runner import RunOptions, execute_run, load_design
 from thesis.campaign.spec import RunSpec
@@ -19,7 +20,7 @@ SHORT_S = 3.0
 
 @pytest.fixture(scope="module")
 def design():
-    return load_design("thesis", None, None, None)
+    return load_design()  # the product's default design, what a campaign flies by default
 
 
 def short(n, duration_s=SHORT_S):
@@ -71,6 +72,36 @@ def test_a_good_run_row_is_the_direct_run(design):
     for name in METRIC_NAMES:
         assert row[name] == pytest.approx(expected[name], rel=1e-12, abs=1e-12), name
     assert row["wall_time_s"] > 0 and math.isnan(row["est_att_rms_deg"])
+
+
+def test_the_thesis_design_row_is_the_direct_run_on_the_thesis_design(design):
+    spec = RunSpec(1, 2, design="thesis", mass_scale=1.2, duration_s=SHORT_S)
+    row = execute_run(spec)
+    assert row["status"] == "ok" and (row["design"], row["box"]) == ("thesis", "thesis")
+    thesis = load_design("thesis")
+    assert thesis.box.name == "thesis" and thesis.options == DesignOptions.thesis()
+    plant = BRESCIANI.replace(mass_kg=1.2)
+    on_thesis = metric_values(run_scenario(short(1), 2, thesis, plant_vehicle=plant).metrics.as_report())
+    on_default = metric_values(run_scenario(short(1), 2, design, plant_vehicle=plant).metrics.as_report())
+    for name in METRIC_NAMES:
+        assert row[name] == pytest.approx(on_thesis[name], rel=1e-12, abs=1e-12), name
+    # the two designs fly differently, so the row above really is the thesis design's
+    assert any(on_thesis[n] != pytest.approx(on_default[n], rel=1e-6) for n in METRIC_NAMES if math.isfinite(on_thesis[n]))
+    default_row = execute_run(dataclasses.replace(spec, design="default"))
+    assert (default_row["design"], default_row["box"]) == ("default", "flight")
+    assert default_row["rms_err_worst_deg"] == pytest.approx(on_default["rms_err_worst_deg"], rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["default", "thesis"])
+def test_the_named_designs_load_from_the_package_without_a_solve(name, tmp_path, monkeypatch):
+    from autopilot.lpv.design import DESIGN_PRESETS, PACKAGED_CACHE_DIR
+
+    monkeypatch.setenv("LPV_CACHE_DIR", str(tmp_path / "empty-cache"))  # nothing in the user's cache
+    d = load_design.__wrapped__(name)  # past the per-process memo
+    box, options = DESIGN_PRESETS[name]
+    assert d.box.name == box and d.options == options
+    assert d.cache == "hit" and d.solve_s == 0.0 and d.iterations == 0
+    assert d.cache_note.startswith(str(PACKAGED_CACHE_DIR)), d.cache_note
 
 
 def test_an_ekf_run_row_carries_the_estimator_accuracy():

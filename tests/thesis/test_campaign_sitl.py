@@ -75,6 +75,22 @@ def test_the_stack_gets_free_ports_the_plant_mismatch_and_the_world(tmp_path):
     assert "--duration 4.0" in script and '$LPV_OFFBOARD_PORT' in script and "--wall-timeout 120" in script
 
 
+@pytest.mark.parametrize("design", ["default", "thesis"])
+def test_the_stack_is_told_the_runs_design(design, tmp_path):
+    from autopilot.gains import DesignKey
+    from autopilot.lpv.design import DESIGN_PRESETS
+    from autopilot.params.table import PARAMS
+
+    stack = stack_argv(RunSpec(1, 1, backend=Backend.SITL, design=design), tmp_path, 60.0, python="py")
+    stack = stack[:stack.index("--")]
+    params = {p.name: p.default for p in PARAMS}  # the vehicle's defaults, then the stack's --set
+    sets = [stack[i + 1] for i, a in enumerate(stack) if a == "--set"]
+    params.update({k: float(v) for k, v in (s.split("=") for s in sets)})
+    assert {"LPV_BOX", "LPV_INT", "LPV_PREFILT"} <= {s.split("=")[0] for s in sets}
+    key = DesignKey.from_params(params)  # what the autopilot loads
+    assert (key.box, key.options()) == DESIGN_PRESETS[design]
+
+
 @pytest.mark.process
 def test_a_sitl_run_is_a_row_and_its_processes_are_gone():
     spec = RunSpec(1, 1, backend=Backend.SITL, mass_scale=1.2, duration_s=3.0)

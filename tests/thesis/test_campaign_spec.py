@@ -33,7 +33,7 @@ def test_every_parameter_changes_the_run_id():
     changes = [dict(scenario=2), dict(scheme=2), dict(estimator=Estimator.TRUTH), dict(backend=Backend.SITL),
                dict(model="thesis"), *({m: 1.1} for m in MISMATCHES), dict(wind_ned_m_s=(1.0, 0.0, 0.0)),
                dict(gust_std_m_s=2.0), dict(noise="none"), dict(seed=1), dict(duration_s=5.0), dict(ekf_warmup_s=4.0),
-               dict(box="wide"), dict(alpha=2.0), dict(disk_r=200.0), dict(cone_deg=30.0)]
+               dict(design="thesis"), dict(alpha=2.0), dict(disk_r=200.0), dict(cone_deg=30.0)]
     ids = {base.run_id}
     for change in changes:
         ids.add(RunSpec(**{**base.canonical(), "estimator": base.estimator, "backend": base.backend,
@@ -53,7 +53,8 @@ def test_what_cannot_change_a_run_is_normalised_away():
 @pytest.mark.parametrize("bad", [dict(scenario=4), dict(scheme=0), dict(mass_scale=0.0), dict(b_scale=-1.0),
                                  dict(ixx_scale=math.nan), dict(gust_std_m_s=-0.1), dict(noise="loud"), dict(seed=-1),
                                  dict(duration_s=0.0), dict(model="toy"), dict(wind_ned_m_s=(1.0, 2.0)),
-                                 dict(estimator="kalman"), dict(alpha=math.inf), dict(box="tiny")])
+                                 dict(estimator="kalman"), dict(alpha=math.inf), dict(design="tiny"),
+                                 dict(design="flight")])
 def test_invalid_runs_are_refused(bad):
     with pytest.raises(ValueError):
         RunSpec(**{"scenario": 1, "scheme": 1, **bad})
@@ -122,3 +123,28 @@ def test_a_longer_monte_carlo_keeps_the_first_draws():
     short, long = monte_carlo(axes, 5), monte_carlo(axes, 12)
     assert [s.run_id for s in long[:5]] == [s.run_id for s in short]
     assert draw(axes, 3)["seed"] == 3
+
+
+def test_a_run_flies_the_products_design_unless_told_otherwise():
+    from autopilot.lpv.design import DESIGN_PRESETS
+    from autopilot.lpv.options import DesignOptions
+
+    default, thesis = RunSpec(1, 1), RunSpec(1, 1, design="thesis")
+    assert default.design == "default" and default.box == "flight"
+    assert thesis.box == "thesis" and default.run_id != thesis.run_id
+    assert DESIGN_PRESETS["default"] == ("flight", DesignOptions())  # the product's default is what we fly
+    assert DESIGN_PRESETS["thesis"] == ("thesis", DesignOptions.thesis())
+    assert "thesis design" in thesis.label and "design" not in default.label
+
+
+def test_the_cli_design_choice_reaches_every_run_and_box_is_gone(capsys):
+    from thesis.campaign.cli import build_parser, build_specs
+
+    parse = build_parser().parse_args
+    assert {s.design for s in build_specs(parse(["--out", "x", "--schemes", "1,2"]))} == {"default"}
+    specs = build_specs(parse(["--out", "x", "--schemes", "1,2", "--design", "thesis"]))
+    assert {(s.design, s.box) for s in specs} == {("thesis", "thesis")} and len(specs) == 2
+    for bad in (["--design", "flight"], ["--box", "wide"]):
+        with pytest.raises(SystemExit):
+            parse(["--out", "x", *bad])
+    capsys.readouterr()

@@ -123,5 +123,6 @@ def test_the_summary_names_the_worst_runs_and_counts_failures():
 
 def test_docs_describe_every_column():
     text = (ROOT / "docs" / "campaign.md").read_text(encoding="utf-8")
+    text = text.split("\n### Columns\n", 1)[1].split("\n#", 1)[0]  # the column table, not the status table
     documented = set(re.findall(r"^\| `([a-z0-9_]+)`", text, flags=re.M))
     assert documented == set(COLUMN_NAMES)

@@ -3,7 +3,7 @@
     lpv-campaign --out DIR [--scenarios 1,2,3] [--schemes 1,2,3] [--mass-scale 0.7,1.0,1.3]
                  [--ixx-scale ...] [--izz-scale ...] [--b-scale ...] [--d-scale ...] [--tau-scale ...]
                  [--wind 'N,E,D;N,E,D'] [--gust-std 0,1] [--noise realistic] [--estimator truth,ekf]
-                 [--seeds N | --monte-carlo N [--mc-seed S]] [--duration S] [--sitl]
+                 [--seeds N | --monte-carlo N [--mc-seed S]] [--duration S] [--design default|thesis] [--sitl]
                  [--scheduler tcp://127.0.0.1:8786 | --workers N] [--timeout S] [--retry-failed]
                  [--dry-run] [--no-figures] [--no-progress] [--json]
 
@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from sitl.sensors import NOISE_PRESETS
-from thesis.campaign.spec import MISMATCHES, Backend, CampaignAxes, Estimator, SpecError, grid, monte_carlo
+from thesis.campaign.spec import DESIGNS, MISMATCHES, Backend, CampaignAxes, Estimator, SpecError, grid, monte_carlo
 
 
 def _list(kind, name: str):
@@ -104,7 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fly only the first S seconds of each scenario")
     g.add_argument("--ekf-warmup", type=float, default=15.0,
                    help="EKF time on the stand before an in-process flight [s] (default 15)")
-    g.add_argument("--box", default="thesis", help="scheduling box of the gain design (thesis|wide)")
+    g.add_argument("--design", choices=DESIGNS, default="default",
+                   help="named gain design: default (the product's: box flight, z and psi integrators, the motor "
+                        "as prefilter) or thesis (box thesis, no integrators, 100 rad/s prefilter); both are "
+                        "shipped, so no run solves the LMIs (default: default)")
     g.add_argument("--alpha", type=float, default=None, help="LMI region decay rate [1/s] (default: the design's)")
     g.add_argument("--disk-r", type=float, default=None, help="LMI region disk radius [1/s]")
     g.add_argument("--cone-deg", type=float, default=None, help="LMI region cone half-angle [deg]")
@@ -127,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def build_specs(args) -> list:
     common = dict(backend=Backend.SITL if args.sitl else Backend.INPROCESS, model=args.model, noise=args.noise,
-                  duration_s=args.duration, ekf_warmup_s=args.ekf_warmup, box=args.box, alpha=args.alpha,
+                  duration_s=args.duration, ekf_warmup_s=args.ekf_warmup, design=args.design, alpha=args.alpha,
                   disk_r=args.disk_r, cone_deg=args.cone_deg)
     axes = CampaignAxes(scenarios=args.scenarios, schemes=args.schemes, estimators=args.estimator,
                         **{m: getattr(args, m) for m in MISMATCHES}, winds_ned_m_s=args.wind,

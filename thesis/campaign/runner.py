@@ -37,12 +37,18 @@ class RunOptions:
 
 
 @functools.lru_cache(maxsize=4)
-def load_design(box: str, alpha: float | None, disk_r: float | None, cone_deg: float | None):
-    """The verified gain design (from the on-disk cache; once per worker process and region)."""
+def load_design(design: str = "default", alpha: float | None = None, disk_r: float | None = None,
+                cone_deg: float | None = None):
+    """The verified gain design named `design` ("default" or "thesis": its box and model options,
+    `autopilot.lpv.design.DESIGN_PRESETS`) with the region overrides; once per worker process.
+    Both named designs are shipped for the default region (loaded and re-verified, never solved);
+    another region is solved once and cached."""
+    from thesis.campaign.spec import design_preset
     from thesis.cli import load_design as load
     from thesis.cli import study_region
 
-    return load(box, LOOP_HZ, study_region(alpha, disk_r, cone_deg))
+    box, options = design_preset(design)
+    return load(box, LOOP_HZ, study_region(alpha, disk_r, cone_deg), options=options)
 
 
 def fly_in_process(spec: RunSpec, design, watch: FlightWatch) -> tuple[dict, dict | None]:

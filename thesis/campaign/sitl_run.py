@@ -3,7 +3,8 @@
     python -m stack.cli --speed max --params-file W/ap.json --log-dir W/log
         --gcs-port 0 --offboard-port 0 --gcs-local-port 0 --offboard-local-port 0 --plant-port 0
         --model M --param m=1.3 ... --noise N --seed S [--wind N,E,D] [--gust-std G]
-        --scheme K --set LPV_EST=0|1 [--no-ground-truth] [--set LPV_BOX=i] [--region ...]
+        --scheme K --set LPV_EST=0|1 [--no-ground-truth] --set LPV_BOX=i --set LPV_INT=bits
+        --set LPV_PREFILT=p [--region ...]
         -- sh -c 'exec python -m gcs_scripts.fly_scenario --url udpin:127.0.0.1:$LPV_OFFBOARD_PORT
                   --scenario SC --scheme K --param m=1.3 ... --out W/out --wall-timeout T'
 
@@ -27,7 +28,7 @@ import tempfile
 from pathlib import Path
 
 from quadrotor.airframe import BRESCIANI, PARAM_ALIASES
-from thesis.campaign.spec import Estimator, RunSpec
+from thesis.campaign.spec import Estimator, RunSpec, design_preset
 
 ROOT = Path(__file__).resolve().parents[2]
 STOP_GRACE_S = 20.0
@@ -73,8 +74,10 @@ def stack_argv(spec: RunSpec, workdir: Path, timeout_s: float, python: str = sys
         argv += ["--gust-std", repr(spec.gust_std_m_s)]
     if ekf:
         argv.append("--no-ground-truth")
-    if spec.box != BOX_PRESETS[0]:
-        argv += ["--set", f"LPV_BOX={BOX_PRESETS.index(spec.box)}"]
+    # the design's parameters, always (the vehicle's own defaults are the default design)
+    box, options = design_preset(spec.design)
+    argv += ["--set", f"LPV_BOX={BOX_PRESETS.index(box)}", "--set", f"LPV_INT={options.integrator_bits}",
+             "--set", f"LPV_PREFILT={int(options.prefilter)}"]
     region = [f"{k}={getattr(spec, k)!r}" for k in ("alpha", "disk_r", "cone_deg") if getattr(spec, k) is not None]
     if region:
         argv += ["--region", ",".join(region)]

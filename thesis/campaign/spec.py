@@ -24,7 +24,6 @@ from enum import Enum
 
 import numpy as np
 
-from autopilot.lpv.box import SchedulingBox
 from quadrotor.airframe import BRESCIANI, VehicleParams
 from sitl.environment import Environment, Wind
 from sitl.sensors import NOISE_PRESETS
@@ -32,6 +31,9 @@ from thesis.scenario import Scenario, thesis_scenario
 
 WINDY_DRAG_N_S_M = 0.1  # linear drag with wind or gusts, as lpv-sitl and thesis.sensor_flight
 THESIS_SCENARIOS = (1, 2, 3)
+# the named gain designs (autopilot.lpv.design.DESIGN_PRESETS: box, model options), both shipped
+# in autopilot/lpv/data for the default region, so a campaign on either never solves the LMIs
+DESIGNS = ("default", "thesis")
 SCHEMES = (1, 2, 3)
 MODELS = ("rigid", "thesis")
 
@@ -84,7 +86,11 @@ class RunSpec:
     noise : sensor preset (`sitl.sensors.NOISE_PRESETS`, EKF only);  seed : sensor noise and gusts
     duration_s : fly only the first `duration_s` of the scenario (None: all of it)
     ekf_warmup_s : EKF time on the stand before the flight (in process, EKF only)
-    box, alpha, disk_r, cone_deg : the gain design (None: the design's default region)
+    design : the named gain design, "default" (the product's integral design: box flight,
+        z and psi integrators, the motor as prefilter) or "thesis" (box thesis, no integrators,
+        the 100 rad/s prefilter) -- `autopilot.lpv.design.DESIGN_PRESETS`
+    alpha, disk_r, cone_deg : LMI region overrides (None: the design's default region; another
+        region is solved once and cached)
     """
 
     scenario: int
@@ -104,7 +110,7 @@ class RunSpec:
     seed: int = 0
     duration_s: float | None = None
     ekf_warmup_s: float = 15.0
-    box: str = "thesis"
+    design: str = "default"
     alpha: float | None = None
     disk_r: float | None = None
     cone_deg: float | None = None
@@ -136,10 +142,8 @@ class RunSpec:
         if self.duration_s is not None:
             put("duration_s", _finite("duration_s", self.duration_s, 0.0, strict=True))
         put("ekf_warmup_s", _finite("ekf_warmup_s", self.ekf_warmup_s, 0.0))
-        try:
-            SchedulingBox.by_name(self.box)
-        except ValueError as exc:
-            raise SpecError(str(exc)) from None
+        if self.design not in DESIGNS:
+            raise SpecError(f"design must be one of {DESIGNS}, got {self.design!r}")
         for name in ("alpha", "disk_r", "cone_deg"):
             if getattr(self, name) is not None:
                 put(name, _finite(name, getattr(self, name), 0.0, strict=True))
@@ -183,7 +187,8 @@ class RunSpec:
             world.append(f"gust {self.gust_std_m_s:g}")
         parts = [f"sc{self.scenario} k{self.scheme} {self.estimator.value}", mism, " ".join(world),
                  f"seed {self.seed}" if self.is_random else "",
-                 self.backend.value if self.backend is Backend.SITL else ""]
+                 self.backend.value if self.backend is Backend.SITL else "",
+                 f"{self.design} design" if self.design != DESIGNS[0] else ""]
         return " ".join(p for p in parts if p)
 
     # -- what the run flies ---------------------------------------------------------------
@@ -207,8 +212,13 @@ class RunSpec:
         return Environment(ground_down_m=0.0, drag_n_s_m=WINDY_DRAG_N_S_M if self.windy else 0.0,
                            wind=Wind(steady_ned_m_s=self.wind_ned_m_s, gust_std_m_s=self.gust_std_m_s, seed=self.seed))
 
+    @property
+    def box(self) -> str:
+        """The scheduling box preset of the run's design."""
+        return design_preset(self.design)[0]
+
     def design_key(self) -> tuple:
-        return (self.box, self.alpha, self.disk_r, self.cone_deg)
+        return (self.design, self.alpha, self.disk_r, self.cone_deg)
 
 
 @dataclass(frozen=True)
@@ -244,6 +254,16 @@ class CampaignAxes:
         axes = {"scenario", "scheme", "estimator", "seed", "wind_ned_m_s", "gust_std_m_s", *MISMATCHES}
         if bad or axes & set(self.common):
             raise SpecError(f"common: not a shared RunSpec field: {sorted(set(self.common))}")
+
+
+def design_preset(name: str):
+    """(box preset name, `DesignOptions`) of the named design."""
+    from autopilot.lpv.design import DESIGN_PRESETS
+
+    try:
+        return DESIGN_PRESETS[name]
+    except KeyError:
+        raise SpecError(f"design must be one of {DESIGNS}, got {name!r}") from None
 
 
 def _unique(specs) -> list[RunSpec]:

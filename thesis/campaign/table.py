@@ -95,6 +95,7 @@ COLUMNS: tuple[Column, ...] = (
     Column("seed", "int", "", "seed of sensor noise and gusts (0 when nothing is random)"),
     Column("duration_s", "float", "s", "flown part of the scenario"),
     Column("ekf_warmup_s", "float", "s", "EKF time on the stand before the flight (in process)"),
+    Column("design", "str", "", "named gain design: default (integral, box flight) or thesis"),
     Column("box", "str", "", "scheduling box of the gain design"),
     Column("alpha", "float", "1/s", "LMI region decay rate (empty: the design's default)"),
     Column("disk_r", "float", "1/s", "LMI region disk radius (empty: default)"),
@@ -147,7 +148,7 @@ def spec_values(spec: RunSpec) -> dict:
     wind = c.pop("wind_ned_m_s")
     v = spec.plant_vehicle()
     scenario_s = spec.scenario_to_fly().duration_s
-    c.update(run_id=spec.run_id, label=spec.label, wind_n_m_s=wind[0], wind_e_m_s=wind[1], wind_d_m_s=wind[2],
+    c.update(run_id=spec.run_id, label=spec.label, box=spec.box, wind_n_m_s=wind[0], wind_e_m_s=wind[1], wind_d_m_s=wind[2],
              duration_s=scenario_s, plant_mass_kg=v.mass_kg, plant_ixx_kg_m2=v.ixx_kg_m2, plant_iyy_kg_m2=v.iyy_kg_m2,
              plant_izz_kg_m2=v.izz_kg_m2, plant_b_n_s2=v.thrust_coeff_n_s2, plant_d_n_m_s2=v.drag_coeff_n_m_s2,
              plant_tau_s=v.motor_tau_s)

@@ -220,7 +220,14 @@ class Vehicle:
                                            failed_motor=rotors.failed_rotor if rotors is not None else None,
                                            motor_loss=(rotors.loss[rotors.failed_rotor - 1]
                                                        if rotors is not None and rotors.failed_rotor else 0.0),
-                                           imu_fault=None if imu is None or imu.ok else imu.describe()))
+                                           imu_fault=None if imu is None or imu.ok else imu.describe(),
+                                           thrust_of_hover=self.thrust_of_hover()))
+
+    def thrust_of_hover(self) -> float:
+        """The collective thrust last sent, as a fraction of hover thrust (thrust ∝ speed²)."""
+        v = self.config.vehicle_params
+        scale = (v.omega_max_rad_s / v.hover_omega_rad_s) ** 2 / 4.0
+        return scale * sum(u * u for u in self._sent_controls)
 
     def watch_rotors(self) -> None:
         """Feed the rotor monitor (docs/safety.md) one sample per new IMU sample while armed: the

@@ -294,7 +294,8 @@ class Commander:
 
     def _update_land_detector(self) -> None:
         now = self._clock()
-        change = self._land.update(self._armed, self._obs.altitude_m, self._obs.climb_rate_m_s, now)
+        change = self._land.update(self._armed, self._obs.altitude_m, self._obs.climb_rate_m_s, now,
+                                   self._obs.thrust_of_hover)
         if change == "liftoff":
             self._took_off_since_arm = True
         elif change == "landed":

@@ -1,7 +1,10 @@
 """The land detector (PX4's `land_detector`, simplified to what the vehicle measures): in the air
-once armed above LNDMC_ALT_MAX; landed again after LNDMC_TRIG_TIME near the ground (below
-LNDMC_ALT_MAX above the local frame's origin: the ground is flat in SITL) and still (|vertical
-speed| below LNDMC_Z_VEL_MAX). Pure: altitude, climb rate and vehicle time in, state out."""
+once armed above LNDMC_ALT_MAX; landed again after LNDMC_TRIG_TIME still (|vertical speed| below
+LNDMC_Z_VEL_MAX) and either near the ground (below LNDMC_ALT_MAX above the local frame's origin:
+the ground is flat in SITL) or on low thrust (the collective thrust below LNDMC_LOW_T_THR of
+hover's, as PX4 judges ground contact: the ground carries the vehicle), which finds the ground
+when the height estimate is off (a shifted or stuck barometer). Pure: altitude, climb rate,
+thrust and vehicle time in, state out."""
 from __future__ import annotations
 
 from typing import Mapping
@@ -17,16 +20,20 @@ class LandDetector:
         """The vehicle is on the ground (the failure detector stopped the motors)."""
         self.in_air, self._still_since_us = False, None
 
-    def update(self, armed: bool, altitude_m: float, climb_rate_m_s: float, now_us: int) -> str | None:
-        """"liftoff" or "landed" when the state changes this call, else None."""
+    def update(self, armed: bool, altitude_m: float, climb_rate_m_s: float, now_us: int,
+               thrust_of_hover: float = 1.0) -> str | None:
+        """"liftoff" or "landed" when the state changes this call, else None. `thrust_of_hover`:
+        the collective thrust commanded, as a fraction of hover thrust."""
         p = self._p
         near_ground = altitude_m < float(p["LNDMC_ALT_MAX"])
-        if not self.in_air:
-            if armed and not near_ground:
+        low_thrust = thrust_of_hover < float(p["LNDMC_LOW_T_THR"])
+        if not self.in_air:  # liftoff: above the ground on thrust (not a height estimate alone)
+            if armed and not near_ground and not low_thrust:
                 self.in_air, self._still_since_us = True, None
                 return "liftoff"
             return None
-        if not (near_ground and abs(climb_rate_m_s) < float(p["LNDMC_Z_VEL_MAX"])):
+        on_ground = near_ground or low_thrust
+        if not (on_ground and abs(climb_rate_m_s) < float(p["LNDMC_Z_VEL_MAX"])):
             self._still_since_us = None
             return None
         if self._still_since_us is None:

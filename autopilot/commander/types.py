@@ -138,3 +138,4 @@ class Observation:
     failed_motor: int | None = None  # 1..4, from the rotor monitor (while armed)
     motor_loss: float = 0.0  # that motor's thrust-loss estimate, 0..1
     imu_fault: str | None = None  # the IMU monitor's finding, e.g. "gyro stuck" (None: healthy)
+    thrust_of_hover: float = 1.0  # the collective thrust last commanded, as a fraction of hover thrust

@@ -58,6 +58,12 @@ FAKE_POS_PERIOD_S = 0.2  # constant-position fusion rate without GPS
 FAKE_POS_AT_REST_M = 0.5  # its noise before the first GPS use (vehicle on the ground)
 FAKE_POS_GATE = 3.0  # its innovation gate [SD]
 STUCK_S = 0.05  # identical mag/baro readings for this long while moving: stuck
+GPS_STUCK_S = 1.0  # an identical GPS solution (position and velocity) for this long while its velocity is not zero
+# a measurement refused until its reset is due is reset to only if its innovations were steady
+# over the refusal (a shifted sensor); garbage jumps and is never reset to
+BARO_STEADY_M = 1.0
+GPS_STEADY_M = 5.0
+GPS_JUMP_M = 20.0  # a solution this far from where the previous one and its velocity put it: refused
 RATIO_MEMORY_S = 1.0  # `converged` needs no failed gate within this time
 # initial standard deviations (PX4's switch-on values where it has them)
 INIT_TILT_RAD, INIT_YAW_RAD = 0.05, 0.1
@@ -136,7 +142,11 @@ class Ekf:
         self._fake_pos = (0.0, 0.0)
         self._const_pos = False
         self._gps_glitch = False
-        self._stuck = {"mag": [None, 0], "baro": [None, 0]}  # last value, time it first read so
+        self._stuck = {"mag": [None, 0], "baro": [None, 0], "gps": [None, 0]}  # last value, time it first read so
+        self._gps_ref: tuple | None = None  # (time, lat, lon, vel) of the last solution taken
+        self._gps_candidate: tuple | None = None  # the last one refused as a jump
+        self._refused_innov = {"baro": [math.inf, -math.inf], "gps_n": [math.inf, -math.inf],
+                               "gps_e": [math.inf, -math.inf]}  # min, max over the current refusal
         self._ratios = {"vel": 0.0, "pos": 0.0, "hgt": 0.0, "mag": 0.0}
         self._t_ratio_fail: int | None = None
         self._innov: dict[str, float] = {}
@@ -218,6 +228,11 @@ class Ekf:
         if self._t_gps_last_us is not None and s.time_us <= self._t_gps_last_us:
             return self._refuse(SampleRejection.OUT_OF_ORDER)
         self._t_gps_last_us = s.time_us
+        if not self._gps_consistent((s.time_us, vals[0], vals[1], vel)):
+            return self._refuse(SampleRejection.IMPLAUSIBLE)  # garbage jumps at every solution, a shift once
+        if self._is_stuck("gps", s.time_us, (vals[0], vals[1], vals[2], vel),
+                          vel is not None and any(v != 0.0 for v in vel), GPS_STUCK_S):
+            return self._refuse(SampleRejection.STUCK)
         c = self.config
         good = s.eph_m <= c.req_eph_m and s.epv_m <= c.req_epv_m and s.satellites >= c.req_nsats
         self._gps_q.append((s.time_us - self._gps_delay_us, (vals[0], vals[1], vals[2], vel, vals[3], good)))
@@ -252,12 +267,37 @@ class Ekf:
         self._rejected += 1
         return why
 
-    def _is_stuck(self, kind: str, t: int, value, moving: bool) -> bool:
+    def _is_stuck(self, kind: str, t: int, value, moving: bool, hold_s: float = STUCK_S) -> bool:
         rec = self._stuck[kind]
         if value != rec[0]:
             rec[0], rec[1] = value, t
             return False
-        return moving and t - rec[1] > STUCK_S * 1e6
+        return moving and t - rec[1] > hold_s * 1e6
+
+    def _gps_consistent(self, sol: tuple) -> bool:
+        """Whether a solution is where the last one taken and its velocity put the receiver; one
+        that is not is refused, unless it confirms the refused one before it (the solution
+        shifted: both now agree). Garbage never agrees with anything."""
+        ref, cand = self._gps_ref, self._gps_candidate
+        t, lat, lon, _ = sol
+        if ref is None or _gps_jump_m(ref, t, lat, lon) <= GPS_JUMP_M or (
+                cand is not None and _gps_jump_m(cand, t, lat, lon) <= GPS_JUMP_M):
+            self._gps_ref, self._gps_candidate = sol, None
+            return True
+        self._gps_candidate = sol
+        return False
+
+    def _refused(self, kind: str, innov: float | None) -> None:
+        """Track a refused measurement's innovation (None: start a new refusal)."""
+        rec = self._refused_innov[kind]
+        if innov is None:
+            rec[0], rec[1] = math.inf, -math.inf
+        else:
+            rec[0], rec[1] = min(rec[0], innov), max(rec[1], innov)
+
+    def _steady(self, kind: str, limit: float) -> bool:
+        lo, hi = self._refused_innov[kind]
+        return hi - lo <= limit
 
     def _queue_mag(self, t: int, m) -> None:
         try:
@@ -375,10 +415,14 @@ class Ekf:
             return
         if self._t_baro_refused_since is None:
             self._t_baro_refused_since = t
-        elif t - self._t_baro_refused_since > BARO_RESET_S * 1e6:
-            self._x[9] = -z
-            self._reset_block(I_POS + 2, 1, r)
-            self._t_baro_fused, self._t_baro_refused_since = t, None
+            self._refused("baro", None)
+        self._refused("baro", innov)
+        if t - self._t_baro_refused_since > BARO_RESET_S * 1e6:
+            if self._steady("baro", BARO_STEADY_M):  # a shifted baro: the height follows it
+                self._x[9] = -z
+                self._reset_block(I_POS + 2, 1, r)
+                self._t_baro_fused = t
+            self._t_baro_refused_since = None  # garbage: refused on (the height dead-reckons)
 
     def _fuse_mag(self, t: int, m) -> None:
         c = self.config
@@ -453,8 +497,15 @@ class Ekf:
             return
         if self._t_gps_refused_since is None:
             self._t_gps_refused_since = t
-        elif t - self._t_gps_refused_since > GPS_RESET_S * 1e6:
-            self._reset_to_gps(t, n, e, vel, eph)
+            self._refused("gps_n", None)
+            self._refused("gps_e", None)
+        self._refused("gps_n", innov[0])
+        self._refused("gps_e", innov[1])
+        if t - self._t_gps_refused_since > GPS_RESET_S * 1e6:
+            if self._steady("gps_n", GPS_STEADY_M) and self._steady("gps_e", GPS_STEADY_M):
+                self._reset_to_gps(t, n, e, vel, eph)  # a jump of the solution: the estimate follows
+            else:
+                self._t_gps_refused_since = None  # garbage: refused on
 
     def _reset_to_gps(self, t: int, n: float, e: float, vel, eph: float) -> None:
         """PX4's reset on starting (or resuming) GPS aiding: horizontal position (and velocity) set
@@ -510,3 +561,14 @@ class Ekf:
 
 def _vehicle_state(t_us: int, xo: np.ndarray, p: float, q: float, r: float) -> VehicleState:
     return VehicleState(t_us, xo[0:4].copy(), np.array((p, q, r)), xo[7:10].copy(), xo[4:7].copy())
+
+
+def _gps_jump_m(prev: tuple, t_us: int, lat_deg: float, lon_deg: float) -> float:
+    """How far [m] a solution at (lat, lon) is from where the previous one (time, lat, lon, vel)
+    and its velocity put the receiver at `t_us` (flat Earth over one GPS period)."""
+    t0, lat0, lon0, vel0 = prev
+    dt = (t_us - t0) * 1e-6
+    vn, ve = (vel0[0], vel0[1]) if vel0 is not None else (0.0, 0.0)
+    dn = math.radians(lat_deg - lat0) * 6_371_000.0 - vn * dt
+    de = math.radians(lon_deg - lon0) * 6_371_000.0 * math.cos(math.radians(lat0)) - ve * dt
+    return math.hypot(dn, de)

@@ -24,6 +24,7 @@ class SampleRejection(enum.Enum):
     OUTLIER = "sample rejected by the innovation gate"
     IMPLAUSIBLE = "sample outside the sensor's range"
     NO_FIX = "GPS without a 3D fix"
+    STUCK = "GPS solution repeated while reporting motion"
 
 
 @dataclass(frozen=True, slots=True)

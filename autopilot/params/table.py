@@ -155,6 +155,8 @@ PARAMS: tuple[ParamSpec, ...] = (
               "Disarm when armed this long without taking off (0: never)"),
     ParamSpec("LNDMC_TRIG_TIME", _F, 1.0, 0.1, 10.0, "s", "Land detector: time near ground and still"),
     ParamSpec("LNDMC_ALT_MAX", _F, 0.3, 0.05, 5.0, "m", "Land detector: altitude above home counted as ground"),
+    ParamSpec("LNDMC_LOW_T_THR", _F, 0.3, 0.05, 0.9, "",
+              "Land detector: collective thrust below this fraction of hover's counts as ground contact"),
     ParamSpec("LNDMC_Z_VEL_MAX", _F, 0.15, 0.01, 2.0, "m/s", "Land detector: vertical speed counted as still"),
     ParamSpec("MIS_TKO_ACC_RAD", _F, 0.15, 0.01, 2.0, "m", "Takeoff done when this close to the takeoff altitude"),
     ParamSpec("COM_EKF_FAIL_T", _F, 1.0, 0.1, 30.0, "s",

@@ -116,6 +116,10 @@ class _SensorClock:
             return dataclasses.replace(self.stand, time_us=self.stand_time_us)
         return dataclasses.replace(self.plant.truth(), time_us=self.time_us)
 
+    def take_impact_dv_down(self) -> float:
+        """Ground impacts since the last IMU sample (none on the stand)."""
+        return 0.0 if self.stand_time_us is not None else self.plant.take_impact_dv_down()
+
 
 def stand_truth(plant: Plant, gravity_m_s2: float) -> PlantTruth:
     """The plant's initial pose held still: zero velocity and acceleration, f = Rᵀ(-g e3)."""

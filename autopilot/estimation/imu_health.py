@@ -9,10 +9,13 @@ be done is to see it and stop flying on it. Per sensor, on every HIL_SENSOR:
   sensor's readings change (accelerometer spread over those samples above `ACCEL_MOTION_M_S2` for
   the gyro, gyro spread above `GYRO_MOTION_RAD_S` for the accelerometer): a noiseless simulated
   IMU repeats itself at rest and in a converged hover, both sensors at once; a stuck sensor
-  repeats itself while the other one still moves. A gyro reading exactly zero is not taken for
-  stuck: a noiseless simulated gyro reads exactly zero whenever the vehicle does not rotate, e.g.
-  in a straight vertical climb while the accelerometer changes (a stuck gyro holds its last
-  reading, which has noise or motion in it);
+  repeats itself while the other one still moves. A gyro reading below `GYRO_STILL_RAD_S` is not
+  taken for stuck: a noiseless simulated gyro reads (nearly) zero, bit for bit the same, whenever
+  the vehicle does not rotate, e.g. in a straight climb or descent while the accelerometer changes;
+  no real gyro resolves such a rate (a stuck gyro holds its last reading, which has noise or
+  motion in it). Nor is a sensor stuck while the other one's spread is
+  a shock (a step above `ACCEL_SHOCK_M_S2` / `GYRO_SHOCK_RAD_S` between two samples in the
+  window, as at touchdown): the shock says nothing about rotation;
 - **garbage**: at least `GARBAGE_JUMPS` jumps between consecutive samples larger than a rigid
   quadrotor can produce (`GYRO_JUMP_RAD_S`, `ACCEL_JUMP_M_S2` per sample) within the last
   `GARBAGE_WINDOW` samples (a touchdown shock is two jumps, a bounce two more; garbage jumps at
@@ -32,6 +35,9 @@ OFF_SAMPLES = 5
 STUCK_SAMPLES = 25  # 0.1 s at 250 Hz
 ACCEL_MOTION_M_S2 = 0.01  # a BMI088's noise alone spreads 25 samples over ~0.08 m/s^2
 GYRO_MOTION_RAD_S = 0.001  # and ~0.01 rad/s
+ACCEL_SHOCK_M_S2 = 20.0  # a step between two samples this large is an impact, not motion
+GYRO_SHOCK_RAD_S = 2.0
+GYRO_STILL_RAD_S = 1e-6  # far below a MEMS gyro's resolution (~1e-3 rad/s per LSB)
 GARBAGE_JUMPS = 6  # a touchdown is two (into the shock and out of it); a hard one with a bounce four
 GARBAGE_WINDOW = 25
 GYRO_JUMP_RAD_S = 10.0  # 2500 rad/s^2 over a 4 ms sample: beyond any rotor torque
@@ -68,6 +74,7 @@ class _SensorWatch:
         self._missing = 0
         self.window: deque[tuple[float, float, float]] = deque(maxlen=STUCK_SAMPLES)
         self._jumps: deque[bool] = deque(maxlen=GARBAGE_WINDOW)
+        self._steps: deque[float] = deque(maxlen=STUCK_SAMPLES)  # step sizes between the window's readings
         self._good = 0
         self._run = 0  # consecutive readings equal to the previous one
 
@@ -75,6 +82,7 @@ class _SensorWatch:
         if not present:
             self._missing += 1
             self.window.clear()
+            self._steps.clear()
             self._run = 0
             return
         self._missing = 0
@@ -83,10 +91,16 @@ class _SensorWatch:
             self._run = self._run + 1 if value == last else 0
             d = math.sqrt(sum((a - b) ** 2 for a, b in zip(value, last)))
             self._jumps.append(not d <= self._jump)  # NaN counts as a jump
+            self._steps.append(d)
         self.window.append(value)
 
     def identical(self) -> bool:
         return self._run >= STUCK_SAMPLES - 1
+
+    def moving(self, spread: float, shock: float) -> bool:
+        """Whether the readings changed by more than `spread` in the window, smoothly (no step
+        above `shock`, and no NaN)."""
+        return self.spread() > spread and all(d <= shock for d in self._steps)
 
     def spread(self) -> float:
         w = self.window
@@ -124,8 +138,9 @@ class ImuMonitor:
         gw, aw = self._gyro, self._accel
         gw.add(gyro_present, tuple(float(v) for v in gyro_frd_rad_s))
         aw.add(accel_present, tuple(float(v) for v in accel_frd_m_s2))
-        g = gw.judge(gw.identical() and any(gw.window[-1]) and aw.spread() > ACCEL_MOTION_M_S2)
-        a = aw.judge(aw.identical() and gw.spread() > GYRO_MOTION_RAD_S)
+        still = math.sqrt(sum(v * v for v in gw.window[-1])) < GYRO_STILL_RAD_S if gw.window else True
+        g = gw.judge(gw.identical() and not still and aw.moving(ACCEL_MOTION_M_S2, ACCEL_SHOCK_M_S2))
+        a = aw.judge(aw.identical() and gw.moving(GYRO_MOTION_RAD_S, GYRO_SHOCK_RAD_S))
         if (g, a) != (self.health.gyro, self.health.accel):
             self.health = ImuHealth(g, a)
         return self.health

@@ -146,7 +146,7 @@ def test_each_mode_in_flight_takeoff_hold_altctl_offboard_loss_hold_and_land(tmp
         assert any("offboard lost, landing" in t for t in f.statustexts), f.statustexts
         assert f.wait(disarmed, 15.0) is not None, "no auto-disarm after the failsafe landing"
         assert f.altitude_m() < 0.3  # LNDMC_ALT_MAX
-        assert "Landing detected" in f.statustexts and "Disarmed after landing" in f.statustexts
+        assert "Landing detected" in f.statustexts and "Disarmed after landing" in f.statustexts, f.statustexts[-6:]
     finally:
         f.close()
     modes = {r["mode"] for r in f.rows()}

@@ -84,3 +84,12 @@ def test_a_noiseless_gyro_at_zero_through_a_vertical_liftoff_is_not_stuck():
     for k in range(30):
         h = m.update(True, (0.0, 0.0, -9.80665 - 0.02 * k), True, (0.0, 0.003, 0.0))
     assert h == ImuHealth(gyro=ImuFault.STUCK)
+
+
+def test_a_touchdown_shock_with_a_still_noiseless_gyro_is_not_stuck():
+    """Noiseless sensors at touchdown: the gyro repeats a small non-zero rate while the
+    accelerometer's spread is the impact's step: no stuck gyro."""
+    m = ImuMonitor()
+    for k in range(40):
+        shock = -180.0 if k == 20 else 0.0
+        assert m.update(True, (0.0, 0.0, -9.80665 + shock), True, (0.0, 1e-4, 0.0)).ok

@@ -26,13 +26,14 @@ def test_first_sample_has_px4_units_bits_and_order(sitl_process, peer_factory):
     peer = peer_factory(plant.address)
     peer.heartbeat()
     msgs = peer.sample()
-    assert [m.get_type() for m in msgs] == ["HIL_STATE_QUATERNION", "HIL_GPS", "BATTERY_STATUS", "HIL_SENSOR"]
-    state, gps, battery, sensor = msgs
+    # no HIL_GPS yet: the receiver's first solution (t = 0) is delivered after its latency
+    assert [m.get_type() for m in msgs] == ["HIL_STATE_QUATERNION", "BATTERY_STATUS", "HIL_SENSOR"]
+    state, battery, sensor = msgs
     # a full 3S pack at rest: 4.2 V per cell less the avionics' draw across the cells' resistance
     assert battery.voltages[0] == pytest.approx(3 * (4.2 - 0.005 * 0.5) * 1000, abs=1)  # mV, pack voltage in cell 0
     assert list(battery.voltages[1:]) == [65535] * 9 and battery.current_battery == 50  # cA
     assert battery.battery_remaining == -1  # a power module: the autopilot estimates what is left
-    assert sensor.time_usec == gps.time_usec == state.time_usec == 0
+    assert sensor.time_usec == state.time_usec == 0
     # on the ground at rest: specific force -g along body z, no rotation
     assert (sensor.xacc, sensor.yacc) == pytest.approx((0.0, 0.0), abs=1e-9)
     assert sensor.zacc == pytest.approx(-BRESCIANI.gravity_m_s2, rel=1e-6)
@@ -44,6 +45,13 @@ def test_first_sample_has_px4_units_bits_and_order(sitl_process, peer_factory):
     assert sensor.pressure_alt == pytest.approx(HOME.alt_msl_m, abs=1e-3)
     assert sensor.temperature == pytest.approx(15.0 - 0.0065 * HOME.alt_msl_m, abs=1e-3)
     assert sensor.fields_updated == FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG | FIELDS_BARO == 0x1BFF
+    gps = None
+    for k in range(40):  # 0.16 s on the ground
+        peer.actuators([0.0] * 4, time_usec=k * 4000)
+        gps = next((m for m in peer.sample() if m.get_type() == "HIL_GPS"), None)
+        if gps is not None:
+            break
+    assert gps is not None and gps.time_usec == 120_000  # 0.12 s of latency (a u-blox receiver's)
     assert (gps.lat, gps.lon, gps.alt) == (round(HOME.lat_deg * 1e7), round(HOME.lon_deg * 1e7), 488000)
     assert gps.fix_type == 3 and (gps.vn, gps.ve, gps.vd) == (0, 0, 0)
     assert list(state.attitude_quaternion) == [1.0, 0.0, 0.0, 0.0] and state.alt == 488000
@@ -73,8 +81,9 @@ def test_lockstep_one_sample_per_actuator_message_time_advances_by_control_perio
         mag_seen += bool(bits & FIELDS_MAG)
         baro_seen += bool(bits & FIELDS_BARO)
     assert times == [4000 * (k + 1) for k in range(n)]
-    # 0.4 s of flight: mag at 100 Hz, baro at 50 Hz, GPS at 10 Hz (on a 4 ms tick grid)
-    assert (mag_seen, baro_seen, gps_seen) == (40, 20, 4)
+    # 0.4 s of flight: mag at 100 Hz, baro at 50 Hz, GPS at 10 Hz (on a 4 ms tick grid; delivered
+    # 0.12 s late, so the solutions of 0, 0.1 and 0.2 s)
+    assert (mag_seen, baro_seen, gps_seen) == (40, 20, 3)
     # nothing more without an actuator message
     assert peer.quiet(0.3) == []
     # hovering at the hover rotor speed from 10 m: still at 10 m, level

@@ -74,7 +74,7 @@ def test_gps_arrives_late_carrying_the_solution_of_t_minus_latency():
         assert not np.allclose((n, e), history[g.time_us][:2], atol=0.5)  # not the current position
 
 
-def test_gps_outage_drops_the_deliveries_in_its_interval_and_none_preset_is_on_time():
+def test_gps_outage_drops_the_deliveries_in_its_interval_and_the_none_preset_has_the_receivers_latency():
     plant, sampler = _sampler(NOISELESS, gps_outages=parse_outages("0.3,0.6"))
     times = []
     for _ in range(250):
@@ -82,7 +82,7 @@ def test_gps_outage_drops_the_deliveries_in_its_interval_and_none_preset_is_on_t
         if b.gps is not None:
             times.append(b.gps.time_us)
         plant.step(4)
-    assert times == [0, 100_000, 200_000, 600_000, 700_000, 800_000, 900_000]
+    assert times == [120_000, 220_000, 620_000, 720_000, 820_000, 920_000]  # delivered 0.12 s late
 
 
 def test_no_ground_truth_sends_no_hil_state_quaternion():

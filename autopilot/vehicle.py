@@ -11,7 +11,6 @@ It owns no loop: the process (`autopilot.main`, `autopilot.timing.runner`) calls
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +21,6 @@ from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
 from autopilot.commander.types import LandedState, Observation
 from autopilot.control_step import ControlStep
-from autopilot.estimation.rotor_health import RotorMonitor
 from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
 from autopilot.flight_config import ControllerFactory, FlightConfiguration, default_controller_factory
@@ -44,6 +42,7 @@ from autopilot.navigation.types import PositionGains, PositionLimits
 from autopilot.offboard import OffboardIntake
 from autopilot.params.store import ParamStore
 from autopilot.plant_link import PlantLink
+from autopilot.rotor_watch import RotorWatch
 from autopilot.timing.meter import LoopMeter
 from px4.wire import Severity
 from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat, quat_from_euler_zyx
@@ -52,7 +51,6 @@ from quadrotor.airframe import VehicleParams
 
 # Default geodetic origin when the plant gives none (PX4 SITL's default home).
 DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
-MAX_COMPENSATED_LOSS = 0.8  # a motor that lost more thrust than this is not made up for
 
 
 @dataclass
@@ -117,10 +115,8 @@ class Vehicle:
         self.signing = signing if signing is not None else SigningControl(SigningStore(None))
         self.signing.attach(gcs_links, self.faults)  # the plant link stays unsigned
         self.battery = BatteryMonitor(params)
-        self.rotors: RotorMonitor | None = None  # built at arming (the period may have changed)
+        self.rotors = RotorWatch(config.vehicle_params)  # the rotor monitor and the allocation
         self._rotor_imu_steps = 0  # the plant link's sensor_steps the rotor monitor has seen
-        self._sent_controls = [0.0] * 4  # the rotor commands last sent to the plant
-        self.degraded_motor: tuple[int, float] | None = None  # (index 0..3, command gain) while compensated
         self.failures = FailureRelay(self.plant.send if self.plant is not None else None, self.gcs.statustext)
         if self.plant is not None:
             self.plant.on_battery = lambda reading: self.battery.on_reading(reading, self.commander.armed)
@@ -212,7 +208,7 @@ class Vehicle:
             pos_ne, vel_ne = (float(s.pos_ned_m[0]), float(s.pos_ned_m[1])), (float(s.vel_ned_m_s[0]), float(s.vel_ned_m_s[1]))
         horizontal_ok = s is not None and alive and h.position_horiz_ok and h.velocity_horiz_ok
         imu = self.plant.imu_monitor.health if self.plant is not None else None
-        rotors = self.rotors.health if self.rotors is not None and self.commander.armed else None
+        rotors = self.rotors.health if self.commander.armed else None
         self.commander.observe(Observation(alt, climb, psi, alive, s is not None and alive and h.converged,
                                            self.flight.gains_verified(), self.control.controller is not None,
                                            self.plant_rate_ok(), failing, phi, theta, pos_ne, vel_ne, horizontal_ok,
@@ -221,50 +217,17 @@ class Vehicle:
                                            motor_loss=(rotors.loss[rotors.failed_rotor - 1]
                                                        if rotors is not None and rotors.failed_rotor else 0.0),
                                            imu_fault=None if imu is None or imu.ok else imu.describe(),
-                                           thrust_of_hover=self.thrust_of_hover()))
-
-    def thrust_of_hover(self) -> float:
-        """The collective thrust last sent, as a fraction of hover thrust (thrust ∝ speed²)."""
-        v = self.config.vehicle_params
-        scale = (v.omega_max_rad_s / v.hover_omega_rad_s) ** 2 / 4.0
-        return scale * sum(u * u for u in self._sent_controls)
+                                           thrust_of_hover=self.rotors.thrust_of_hover()))
 
     def watch_rotors(self) -> None:
-        """Feed the rotor monitor (docs/safety.md) one sample per new IMU sample while armed: the
-        rotor speeds commanded over the period that just ended (the last controls sent) and the
-        gyro and accelerometer at its end. Started afresh at every arming, rotors stopped."""
+        """The rotor monitor's sample (docs/safety.md, "Motor failures"): once per new IMU sample
+        while armed, with the commands sent over the period that just ended."""
         plant = self.plant
-        if plant is None or not self.commander.armed:
-            self.rotors, self.degraded_motor = None, None
+        if plant is None:
             return
-        if self.rotors is None:
-            self.rotors = RotorMonitor(self.config.vehicle_params, 1.0 / self.params["LPV_RATE_HZ"])
-            self._rotor_imu_steps = plant.sensor_steps
-            return
-        imu = plant.last_imu
-        if imu is None or plant.sensor_steps == self._rotor_imu_steps:
-            return
+        new = plant.sensor_steps != self._rotor_imu_steps
         self._rotor_imu_steps = plant.sensor_steps
-        omega_max = self.config.vehicle_params.omega_max_rad_s
-        health = self.rotors.update([float(u) * omega_max for u in self._sent_controls], imu.gyro_frd_rad_s,
-                                    imu.accel_frd_m_s2)
-        if self.degraded_motor is None and health.failed_rotor is not None:
-            loss = health.loss[health.failed_rotor - 1]
-            if loss < MAX_COMPENSATED_LOSS:
-                self.degraded_motor = (health.failed_rotor - 1, 1.0 / math.sqrt(1.0 - loss))
-
-    def allocated_controls(self) -> list[float]:
-        """The control step's rotor commands, a degraded motor's made up for (docs/safety.md,
-        "Motor failures"): a motor that keeps a fraction 1 - loss of its thrust turns at
-        sqrt(1 - loss) of its command, so its command is divided by that (clipped to full speed),
-        with the loss the rotor monitor estimated when it found the motor. The controller then
-        flies the vehicle it was designed for as long as the motor can make up the loss; a motor
-        that lost more than MAX_COMPENSATED_LOSS is left as it is (nothing to make up with)."""
-        controls = [float(u) for u in self.control.controls]
-        if self.degraded_motor is not None:
-            j, gain = self.degraded_motor
-            controls[j] = min(1.0, controls[j] * gain)
-        return controls
+        self.rotors.update(self.commander.armed, 1.0 / self.params["LPV_RATE_HZ"], plant.last_imu if new else None)
 
     # ---- the loop's entry points ----------------------------------------------------------------
     def poll_plant(self) -> int:
@@ -315,9 +278,9 @@ class Vehicle:
 
     def send_step(self) -> None:
         """HIL_ACTUATOR_CONTROLS with the commands of the last `compute_step`."""
-        self._sent_controls = self.allocated_controls()
+        controls = self.rotors.allocate(self.control.controls)
         if self.plant is not None:
-            self.plant.send_actuators(self._sent_controls, self.commander.armed, self._step_time_us)
+            self.plant.send_actuators(controls, self.commander.armed, self._step_time_us)
 
     def service(self) -> None:
         """Streams, queued parameters, design jobs, notices; bounded work per call."""

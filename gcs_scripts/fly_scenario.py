@@ -105,11 +105,18 @@ class FlightMonitor:
         self.vehicle = vehicle
         self.flying = False  # the scenario phase: the vehicle must stay in the air and armed
         self.failure: str | None = None
+        self.reported: str | None = None  # the vehicle's own account (a failsafe's STATUSTEXT)
+
+    def describe(self) -> str:
+        if self.reported is None or self.failure is None or self.reported in self.failure:
+            return self.failure or ""
+        return f"{self.failure}; vehicle reported: {self.reported}"
 
     def on_message(self, msg) -> None:
         kind = msg.get_type()
         if kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_CRITICAL and (
                 "Failsafe" in msg.text or "Failure" in msg.text):
+            self.reported = self.reported or msg.text
             self.failure = self.failure or f"vehicle reported: {msg.text}"
         elif not self.flying:
             return
@@ -132,7 +139,11 @@ def pump(vehicle, until, wall_timeout_s: float, what: str, require: FlightMode |
             raise VehicleError(f"timed out ({wall_timeout_s:g} s wall) {what}")
         vehicle.poll(0.05)
         if monitor is not None and monitor.failure:
-            raise FlightFailed(f"flight failed {what}: {monitor.failure}")
+            # the vehicle's STATUSTEXT may come just after the HEARTBEAT that showed the failure
+            explain_by = time.monotonic() + 1.0
+            while monitor.reported is None and time.monotonic() < explain_by:
+                vehicle.poll(0.05)
+            raise FlightFailed(f"flight failed {what}: {monitor.describe()}")
         if require is not None and vehicle.mode is not require:
             raise FlightFailed(f"vehicle left {require.name} for {vehicle.mode_name} {what}: "
                                + "; ".join(vehicle.statustexts[-3:]))

@@ -1,0 +1,67 @@
+"""The rotors while armed: the rotor monitor fed once per IMU sample, and the allocation that makes
+up for a degraded motor (docs/safety.md, "Motor failures").
+
+    compensated command c_j' = min(1, c_j / sqrt(1 - k_j))     motor j keeps 1 - k_j of its thrust
+
+A motor that keeps a fraction 1 - k of its thrust turns at sqrt(1 - k) of its command (thrust is
+proportional to speed squared), so dividing its command by that gives the controller the vehicle
+it was designed for, as long as the motor has the speed to spare; k is the rotor monitor's
+estimate when it found the motor, and a motor that lost more than MAX_COMPENSATED_LOSS is left as
+it is (nothing to make up with). Pure: commands, IMU samples and the armed flag in; commands and
+the monitor's verdict out.
+"""
+from __future__ import annotations
+
+import math
+
+from autopilot.estimation.rotor_health import RotorHealth, RotorMonitor
+from quadrotor.airframe import VehicleParams
+
+MAX_COMPENSATED_LOSS = 0.8
+
+
+class RotorWatch:
+    def __init__(self, vehicle: VehicleParams) -> None:
+        self._vehicle = vehicle
+        self.monitor: RotorMonitor | None = None  # built at arming (the period may have changed)
+        self.sent_controls = [0.0] * 4  # the normalised rotor commands last sent to the plant
+        self.degraded_motor: tuple[int, float] | None = None  # (index 0..3, command gain) while compensated
+
+    @property
+    def health(self) -> RotorHealth | None:
+        return self.monitor.health if self.monitor is not None else None
+
+    def update(self, armed: bool, period_s: float, imu) -> None:
+        """One sample while armed: `imu` (with gyro and accelerometer) measured at the end of the
+        period the last sent commands flew; None when no new sample came. Starts afresh at every
+        arming, rotors stopped."""
+        if not armed:
+            self.monitor, self.degraded_motor = None, None
+            return
+        if self.monitor is None:
+            self.monitor = RotorMonitor(self._vehicle, period_s)
+            return
+        if imu is None:
+            return
+        omega_max = self._vehicle.omega_max_rad_s
+        health = self.monitor.update([u * omega_max for u in self.sent_controls], imu.gyro_frd_rad_s,
+                                     imu.accel_frd_m_s2)
+        if self.degraded_motor is None and health.failed_rotor is not None:
+            loss = health.loss[health.failed_rotor - 1]
+            if loss < MAX_COMPENSATED_LOSS:
+                self.degraded_motor = (health.failed_rotor - 1, 1.0 / math.sqrt(1.0 - loss))
+
+    def allocate(self, controls) -> list[float]:
+        """The controller's normalised rotor commands with a degraded motor's made up for; these
+        are what is sent (and remembered for the monitor)."""
+        out = [float(u) for u in controls]
+        if self.degraded_motor is not None:
+            j, gain = self.degraded_motor
+            out[j] = min(1.0, out[j] * gain)
+        self.sent_controls = out
+        return out
+
+    def thrust_of_hover(self) -> float:
+        """The collective thrust last sent, as a fraction of hover thrust (thrust ∝ speed²)."""
+        v = self._vehicle
+        return (v.omega_max_rad_s / v.hover_omega_rad_s) ** 2 / 4.0 * sum(u * u for u in self.sent_controls)

@@ -23,6 +23,8 @@ time, bad and truncated frames counted). `fast=False` is the readable reference:
 `Link.send` with pymavlink messages throughout; the two give the same samples and the same bytes
 (tests/autopilot/test_plant_link_fast.py). The plant link is never signed, so this stays apart from
 the GCS links' `Link` class.
+(A little over 300 lines: the readable pymavlink path and the fast frame path side by side, so
+that each fast handler sits next to the reference it must equal.)
 """
 from __future__ import annotations
 

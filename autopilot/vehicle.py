@@ -8,6 +8,8 @@ cores) and the order in which they run.
 It owns no loop: the process (`autopilot.main`, `autopilot.timing.runner`) calls `poll_plant`,
 `poll_gcs`, `control_step` (real time) and `service`. In lockstep the control step runs inside
 `poll_plant`, once per HIL_SENSOR, answered by exactly one HIL_ACTUATOR_CONTROLS.
+(About 350 lines: the composition of every service and the observation the commander gets, which
+reads from all of them; the work itself lives in the modules it composes.)
 """
 from __future__ import annotations
 

@@ -5,6 +5,8 @@ time in µs: sensor time in lockstep), parameters from a read-only mapping, the 
 from `observe()`. Requests return a `Decision`; messages meant for the operator are queued as
 `Notice`s and drained by the shell (which sends them as STATUSTEXT). What each mode asks of the
 loops is the navigator's (`autopilot.navigation.navigator`), the land detector its own module.
+(About 370 lines: one state machine; its conditions are in `monitors`, `failsafes` and
+`land_detector`, what the modes fly in `autopilot.navigation`.)
 """
 from __future__ import annotations
 

@@ -12,6 +12,9 @@ Timing: an observation's time is its arrival minus its delay parameter (EKF2_GPS
 The filter state lives at the horizon t_now - max(delays); every IMU sample older than that is
 predicted and every observation with a time at or before the horizon is fused there. The output
 (`state`) is the horizon state propagated through the IMU samples still buffered.
+(Past 500 lines: the filter's shell — sample checks, the delayed horizon, the fusion and reset
+rules of each sensor, health — is one unit; the algebra is in `ekf_core` / `ekf_fast`, the models
+in `ekf_models`.)
 """
 from __future__ import annotations
 

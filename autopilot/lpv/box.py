@@ -10,7 +10,7 @@ A box is drawn in the coordinates of a parameterisation (`autopilot.lpv.paramete
 
 The angle bound enters as cos(phi) cos(theta) in [cos²(max angle), 1]. `flight` holds every rho
 flown in the thesis' scenarios 1–3 with the mass, inertia and thrust-coefficient mismatches of
-docs/lpv_design.md §5 (measured ranges there).
+docs/lpv_design.md §1.5 (measured ranges there).
 """
 from __future__ import annotations
 

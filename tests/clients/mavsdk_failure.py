@@ -2,37 +2,19 @@
 a subprocess: injection refused while SYS_FAILURE_EN = 0, then the GPS switched off in flight (the
 global position is lost, attitude and altitude fly on) and back on, land. Prints one
 `STEP name {json}` line per step; exits 0 only if every step succeeded."""
-import json
 import sys
 import time
 
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.failure import Failure, FailureError, FailureType, FailureUnit
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-
-def step(name, **values):
-    print(f"STEP {name} " + json.dumps(values, default=str), flush=True)
-
-
-def wait_for(what, predicate, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise SystemExit(f"timed out waiting for {what}")
+from mavsdk_common import connect, step, wait_for
 
 
 def main(url: str) -> int:
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    mavsdk.add_any_connection(url)
-    system = mavsdk.first_autopilot(20.0)
-    if system is None:
-        raise SystemExit("no autopilot discovered")
+    mavsdk, system = connect(url)
     telemetry, action, param, failure = Telemetry(system), Action(system), Param(system), Failure(system)
     step("connected", health_all_ok=telemetry.health_all_ok())
     try:

@@ -8,7 +8,6 @@ import sys
 import threading
 import time
 
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mavlink_direct import MavlinkDirect
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
@@ -16,21 +15,14 @@ from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
+from mavsdk_common import connect, step
+from mavsdk_common import wait_for as common_wait_for
+
 M_PER_DEG = 111_194.9  # PX4's sphere (radius 6 371 000 m)
 
 
-def step(name, **values):
-    print(f"STEP {name} " + json.dumps(values, default=str), flush=True)
-
-
 def wait_for(what, predicate, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise SystemExit(f"timed out waiting for {what}")
+    return common_wait_for(what, predicate, timeout_s, 0.05)
 
 
 def offset(lat_deg, lon_deg, north_m, east_m):
@@ -52,11 +44,7 @@ def record(telemetry, seconds, period_s=0.05):
 
 
 def main(url: str) -> int:
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    mavsdk.add_any_connection(url)
-    system = mavsdk.first_autopilot(20.0)
-    if system is None:
-        raise SystemExit("no autopilot discovered")
+    mavsdk, system = connect(url)
     telemetry, action, param = Telemetry(system), Action(system), Param(system)
     offboard, mission, direct = Offboard(system), Mission(system), MavlinkDirect(system)
     reached: list[int] = []

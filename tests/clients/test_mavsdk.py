@@ -1,37 +1,19 @@
 """MAVSDK (`mavsdk` v4, the native binding) flies the stack as a user would: connect, telemetry,
 params, arm, takeoff, offboard attitude, hold, land, disarm. The stack runs at real time
 (`lpv-fly` default): MAVSDK's timeouts are on the wall clock."""
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("mavsdk.plugins.offboard", reason="mavsdk v4 (native binding) not installed: pip install 'mavsdk>=4'")
 
-from tests.stack.helpers import LiveStack  # noqa: E402
+from tests.clients.sessions import run_session  # noqa: E402
 
 pytestmark = pytest.mark.process
 SCRIPT = Path(__file__).with_name("mavsdk_flight.py")
 FAILURE_SCRIPT = Path(__file__).with_name("mavsdk_failure.py")
 
 
-def run_session(tmp_path, script: Path, *stack_args: str) -> dict:
-    """`script` against a real-time `lpv-fly` on its offboard port; its STEP lines by name."""
-    stack = LiveStack(tmp_path, *stack_args, speed="1")
-    try:
-        url = f"udpin://127.0.0.1:{stack.info['offboard_port']}"
-        res = subprocess.run([sys.executable, str(script), url], capture_output=True, text=True, timeout=240)
-    finally:
-        stack.stop()
-    steps = {}
-    for line in res.stdout.splitlines():
-        if line.startswith("STEP "):
-            name, _, data = line[5:].partition(" ")
-            steps[name] = json.loads(data)
-    assert res.returncode == 0, f"steps done: {list(steps)}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
-    return steps
 
 
 def test_mavsdk_session_connect_params_arm_takeoff_offboard_hold_land(tmp_path):

@@ -1,35 +1,20 @@
 """MAVSDK (`mavsdk` v4, the native binding) flies the horizontal flows a PX4 user's script flies:
 offboard position and velocity, goto_location, a four-waypoint mission, return to launch. The
 stack runs at real time (`lpv-fly` default): MAVSDK's timing is the wall clock."""
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("mavsdk.plugins.mavlink_direct", reason="mavsdk v4 (native binding) not installed: pip install 'mavsdk>=4'")
 
-from tests.stack.helpers import LiveStack  # noqa: E402
+from tests.clients.sessions import run_session  # noqa: E402
 
 pytestmark = pytest.mark.process
 SCRIPT = Path(__file__).with_name("mavsdk_position.py")
 
 
 def test_mavsdk_offboard_position_velocity_goto_mission_and_return(tmp_path):
-    stack = LiveStack(tmp_path, speed="1")
-    try:
-        url = f"udpin://127.0.0.1:{stack.info['offboard_port']}"
-        res = subprocess.run([sys.executable, str(SCRIPT), url], capture_output=True, text=True, timeout=300)
-    finally:
-        stack.stop()
-    steps = {}
-    for line in res.stdout.splitlines():
-        if line.startswith("STEP "):
-            name, _, data = line[5:].partition(" ")
-            steps[name] = json.loads(data)
-    print(json.dumps(steps, indent=1))  # the session's figures (pytest -s)
-    assert res.returncode == 0, f"steps done: {list(steps)}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
+    steps = run_session(tmp_path, SCRIPT, timeout_s=300.0)
     assert steps["takeoff"]["mode"] == "HOLD"
     pos = steps["offboard_position"]
     assert pos["mode"] == "OFFBOARD" and pos["error_m"] < 0.5 and (pos["max_m"] - 2.0) / 2.0 <= 0.10

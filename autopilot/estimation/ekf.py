@@ -566,12 +566,12 @@ def _vehicle_state(t_us: int, xo: np.ndarray, p: float, q: float, r: float) -> V
     return VehicleState(t_us, xo[0:4].copy(), np.array((p, q, r)), xo[7:10].copy(), xo[4:7].copy())
 
 
+
 def _gps_jump_m(prev: tuple, t_us: int, lat_deg: float, lon_deg: float) -> float:
     """How far [m] a solution at (lat, lon) is from where the previous one (time, lat, lon, vel)
-    and its velocity put the receiver at `t_us` (flat Earth over one GPS period)."""
+    and its velocity put the receiver at `t_us`."""
     t0, lat0, lon0, vel0 = prev
     dt = (t_us - t0) * 1e-6
     vn, ve = (vel0[0], vel0[1]) if vel0 is not None else (0.0, 0.0)
-    dn = math.radians(lat_deg - lat0) * 6_371_000.0 - vn * dt
-    de = math.radians(lon_deg - lon0) * 6_371_000.0 * math.cos(math.radians(lat0)) - ve * dt
-    return math.hypot(dn, de)
+    n, e, _ = ned_from_geodetic(lat_deg, lon_deg, 0.0, lat0, lon0, 0.0)
+    return math.hypot(n - vn * dt, e - ve * dt)

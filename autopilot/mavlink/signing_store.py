@@ -6,10 +6,10 @@ import logging
 import os
 import stat
 import struct
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from autopilot.atomic_file import replace_file
 from px4.signing import SECRET_KEY_BYTES, is_zero_key
 
 log = logging.getLogger(__name__)
@@ -84,23 +84,5 @@ class SigningStore:
         """Replace the file with `state` (mode 0600); OSError on failure, the old file then stays."""
         if self.path is None:
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=self.path.name + ".", suffix=".tmp", dir=self.path.parent)
-        try:
-            os.fchmod(fd, 0o600)  # mkstemp's mode already; said again so no umask or platform changes it
-            with os.fdopen(fd, "wb") as f:
-                f.write(STORE_LAYOUT.pack(state.secret_key, state.timestamp))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
-        dir_fd = os.open(self.path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)  # the rename itself survives a power loss
-        finally:
-            os.close(dir_fd)
+        # mode 0600 is mkstemp's already; said again so that no umask or platform changes it
+        replace_file(self.path, STORE_LAYOUT.pack(state.secret_key, state.timestamp), mode=0o600, sync_dir=True)

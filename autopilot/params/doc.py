@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from autopilot.generated_doc import check_section, write_section
 from autopilot.params.table import PARAMS, ParamGroup
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "mavlink.md"
@@ -34,20 +35,11 @@ def render() -> str:
 
 
 def check_doc(path: Path = DOC) -> list[str]:
-    if not path.exists():
-        return [f"{path} missing"]
-    text = path.read_text()
-    if BEGIN not in text or END not in text:
-        return [f"{path}: parameter markers missing"]
-    current = text.split(BEGIN, 1)[1].split(END, 1)[0].strip()
-    return [] if current == render() else [f"{path}: parameter table differs from autopilot/params/table.py"]
+    return check_section(path, BEGIN, END, render(), "parameter", "parameter table differs from autopilot/params/table.py")
 
 
 def write(path: Path = DOC) -> None:
-    text = path.read_text()
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n{render()}\n{END}{tail}")
+    write_section(path, BEGIN, END, render())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,11 +6,11 @@ import json
 import logging
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
+from autopilot.atomic_file import replace_file
 from autopilot.params.table import BY_NAME, PARAMS, ParamSpec
 from px4.wire import ParamType
 
@@ -112,20 +112,7 @@ class ParamStore:
         """Write all values atomically: a temp file in the same folder, fsync, os.replace."""
         if self._path is None:
             return
-        self._path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=self._path.name + ".", suffix=".tmp", dir=self._path.parent)
-        try:
-            with os.fdopen(fd, "w") as f:
-                json.dump(self._values, f, indent=1, sort_keys=True)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self._path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
+        replace_file(self._path, json.dumps(self._values, indent=1, sort_keys=True).encode())
 
     def _load(self) -> None:
         assert self._path is not None

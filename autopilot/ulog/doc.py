@@ -9,6 +9,7 @@ import math
 import sys
 from pathlib import Path
 
+from autopilot.generated_doc import check_section, write_section
 from autopilot.ulog.registry import TOPICS, LogProfile
 from autopilot.ulog.topic import FieldKind
 
@@ -51,20 +52,11 @@ def render() -> str:
 
 
 def check_doc(path: Path = DOC) -> list[str]:
-    if not path.exists():
-        return [f"{path} missing"]
-    text = path.read_text()
-    if BEGIN not in text or END not in text:
-        return [f"{path}: topic markers missing"]
-    current = text.split(BEGIN, 1)[1].split(END, 1)[0].strip()
-    return [] if current == render() else [f"{path}: topic tables differ from autopilot/ulog/registry.py"]
+    return check_section(path, BEGIN, END, render(), "topic", "topic tables differ from autopilot/ulog/registry.py")
 
 
 def write(path: Path = DOC) -> None:
-    text = path.read_text()
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n{render()}\n{END}{tail}")
+    write_section(path, BEGIN, END, render())
 
 
 if __name__ == "__main__":  # pragma: no cover

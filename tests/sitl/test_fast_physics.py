@@ -1,7 +1,7 @@
 """The compiled plant (`sitl.fast_physics`, `Plant(fast=True)`) against the Python reference
 (`Plant(fast=False)`): the same states and truths to the last bit on random initial states,
 commands, vehicles and environments (rotor lag or none, drag, steady wind and gusts, ground or
-none), for both models."""
+none), for both models, and the same downward speed taken by ground impacts."""
 import math
 
 import numpy as np
@@ -43,6 +43,7 @@ def test_compiled_plant_equals_the_reference_to_the_bit(model):
             ref.advance(cmd, n)
             fast.advance(cmd, n)
             assert fast.x == ref.x and fast.steps == ref.steps, (case, k)
+            assert fast.take_impact_dv_down() == ref.take_impact_dv_down(), (case, k)  # what the ground took
             a, b = ref.truth(), fast.truth()
             assert a.time_us == b.time_us
             for name in TRUTH_FIELDS:

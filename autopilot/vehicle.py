@@ -107,6 +107,8 @@ class Vehicle:
                       if plant_link is not None else None)
         self._plant_heartbeat = StreamScheduler(LinkMode.PLANT)
         self._step_time_us = 0
+        self._compute_us = 0.0
+        self._step_armed, self._step_mode = False, None
         self._health = EstimatorHealth()
         self._health_inputs: int | None = None  # plant samples seen when `_health` was computed
         self.log = FlightLog(config.log_dir, params, config.sysid, config.compid,
@@ -246,17 +248,20 @@ class Vehicle:
         self.gcs.flush_notices()
 
     def control_step(self) -> None:
-        """One control period: commander, setpoint, controller, HIL_ACTUATOR_CONTROLS."""
+        """One control period: setpoint and controller, HIL_ACTUATOR_CONTROLS, then the period's
+        bookkeeping (commander, meter, flight log) while the plant flies the commands."""
         self.compute_step()
         self.send_step()
+        self.after_step()
 
     def compute_step(self) -> None:
-        """The control period's work up to the rotor commands (the real-time loop sends them at a
-        fixed offset after the release, `send_step`)."""
+        """The control period's work up to the rotor commands: the critical path between a sensor
+        sample and the answer (the real-time loop sends at a fixed offset after the release,
+        `send_step`). The commander's view is the one of the previous period's `after_step`, as a
+        PX4 controller uses the last published vehicle_control_mode (one period, docs/timing.md)."""
         now = self.now_us()
         self._step_time_us = now
         self.watch_rotors()
-        self.observe(now)
         t0 = time.perf_counter_ns()
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
         trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
@@ -270,19 +275,27 @@ class Vehicle:
                          mode.name, landed=self.commander.landed_state is LandedState.ON_GROUND)
         if loop.command is None:  # no horizontal control this step: the next one starts afresh
             self.position.reset()
-        compute_us = (time.perf_counter_ns() - t0) / 1000.0
-        self.meter.record(now, compute_us)
-        if self.log.enabled:
-            self.log.on_step(now, state, self.control.setpoint, self.control.output if armed else None,
-                             self.plant.last_imu if self.plant is not None else None, self._health, compute_us, armed,
-                             mode, self.flight.estimator.origin, self.meter.period_us, self.meter.stats_overruns,
-                             self.offboard.kinds_in_use)
+        self._compute_us = (time.perf_counter_ns() - t0) / 1000.0
+        self._step_armed, self._step_mode = armed, mode
 
     def send_step(self) -> None:
         """HIL_ACTUATOR_CONTROLS with the commands of the last `compute_step`."""
         controls = self.rotors.allocate(self.control.controls)
         if self.plant is not None:
             self.plant.send_actuators(controls, self.commander.armed, self._step_time_us)
+
+    def after_step(self) -> None:
+        """After the answer left: the commander observes the period's estimate (its decisions
+        reach the next period), the loop meter and the flight log get the period's figures."""
+        now, armed = self._step_time_us, self._step_armed
+        self.observe(now)
+        self.meter.record(now, self._compute_us)
+        if self.log.enabled:
+            state = self.state()
+            self.log.on_step(now, state, self.control.setpoint, self.control.output if armed else None,
+                             self.plant.last_imu if self.plant is not None else None, self._health, self._compute_us,
+                             armed, self._step_mode, self.flight.estimator.origin, self.meter.period_us,
+                             self.meter.stats_overruns, self.offboard.kinds_in_use)
 
     def service(self) -> None:
         """Streams, queued parameters, design jobs, notices; bounded work per call."""

@@ -12,7 +12,9 @@ and sampler, no socket) runs between the steps and is not timed. The fast HIL pa
 (`PlantLink(fast=True)`, `px4.hil_frames`) and the pymavlink reference path (`fast=False`) are
 timed in alternating blocks of the same run, so their ratio is fair on a shared machine.
 
-Prints median / p90 / p99 of the step [µs] for both paths, the median of each part of the fast
+Prints median / p90 / p99 of the step [µs] for both paths, and of its critical path (from the
+sample's arrival to the HIL_ACTUATOR_CONTROLS written: what the plant waits for; the rest of the
+step runs while the plant flies the commands), the median of each part of the fast
 step (estimator, controller, the flight log's `on_step`, the HIL encode + decode, service), and the
 flight-log writer thread's CPU time per step (its encoding runs in the background; in lockstep it
 scales with simulated time like everything else). Goals: median <= 100 µs, p99 <= 200 µs.
@@ -54,6 +56,7 @@ class MemoryTransport(Transport):
     def __init__(self) -> None:
         self.inbox: collections.deque[bytes] = collections.deque()
         self.sent: list[bytes] = []
+        self.first_write_ns: int | None = None  # perf_counter_ns of the first write since cleared
 
     def fileno(self) -> int:
         return -1
@@ -62,6 +65,8 @@ class MemoryTransport(Transport):
         return self.inbox.popleft() if self.inbox else None
 
     def write(self, data: bytes) -> None:
+        if self.first_write_ns is None:
+            self.first_write_ns = time.perf_counter_ns()
         self.sent.append(data)
 
     def close(self) -> None:
@@ -93,15 +98,18 @@ class Bench:
         self._parser = mavlink.MAVLink(None, 0, 0)
         self.plant_io.inbox.extend(self.sampler.messages())
 
-    def step(self, timed: bool = False) -> int:
-        """One lockstep step; returns the vehicle's part [ns] (0 if not timed)."""
+    def step(self, timed: bool = False) -> tuple[int, int]:
+        """One lockstep step; returns the vehicle's whole step and its critical path (sample in ->
+        HIL_ACTUATOR_CONTROLS written) [ns] (0, 0 if not timed)."""
         self.wall_us += PERIOD_US
         v = self.vehicle
+        self.plant_io.first_write_ns = None
         t0 = time.perf_counter_ns()
         v.poll_plant()
         v.poll_gcs()
         v.service()
-        dt = time.perf_counter_ns() - t0 if timed else 0
+        t1 = time.perf_counter_ns()
+        sent = self.plant_io.first_write_ns
         for data in self.plant_io.sent:
             cmd = self.codec.rotor_command_from_frame(data)
             if cmd is not None:
@@ -110,7 +118,9 @@ class Bench:
                 self.plant_io.inbox.extend(self.sampler.messages())
         self.plant_io.sent.clear()
         self.gcs_io.sent.clear()
-        return dt
+        if not timed:
+            return 0, 0
+        return t1 - t0, (sent - t0) if sent is not None else t1 - t0
 
     def command(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
@@ -169,6 +179,9 @@ def _parts(bench: Bench, steps: int) -> dict:
         setattr(obj, name, timed)
 
     wrap(v.plant.estimator, "on_imu", "estimator (on_imu)")
+    wrap(v, "compute_step", "compute_step (rotor monitor, setpoint, controller)")
+    wrap(v, "after_step", "after_step (observe, meter, flight log hand-off)")
+    wrap(v.log, "service", "flight log encode + write (in service)")
     wrap(v.control.controller, "step", "controller (step)")
     wrap(v.log, "on_step", "flight log (on_step)")
     wrap(v.plant, "_send_actuator", "HIL_ACTUATOR_CONTROLS pack + send")
@@ -200,12 +213,16 @@ def main(argv: list[str] | None = None) -> int:
         plant = bench.vehicle.plant
         writer = getattr(bench.vehicle.log.logger, "_thread", None)
         samples: dict[bool, list[int]] = {True: [], False: []}
+        critical: dict[bool, list[int]] = {True: [], False: []}
         writer_cpu_ns, fast_steps = 0, 0
         for _ in range(args.blocks):
             for fast in (True, False):
                 plant.fast = fast
                 w0 = _thread_cpu_ns(writer)
-                samples[fast] += [bench.step(timed=True) for _ in range(args.steps)]
+                for _ in range(args.steps):
+                    whole, answer = bench.step(timed=True)
+                    samples[fast].append(whole)
+                    critical[fast].append(answer)
                 if fast:
                     writer_cpu_ns += _thread_cpu_ns(writer) - w0
                     fast_steps += args.steps
@@ -213,7 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         parts = _parts(bench, args.steps)
         altitude = -float(bench.plant.truth().pos_ned_m[2])
         armed = bench.vehicle.commander.armed
-    out = {"fast": _q(samples[True]), "reference": _q(samples[False]), "parts_median_us": parts,
+    out = {"fast": _q(samples[True]), "reference": _q(samples[False]),
+           "fast_critical": _q(critical[True]), "reference_critical": _q(critical[False]), "parts_median_us": parts,
            "log_writer_cpu_us_per_step": writer_cpu_ns / 1000 / max(fast_steps, 1) if writer is not None else None,
            "armed": armed, "altitude_m": altitude, "noise": args.noise, "log": not args.no_log,
            "streams": "onboard" if args.onboard else "normal",
@@ -225,9 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"autopilot lockstep step, {args.blocks} x {args.steps} steps per path, armed={armed}, "
           f"altitude {altitude:.2f} m, noise {args.noise}, log {'on' if not args.no_log else 'off'}, "
           f"{out['streams']} streams; {out['machine']}")
-    for name in ("fast", "reference"):
+    for name in ("fast", "reference", "fast_critical", "reference_critical"):
         q = out[name]
-        print(f"  {name:9s}: median {q['median_us']:6.1f}  p90 {q['p90_us']:6.1f}  p99 {q['p99_us']:6.1f} µs")
+        print(f"  {name:18s}: median {q['median_us']:6.1f}  p90 {q['p90_us']:6.1f}  p99 {q['p99_us']:6.1f} µs")
     print(f"  reference / fast (medians): {out['ratio_reference_over_fast']:.2f}")
     print("  parts of the fast step (medians, µs):")
     for k, v in parts.items():

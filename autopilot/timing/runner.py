@@ -5,7 +5,7 @@ with input, telemetry and GC in the slack between steps).
 Lockstep: one `select.select` on every link (µs timeout, no epoll millisecond rounding); the
 control step runs inside `Vehicle.poll_plant`, once per HIL_SENSOR, and its answer leaves before
 anything else is done; GCS links are read only when they are readable; the service tick after
-each wake-up (it also encodes the flight log: in lockstep the vehicle's logger has no thread of
+each control step, GCS input or timed-out wait (it also encodes the flight log: in lockstep the vehicle's logger has no thread of
 its own, docs/timing.md, "Lockstep speed").
 
 Real time, per slot: step (control, HIL_ACTUATOR_CONTROLS) -> once, if the slack allows: GCS input, streams
@@ -93,10 +93,12 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool])
     try:
         while not stop[0] and time.monotonic() < end:
             readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
-            poll_plant()
-            if len(readable) != 1 or readable[0] != plant_fd:  # GCS input, or the wait timed out
+            stepped = poll_plant()
+            other = len(readable) != 1 or readable[0] != plant_fd  # GCS input, or the wait timed out
+            if other:
                 poll_gcs()
-            service()
+            if stepped or other:  # not for a sample that did not close a step (HIL_GPS before HIL_SENSOR)
+                service()
     finally:
         gc.unfreeze()
         summary = meter.window.summary() if meter.window is not None else None
@@ -174,7 +176,8 @@ def run_realtime(vehicle, meter: LoopMeter, args: argparse.Namespace, max_wall_s
             stats_cost.update(t1 - t)
             next_stats[0] = t1 + STATS_REFRESH_NS
 
-    compute_step, send_step, spin_until = vehicle.compute_step, vehicle.send_step, clock.spin_until
+    compute_step, send_step, after_step = vehicle.compute_step, vehicle.send_step, vehicle.after_step
+    spin_until = clock.spin_until
     fixed_offset_us = getattr(args, "send_offset_us", None)
     compute_cost = _Cost(200_000)
     max_offset_ns = period_ns // 2
@@ -194,6 +197,7 @@ def run_realtime(vehicle, meter: LoopMeter, args: argparse.Namespace, max_wall_s
         if t < release + offset:
             spin_until(release + offset)
         send_step()
+        after_step()
         return t
 
     end_ns = now() + int(max_wall_s * 1e9) if max_wall_s != float("inf") else None

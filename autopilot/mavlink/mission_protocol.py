@@ -220,22 +220,21 @@ class MissionService:
             self._statustext(Severity.ERROR, f"Mission: no item {msg.seq}")
 
     # ---- every service tick ----------------------------------------------------------------------
-    def current_message(self) -> mavlink.MAVLink_mission_current_message:
+    def current_key(self) -> tuple[int, int, int, int]:
+        """MISSION_CURRENT's fields (seq, total, mission_state, mission_mode), without building it."""
         runner = self._commander.navigator.mission
         in_mission = self._commander.mode is FlightMode.AUTO_MISSION
-        total = runner.count if runner.count else UINT16_MAX
-        return mavlink.MAVLink_mission_current_message(runner.current_seq, total, int(runner.state(in_mission)),
-                                                       1 if in_mission else 2)
+        return (runner.current_seq, runner.count if runner.count else UINT16_MAX, int(runner.state(in_mission)),
+                1 if in_mission else 2)
 
     def service(self, now_us: int) -> None:
         """Progress messages (vehicle time `now_us`), request retries and the upload timeout."""
         for seq in self._commander.navigator.mission.drain_reached():
             self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
             self._last_reached, self._reached_repeats = seq, REACHED_REPEATS
-        cur = self.current_message()
-        key = (cur.seq, cur.total, cur.mission_state, cur.mission_mode)
+        key = self.current_key()
         if key != self._current_sent or now_us >= self._next_current_us:
-            self._broadcast(cur)
+            self._broadcast(mavlink.MAVLink_mission_current_message(*key))
             if key == self._current_sent and self._reached_repeats > 0 and self._last_reached is not None:
                 self._broadcast(mavlink.MAVLink_mission_item_reached_message(self._last_reached))
                 self._reached_repeats -= 1

@@ -152,7 +152,10 @@ def logging(level: int, timestamp_us: int, text: str) -> bytes:
 
 def sync() -> bytes:
     """'S': the sync magic a reader looks for to resume after a corrupt message."""
-    return _message(MessageType.SYNC, SYNC_MAGIC)
+    return _SYNC
+
+
+_SYNC = _message(MessageType.SYNC, SYNC_MAGIC)  # the same bytes every time (written at every flush)
 
 
 def dropout(duration_ms: float) -> bytes:

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from autopilot.ulog import format as ulog_format
+from autopilot.ulog.fast_step import StepPlan, compile_plan
 from autopilot.ulog.registry import TOPICS
 from autopilot.ulog.session import LogIdentity, SessionEncoder, SessionStart
 from autopilot.ulog.sink import LogSink
@@ -49,6 +51,7 @@ NEVER = 1 << 62  # a due time no sample reaches
 STEP = -1  # the ring entry of `write_step`
 BURST = 64  # samples encoded between two releases of the GIL
 FLUSH_BYTES = 1 << 16  # write early when this much is buffered
+SYNC = ulog_format.sync()  # the 'S' message after every write
 
 
 class _Control(enum.Enum):
@@ -78,7 +81,7 @@ class Logger:
     def __init__(self, root: Path | str | None, identity: LogIdentity = LogIdentity(),
                  on_notice: Notice | None = None, capacity: int = 1 << 14, flush_interval_s: float = 0.5,
                  fsync_interval_s: float = 1.0, topics: Sequence[Topic] = TOPICS, threaded: bool = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, fast_steps: bool = True) -> None:
         if capacity < 2 or capacity & (capacity - 1):
             raise ValueError("capacity must be a power of two >= 2")
         if not 0.0 < flush_interval_s <= 1.0:
@@ -114,6 +117,9 @@ class Logger:
         self._samples = self._rejected = 0
         self._step_due = [NEVER] * len(self.topics)  # write_step's intervals, applied here
         self._step_interval_us = [0] * len(self.topics)
+        self._fast_steps = fast_steps  # False: every step plan the readable way (the reference)
+        self._plan_session: SessionEncoder | None = None  # the file `_compiled` was made for
+        self._compiled: dict[int, tuple] = {}  # id(plan) -> (plan, compile_plan(plan, session))
         self._closed = False
         self._thread: threading.Thread | None = None
         if threaded:
@@ -345,31 +351,82 @@ class Logger:
                 time.sleep(0)  # give the GIL back between bursts
 
     def _encode_step(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:
+        """One `write_step` entry: the plan's fast builders where it has them (a `StepPlan`, see
+        `autopilot.ulog.fast_step`), else the readable builders; the same bytes either way."""
+        if self._fast_steps and isinstance(plan, StepPlan):
+            if session is not self._plan_session:
+                self._plan_session, self._compiled = session, {}
+            entry = self._compiled.get(id(plan))
+            if entry is None or entry[0] is not plan:
+                try:
+                    entry = (plan, compile_plan(plan, session))
+                except (TypeError, ValueError, IndexError):  # not a plan: the readable loop counts it
+                    entry = (plan, None)
+                self._compiled[id(plan)] = entry
+            if entry[1] is not None:
+                self._encode_compiled(session, buf, t, args, entry[1])
+                return
         due, interval = self._step_due, self._step_interval_us
         try:
             for topic, build in plan:
                 if t < due[topic]:
                     continue
                 due[topic] = t + interval[topic]
-                try:
-                    values = build(*args)
-                except Exception:  # a builder failing on odd values: that sample is lost
-                    values = msg = None
-                    self._rejected += 1
-                    continue
-                if values is None:  # nothing for this topic in this step
-                    continue
-                msg = session.sample(topic, t, values)
-                if msg is None:
-                    self._rejected += 1
-                else:
-                    buf += msg
-                    self._samples += 1
+                self._step_sample(session, buf, topic, build, t, args)
         except (TypeError, ValueError, IndexError):  # not a plan, or no usable time
             self._rejected += 1
             return
         if isinstance(t, int) and t > self._last_time_us:
             self._last_time_us = t
+
+    def _encode_compiled(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, entries) -> None:
+        """`_encode_step` with `compile_plan`'s entries: a due topic's fast builder gives its 'D'
+        message; a topic without one, or whose fast builder raises, or whose time went backwards,
+        goes the readable way (`_step_sample`), which logs it or counts it as it always did."""
+        due, interval, last = self._step_due, self._step_interval_us, session.last_us
+        encoded = 0
+        try:
+            for topic, fast, build in entries:
+                if t < due[topic]:
+                    continue
+                due[topic] = t + interval[topic]
+                if fast is not None and t >= last[topic]:
+                    try:
+                        msg = fast(t, args)
+                    except Exception:  # an unexpected value: the readable way says what happens
+                        msg = False
+                    if msg is None:  # nothing for this topic in this step
+                        continue
+                    if msg is not False:
+                        buf += msg
+                        last[topic] = t
+                        encoded += 1
+                        continue
+                self._step_sample(session, buf, topic, build, t, args)
+        except (TypeError, ValueError, IndexError):  # no usable time
+            self._rejected += 1
+            return
+        finally:
+            session.samples += encoded
+            self._samples += encoded
+        if isinstance(t, int) and t > self._last_time_us:
+            self._last_time_us = t
+
+    def _step_sample(self, session: SessionEncoder, buf: bytearray, topic: int, build, t: int, args: tuple) -> None:
+        """One topic of a step the readable way: build, encode, count."""
+        try:
+            values = build(*args)
+        except Exception:  # a builder failing on odd values: that sample is lost
+            self._rejected += 1
+            return
+        if values is None:  # nothing for this topic in this step
+            return
+        msg = session.sample(topic, t, values)
+        if msg is None:
+            self._rejected += 1
+        else:
+            buf += msg
+            self._samples += 1
 
     def _note_dropouts(self) -> None:
         dropped = self._dropped
@@ -419,7 +476,7 @@ class Logger:
         self._notices.append((Severity.INFO, f"[logger] {path.relative_to(self.root).as_posix()}"[:50]))
 
     def _flush(self, force: bool = False) -> None:
-        self._sink.flush(force, self._session.sync() if self._session is not None else b"")
+        self._sink.flush(force, SYNC if self._session is not None else b"")
         if not self._sink.is_open:
             self._session = None  # a failed write ends the file
 

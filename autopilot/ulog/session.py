@@ -76,8 +76,8 @@ class SessionEncoder:
         for index, topic in enumerate(self.topics):
             if topic.interval_ms(start.profile) is not None:
                 self.msg_ids[index] = len(self.msg_ids)
-        self._last_us = [-1] * len(self.topics)
-        self.samples = 0
+        self.last_us = [-1] * len(self.topics)  # per topic, the latest timestamp logged
+        self.samples = 0  # 'D' messages encoded (`sample`, and the logger's fast step path)
         self.rejected: dict[Rejection, int] = {r: 0 for r in Rejection}
         self.last_error = ""
 
@@ -113,7 +113,7 @@ class SessionEncoder:
         if msg_id is None:
             self.rejected[Rejection.NOT_SUBSCRIBED] += 1
             return None
-        if time_us < self._last_us[topic_index]:
+        if time_us < self.last_us[topic_index]:
             self.rejected[Rejection.TIME_BACKWARDS] += 1
             return None
         try:
@@ -122,7 +122,7 @@ class SessionEncoder:
             self.rejected[Rejection.BAD_VALUES] += 1
             self.last_error = str(exc)[:80]
             return None
-        self._last_us[topic_index] = time_us
+        self.last_us[topic_index] = time_us
         self.samples += 1
         return ulog.data(msg_id, payload)
 

@@ -9,7 +9,8 @@ step, its ImuSample and EstimatorHealth (or None), the loop timing, and a `StepC
 what changes seldom (arming, mode, home, ids), which the vehicle rebuilds only when one of those
 changes. The writer thread turns them into samples with `CONTROL_STEP_PLAN`, one builder per
 topic (`autopilot.ulog.vehicle_topics`); a builder returning None logs nothing for that step (no
-ControlOutput while disarmed, no IMU sample, no home).
+ControlOutput while disarmed, no IMU sample, no home). These builders are the reference; the
+logger encodes with the plan's fast builders (`autopilot.ulog.fast_step`), byte for byte the same.
 
 When ControlOutput carries `gain_norm` (||K(rho)||_F), `x_aug` (the augmented state, 12) and
 `error` (the feedback's error, 12), they are logged; until then the gain norm is NaN, x is the
@@ -21,6 +22,7 @@ import math
 from typing import Any, NamedTuple
 
 from autopilot.ulog import vehicle_topics as vt
+from autopilot.ulog.fast_step import CONTROL_STEP_FAST, StepPlan
 from autopilot.ulog.registry import TopicId
 from px4.modes import FlightMode
 from quadrotor.frames import quat_from_euler_zyx
@@ -100,7 +102,7 @@ def _status(state, sp, out, imu, health, compute_us, period_us, ctx):
                              system_id=ctx.system_id, component_id=ctx.component_id)
 
 
-CONTROL_STEP_PLAN: tuple = (
+CONTROL_STEP_PLAN: StepPlan = StepPlan((
     (TopicId.VEHICLE_ATTITUDE, lambda state, *_: vt.attitude(state)),
     (TopicId.VEHICLE_ATTITUDE_SETPOINT, _attitude_setpoint),
     (TopicId.VEHICLE_RATES_SETPOINT, lambda state, sp, out, imu, health, c, p, ctx: vt.rates_setpoint(
@@ -127,7 +129,7 @@ CONTROL_STEP_PLAN: tuple = (
     (TopicId.LPV_REFERENCE, _reference),
     (TopicId.LPV_LOOP, lambda state, sp, out, imu, health, compute_us, period_us, ctx: vt.lpv_loop(
         compute_us, period_us, ctx.nominal_period_us, ctx.overruns)),
-)
+), CONTROL_STEP_FAST)
 """Per-step topics. trajectory_setpoint and estimator_innovation_test_ratios are not in it: they
 come with their events (a SET_POSITION_TARGET_LOCAL_NED, an EKF update) through `Logger.write`.
 EstimatorHealth.innovations are matched by PX4's flattened field names (`gps_hvel[0]`, `baro_vpos`)."""

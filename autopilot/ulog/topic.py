@@ -10,6 +10,11 @@ the size of their element type, largest first (a stable sort, so equal sizes kee
 then `uint8_t[n] _padding0` to a multiple of 8 bytes. The padding field is in the format but, as PX4
 does (`o_size_no_padding`), not in the data: the ULog spec allows a trailing padding field to be
 left out of every 'D' message.
+
+`Topic.data_packer(msg_id)` is the per-step fast path: a function generated for one topic and one
+subscription that takes the sample as positional arguments and returns the complete 'D' message
+in one `struct.pack` call (header, msg_id, wire order, the fixed fields as pre-packed bytes runs).
+`pack` and `pack_reference` are what it is tested against.
 """
 from __future__ import annotations
 
@@ -18,12 +23,13 @@ import math
 import operator
 import struct
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
-from autopilot.ulog.format import C_TYPES, UlogEncodeError
+from autopilot.ulog.format import C_TYPES, MAX_PAYLOAD, MessageType, UlogEncodeError
 
 TIMESTAMP = "timestamp"
 NAN = math.nan
+DATA_TYPE = MessageType.DATA.value[0]  # the 'D' type byte
 
 
 class FieldKind(enum.Enum):
@@ -95,6 +101,20 @@ def px4_wire_layout(fields: Sequence[Field]) -> tuple[Field, ...]:
 
 
 Derive = Callable[[Sequence[Any], Any], Sequence[Any]]
+
+
+class WireStruct(NamedTuple):
+    """A topic's 'D' message for one subscription as one struct: `pack(size, DATA_TYPE, msg_id,
+    *wire values)` returns the whole message. The wire values are the fields in wire order
+    (`signature`: their names, the timestamp copies included, padding left out), each run of
+    consecutive fixed fields being one bytes item: `fixed`, in order, is what to pass for each `*`.
+    For a fast builder that packs in wire order itself; `Topic.data_packer` is built on it."""
+
+    pack: Callable[..., bytes]
+    size: int  # payload size: msg_id + the fields
+    msg_id: int
+    signature: str  # e.g. "timestamp timestamp_sample q *"
+    fixed: tuple[bytes, ...]
 
 
 @dataclass(frozen=True)
@@ -193,6 +213,65 @@ class Topic:
             return self._struct.pack(*self._order(combined))
         except (struct.error, OverflowError, TypeError) as exc:
             raise UlogEncodeError(f"{self.name}: {exc}") from exc
+
+    def wire_struct(self, msg_id: int) -> "WireStruct":
+        """The whole 'D' message of subscription `msg_id` as one `struct.Struct` (see `WireStruct`)."""
+        size = 2 + self.payload_size
+        if size > MAX_PAYLOAD or not 0 <= msg_id <= 0xFFFF:
+            raise UlogEncodeError(f"{self.name}: no 'D' message of {size} bytes under msg_id {msg_id}")
+        codes, tokens, fixed = "<HBH", [], []
+        run = b""  # fixed values packed so far, not yet emitted
+        for f in self.wire:
+            if f.kind is FieldKind.PADDING:
+                continue
+            code = C_TYPES[f.ctype][0]
+            if f.kind is FieldKind.FIXED:
+                run += struct.pack("<" + code * f.width, *[f.value] * f.width)
+                continue
+            if run:
+                codes += f"{len(run)}s"
+                tokens.append("*")
+                fixed.append(run)
+                run = b""
+            codes += (str(f.count) if f.count else "") + code
+            tokens.append(f.name)
+        if run:
+            codes += f"{len(run)}s"
+            tokens.append("*")
+            fixed.append(run)
+        st = struct.Struct(codes)
+        if st.size != 3 + size:  # pragma: no cover - layout error
+            raise AssertionError(f"{self.name}: {st.size} bytes packed, expected {3 + size}")
+        return WireStruct(st.pack, size, msg_id, " ".join(tokens), tuple(fixed))
+
+    def data_packer(self, msg_id: int) -> Callable[..., bytes]:
+        """`f(timestamp_us, *live, *derived) -> bytes`: the whole 'D' message (header, msg_id and the
+        payload `pack` gives) for subscription `msg_id`, values as positional arguments in the order
+        of `pack`'s `values` followed by the derived values (`derive` is not called).
+
+        The function is generated: one call of `wire_struct(msg_id).pack` with the wire order
+        spelled out, so a sample costs one Python call and one pack. A wrong number of values
+        raises TypeError; a value that does not fit its type raises struct.error or OverflowError
+        (callers fall back to `pack`, which says why).
+        """
+        ws = self.wire_struct(msg_id)
+        args: dict[str, list[str]] = {TIMESTAMP: ["t"]}
+        params: list[str] = []
+        for f in [f for f in self.fields[1:] if f.kind is FieldKind.LIVE] + \
+                 [f for f in self.fields[1:] if f.kind is FieldKind.DERIVED]:
+            args[f.name] = [f"v{len(params) + i}" for i in range(f.width)]
+            params += args[f.name]
+        for f in self.fields:
+            if f.kind is FieldKind.SAME_TIME:
+                args[f.name] = ["t"]
+        exprs, fixed = [str(ws.size), str(DATA_TYPE), str(msg_id)], iter(range(len(ws.fixed)))
+        for token in ws.signature.split():
+            exprs += [f"_k[{next(fixed)}]"] if token == "*" else args[token]
+        fn = f"data_{self.name.replace('-', '_').replace('/', '_')}"
+        source = f"def {fn}(t, {', '.join(params)}):\n    return _pack({', '.join(exprs)})\n"
+        namespace: dict[str, Any] = {"_pack": ws.pack, "_k": ws.fixed}
+        exec(source, namespace)  # noqa: S102 - source built above from the topic's own table
+        return namespace[fn]
 
     def pack_reference(self, timestamp_us: int, values: Sequence[Any], context: Any = None) -> bytes:
         """`pack` written field by field (the readable reference the fast path is tested against)."""

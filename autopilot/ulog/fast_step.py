@@ -1,0 +1,372 @@
+"""A control step's samples encoded the fast way (docs/logs.md, "Encoding cost per step").
+
+A `StepPlan` is a step plan as `Logger.write_step` takes it (the readable `(topic, build)` pairs,
+which stay the reference) that also names, for some of its topics, a *fast builder factory*:
+
+    factory(topic, msg_id, build, context, floats) -> fast
+    fast(t, args) -> bytes | None
+
+`topic` and `msg_id` are the file's subscription, `build` the readable builder of that plan entry,
+`context` the session's derive context (the LPV box), `floats` the plan's `state_floats` (the
+step's VehicleState as floats, shared by the step's topics). `fast` returns the complete 'D' message of
+the sample `build(*args)` describes, or None where `build` logs nothing. It reads the same
+attributes and does the same arithmetic as the readable builder; what it leaves out cannot change
+a byte: the `float()` of a value bound for a float field (`struct.pack` converts a number exactly
+as `float()` does, and raises for anything else), the tuples of `vehicle_topics`, the reordering
+of `Topic.pack` and the bookkeeping of `SessionEncoder.sample`. When `fast` raises, the logger
+encodes that sample the readable way, which then logs it or counts it as it always did.
+
+Two kinds of fast builders:
+- `readable`: the readable builder, then the topic's generated `Topic.data_packer` (one call and
+  one `struct.pack` instead of `sample`); for the topics logged every 10 ms or less often.
+- the per-step topics' own (`@wire(signature)`): one `WireStruct.pack` of the values in wire
+  order, the fixed runs passed as pre-packed bytes. The signature is the layout the builder is
+  written for; a topic whose layout differs (a registry change) gets `readable` instead.
+
+`compile_plan(plan, session)` binds the factories to one file's subscriptions (once per file).
+tests/ulog/test_fast_step.py compares both ways byte for byte on random steps.
+"""
+from __future__ import annotations
+
+import math
+import operator
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from autopilot.control.state import design_state_values
+from autopilot.ulog import vehicle_topics as vt
+from autopilot.ulog.format import UlogEncodeError
+from autopilot.ulog.registry import N_DOMINANT_VERTICES, TopicId
+from autopilot.ulog.topic import DATA_TYPE, Topic, WireStruct
+from quadrotor.frames import (EARTH_RADIUS_M, GeodeticOrigin, euler_rates_from_body_rates_floats,
+                              euler_zyx_from_quat_wxyz)
+
+NAN = math.nan
+D = DATA_TYPE
+Fast = Callable[[int, tuple], "bytes | None"]
+Factory = Callable[[Topic, int, Callable[..., Any], Any, Callable[[tuple], Any]], Fast]
+
+_NDARRAY = np.ndarray
+_F64 = np.dtype(np.float64)
+
+
+class StepPlan(tuple):
+    """`(topic, build)` pairs (a plain step plan, iterated as one) plus `fast`: {topic: factory}
+    for the topics that have a fast builder."""
+
+    fast: Mapping[int, Factory]
+
+    def __new__(cls, pairs: Sequence[tuple[int, Callable[..., Any]]], fast: Mapping[int, Factory]) -> "StepPlan":
+        self = super().__new__(cls, pairs)
+        self.fast = dict(fast)
+        return self
+
+
+def compile_plan(plan: Sequence, session) -> tuple[tuple[int, Fast | None, Callable[..., Any]], ...]:
+    """(topic, fast, build) for each entry of `plan`; `fast` None where the plan has no factory, the
+    file does not subscribe the topic or its messages cannot be generated (the readable way then)."""
+    factories = getattr(plan, "fast", {})
+    floats = state_floats()
+    entries = []
+    for topic, build in plan:
+        factory, msg_id, fast = factories.get(topic), session.msg_ids.get(topic), None
+        if factory is not None and msg_id is not None:
+            try:
+                fast = factory(session.topics[topic], msg_id, build, session.start.box, floats)
+            except UlogEncodeError:
+                fast = None
+        entries.append((topic, fast, build))
+    return tuple(entries)
+
+
+_CACHE: dict[tuple[str, int, int], tuple[Topic, Any]] = {}
+
+
+def _cached(kind: str, topic: Topic, msg_id: int, make: Callable[[int], Any]) -> Any:
+    """`make(msg_id)` once per process and topic (a new file generates nothing again)."""
+    key = (kind, id(topic), msg_id)
+    hit = _CACHE.get(key)
+    if hit is None or hit[0] is not topic:
+        hit = _CACHE[key] = (topic, make(msg_id))
+    return hit[1]
+
+
+def data_packer(topic: Topic, msg_id: int) -> Callable[..., bytes]:
+    return _cached("data", topic, msg_id, topic.data_packer)
+
+
+def wire_struct(topic: Topic, msg_id: int) -> WireStruct:
+    return _cached("wire", topic, msg_id, topic.wire_struct)
+
+
+def wire(signature: str) -> Callable[[Callable[..., Fast]], Factory]:
+    """A factory `f(ws, build, topic, context, floats)` that packs with `WireStruct` `ws` in the
+    layout `signature` (`WireStruct.signature`); `readable` for a topic laid out otherwise."""
+    def decorate(factory: Callable[..., Fast]) -> Factory:
+        def checked(topic: Topic, msg_id: int, build, context, floats) -> Fast:
+            ws = wire_struct(topic, msg_id)
+            if ws.signature != signature:
+                return readable(topic, msg_id, build, context, floats)
+            return factory(ws, build, topic, context, floats)
+        checked.__doc__, checked.__name__, checked.signature = factory.__doc__, factory.__name__, signature
+        return checked
+    return decorate
+
+
+def state_floats() -> Callable[[tuple], tuple | None]:
+    """`floats(args)`: the step's VehicleState (`args[0]`) as Python floats, (q, omega, pos, vel)
+    lists, converted once for all the topics of one step (the same `args` tuple: the same step;
+    held until the next step, so a later tuple cannot take its id). None when the four are not
+    all float64 ndarrays (each builder then converts as the readable one does). One per compiled
+    plan: a logger's writer calls it from one thread."""
+    memo: list = [None, None]
+
+    def floats(args: tuple) -> tuple | None:
+        if args is memo[0]:
+            return memo[1]
+        state = args[0]
+        q, omega, pos, vel = state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m, state.vel_ned_m_s
+        if (type(q) is _NDARRAY and type(omega) is _NDARRAY and type(pos) is _NDARRAY and type(vel) is _NDARRAY
+                and q.dtype is _F64 and omega.dtype is _F64 and pos.dtype is _F64 and vel.dtype is _F64):
+            value = (q.tolist(), omega.tolist(), pos.tolist(), vel.tolist())
+        else:
+            value = None
+        memo[0], memo[1] = args, value
+        return value
+    return floats
+
+
+def _floats(v) -> list:
+    """`vehicle_topics._f` (Python floats of a small vector), a float64 ndarray without the call."""
+    if type(v) is _NDARRAY and v.dtype is _F64:
+        return v.tolist()
+    return vt._f(v)
+
+
+def _entries(v) -> Sequence:
+    """A small vector's entries for float fields: a tuple or list as it is, an ndarray's `tolist()`,
+    anything else through `vehicle_topics._f`."""
+    kind = type(v)
+    if kind is tuple or kind is list:
+        return v
+    if kind is _NDARRAY:
+        return v.tolist()
+    return vt._f(v)
+
+
+def _design_state_values(floats: tuple | None, state) -> list[float]:
+    """`autopilot.control.state.design_state_values(state)` (the same functions of the same floats)
+    from `state_floats`'s lists; without them, or for a degenerate quaternion, that function."""
+    if floats is None:
+        return design_state_values(state)
+    (w, x, y, z), (p, qq, r), pos, vel = floats
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(n) and n > 1e-9):
+        return design_state_values(state)
+    phi, theta, psi = euler_zyx_from_quat_wxyz(w / n, x / n, y / n, z / n)
+    phi_d, theta_d, psi_d = euler_rates_from_body_rates_floats(phi, theta, p, qq, r)
+    return [-vel[2], -pos[2], phi_d, phi, theta_d, theta, psi_d, psi]
+
+
+# ---- factories: the builders of `autopilot.ulog.step_plan.CONTROL_STEP_PLAN`; `args` is the step's
+# (state, setpoint, output, imu, health, compute_us, period_us, ctx)
+
+def readable(topic: Topic, msg_id: int, build, context, floats=None) -> Fast:
+    """Any topic: the readable builder, then the generated packer instead of `SessionEncoder.sample`."""
+    pack, derive = data_packer(topic, msg_id), topic.derive
+
+    def fast(t, args):
+        values = build(*args)
+        if values is None:
+            return None
+        if type(values) is not tuple and type(values) is not list:
+            raise TypeError("not a tuple")  # the readable way decides what it is
+        if derive is None:
+            return pack(t, *values)
+        return pack(t, *values, *derive(values, context))
+    return fast
+
+
+@wire("timestamp timestamp_sample q *")
+def attitude(ws, build, topic, context, floats) -> Fast:
+    pack, n, mid, (k0,) = ws.pack, ws.size, ws.msg_id, ws.fixed
+
+    def fast(t, args):
+        f = floats(args)
+        w, x, y, z = f[0] if f is not None else vt._f(args[0].q_ned_frd)
+        return pack(n, D, mid, t, t, w, x, y, z, k0)
+    return fast
+
+
+@wire("timestamp timestamp_sample xyz *")
+def angular_velocity(ws, build, topic, context, floats) -> Fast:
+    pack, n, mid, (k0,) = ws.pack, ws.size, ws.msg_id, ws.fixed
+
+    def fast(t, args):
+        f = floats(args)
+        p, q, r = f[1] if f is not None else vt._f(args[0].omega_frd_rad_s)
+        return pack(n, D, mid, t, t, p, q, r, k0)
+    return fast
+
+
+@wire("timestamp timestamp_sample ref_timestamp ref_lat ref_lon x y z * vx vy vz z_deriv * ax ay az heading * "
+      "ref_alt * eph epv * xy_valid z_valid v_xy_valid v_z_valid * xy_global z_global *")
+def local_position(ws, build, topic, context, floats) -> Fast:
+    """`step_plan._local_position` (`vehicle_topics.local_position` with the health's accuracies)."""
+    pack, n, mid, (k0, k1, k2, k3, k4, k5, k6) = ws.pack, ws.size, ws.msg_id, ws.fixed
+    atan2, nan = math.atan2, NAN
+
+    def fast(t, args):
+        health, ctx = args[4], args[7]
+        if health is not None:
+            eph, epv = health.pos_horiz_accuracy_m, health.pos_vert_accuracy_m
+        else:
+            eph = epv = nan
+        f = floats(args)
+        if f is not None:
+            (w, qx, qy, qz), _, (x, y, z), (vx, vy, vz) = f
+        else:
+            state = args[0]
+            x, y, z = vt._f(state.pos_ned_m)
+            vx, vy, vz = vt._f(state.vel_ned_m_s)
+            w, qx, qy, qz = vt._f(state.q_ned_frd)
+        heading = atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))  # ZYX yaw
+        origin = ctx.origin
+        if origin is None:
+            ref_us, lat, lon, alt, known = 0, nan, nan, nan, False
+        else:
+            ref_us, lat, lon, alt, known = (int(ctx.origin_time_us), origin.lat_deg, origin.lon_deg,
+                                            origin.alt_amsl_m, True)
+        return pack(n, D, mid, t, t, ref_us, lat, lon, x, y, z, k0, vx, vy, vz, vz, k1, nan, nan, nan, heading, k2,
+                    alt, k3, eph, epv, k4, True, True, True, True, k5, known, known, k6)
+    return fast
+
+
+def _origin_terms(origin: GeodeticOrigin) -> tuple[float, ...]:
+    """What `geodetic_from_ned` computes from the reference point alone: lat0, lon0 [rad], their
+    sine and cosine of lat0, alt0."""
+    lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
+    return lat0, lon0, math.sin(lat0), math.cos(lat0), origin.alt_amsl_m
+
+
+def _geodetic_from_ned(n_m: float, e_m: float, d_m: float, terms: tuple[float, ...]) -> tuple[float, float, float]:
+    """`quadrotor.frames.geodetic_from_ned` with `_origin_terms` (the same operations in the same
+    order, so the same floats)."""
+    lat0, lon0, sin_lat0, cos_lat0, alt0_m = terms
+    x_rad, y_rad = n_m / EARTH_RADIUS_M, e_m / EARTH_RADIUS_M
+    c = math.sqrt(x_rad * x_rad + y_rad * y_rad)
+    if c > 0.0:
+        sin_c, cos_c = math.sin(c), math.cos(c)
+        lat = math.asin(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c)
+        lon = lon0 + math.atan2(y_rad * sin_c, c * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
+    else:
+        lat, lon = lat0, lon0
+    return math.degrees(lat), math.degrees(lon), alt0_m - d_m
+
+
+@wire("timestamp timestamp_sample lat lon alt * eph epv * lat_lon_valid alt_valid *")
+def global_position(ws, build, topic, context, floats) -> Fast:
+    """`vehicle_topics.global_position(state, ctx.origin)`; a `GeodeticOrigin`'s projection of
+    the position's floats with the origin's terms computed once per origin (it is frozen)."""
+    pack, n, mid, (k0, k1, k2) = ws.pack, ws.size, ws.msg_id, ws.fixed
+    nan = NAN
+    cache: list = [None, None]  # the origin, its `_origin_terms`
+
+    def fast(t, args):
+        origin = args[7].origin
+        if origin is None:
+            return None
+        f = floats(args) if type(origin) is GeodeticOrigin else None
+        if f is not None:
+            if origin is not cache[0]:
+                cache[0], cache[1] = origin, _origin_terms(origin)
+            north, east, down = f[2]
+            lat, lon, alt = _geodetic_from_ned(north, east, down, cache[1])
+        else:
+            lat, lon, alt = origin.to_geodetic(args[0].pos_ned_m)
+        return pack(n, D, mid, t, t, lat, lon, alt, k0, nan, nan, k1, True, True, k2)
+    return fast
+
+
+@wire("timestamp gyro_rad gyro_integral_dt * accelerometer_m_s2 accelerometer_integral_dt *")
+def sensor_combined(ws, build, topic, context, floats) -> Fast:
+    pack, n, mid, (k0, k1) = ws.pack, ws.size, ws.msg_id, ws.fixed
+
+    def fast(t, args):
+        imu = args[3]
+        if imu is None:
+            return None
+        gyro, accel, period = imu.gyro_frd_rad_s, imu.accel_frd_m_s2, args[7].imu_period_us
+        dt = int(period) if period > 0 else 0
+        gx, gy, gz = _entries(gyro)
+        ax, ay, az = _entries(accel)
+        return pack(n, D, mid, t, gx, gy, gz, dt, k0, ax, ay, az, dt, k1)
+    return fast
+
+
+@wire("timestamp rho gain_norm vertex_weight vertex_index outside_box")
+def lpv_schedule(ws, build, topic, context, floats) -> Fast:
+    """`vehicle_topics.lpv_schedule` and the topic's derived vertices (from the same values)."""
+    pack, n, mid, derive, k = ws.pack, ws.size, ws.msg_id, topic.derive, N_DOMINANT_VERTICES
+    # no box: the vertices are unknown whatever rho is (`registry._schedule_vertices`), once
+    unknown = derive((NAN,) * topic.n_live, None) if context is None else None
+    if unknown is not None:
+        w0, w1, w2, w3, i0, i1, i2, i3 = (*unknown[k:], *unknown[:k]) if len(unknown) == 2 * k == 8 else (None,) * 8
+
+    def fast(t, args):
+        out = args[2]
+        if out is None:
+            return None
+        r0, r1, r2, r3, r4, r5, r6, r7 = rho = _floats(out.rho)
+        outside, gain = bool(out.rho_outside_box), float(getattr(out, "gain_norm", NAN))
+        if unknown is None:
+            vertices = derive((*rho, outside, gain), context)  # (index, ..., weight, ...)
+            return pack(n, D, mid, t, *rho, gain, *vertices[k:], *vertices[:k], outside)
+        return pack(n, D, mid, t, r0, r1, r2, r3, r4, r5, r6, r7, gain, w0, w1, w2, w3, i0, i1, i2, i3, outside)
+    return fast
+
+
+@wire("timestamp x_ref x error w_rad_s scheme")
+def lpv_reference(ws, build, topic, context, floats) -> Fast:
+    """`step_plan._reference`: x = ControlOutput.x_aug or the design state and the rotor commands,
+    error = ControlOutput.error or x - x_ref (an x_aug or error other than a float64 array goes
+    through the readable builder)."""
+    pack, n, mid, sub = ws.pack, ws.size, ws.msg_id, operator.sub
+    given = data_packer(topic, ws.msg_id)
+
+    def fast(t, args):
+        out = args[2]
+        if out is None:
+            return None
+        x_aug, error = getattr(out, "x_aug", None), getattr(out, "error", None)
+        if x_aug is None:
+            x = _design_state_values(floats(args), args[0]) + out.rotor_omega_cmd_rad_s.tolist()
+        elif type(x_aug) is _NDARRAY and x_aug.dtype is _F64:
+            x = x_aug.tolist()
+        else:
+            return given(t, *build(*args))
+        x_ref = out.x_ref.tolist()
+        if error is None:
+            error = map(sub, x, x_ref)
+        elif type(error) is _NDARRAY and error.dtype is _F64:
+            error = error.tolist()
+        else:
+            return given(t, *build(*args))
+        return pack(n, D, mid, t, *x_ref, *x, *error, *_entries(out.prefilter_input_rad_s), int(args[7].scheme))
+    return fast
+
+
+CONTROL_STEP_FAST: dict[int, Factory] = {
+    TopicId.VEHICLE_ATTITUDE: attitude,
+    TopicId.VEHICLE_ANGULAR_VELOCITY: angular_velocity,
+    TopicId.VEHICLE_LOCAL_POSITION: local_position,
+    TopicId.VEHICLE_GLOBAL_POSITION: global_position,
+    TopicId.SENSOR_COMBINED: sensor_combined,
+    TopicId.LPV_SCHEDULE: lpv_schedule,
+    TopicId.LPV_REFERENCE: lpv_reference,
+    **{topic: readable for topic in (
+        TopicId.VEHICLE_ATTITUDE_SETPOINT, TopicId.VEHICLE_RATES_SETPOINT, TopicId.ACTUATOR_MOTORS,
+        TopicId.ACTUATOR_OUTPUTS, TopicId.VEHICLE_STATUS, TopicId.ESTIMATOR_STATUS,
+        TopicId.ESTIMATOR_INNOVATIONS, TopicId.OFFBOARD_CONTROL_MODE, TopicId.LPV_LOOP)},
+}

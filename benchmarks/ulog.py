@@ -12,6 +12,14 @@
    use included.
 2. One `LogService.service()` tick at the default budget, packing LOG_DATA and sending it over a
    loopback UDP link.
+3. (`--encode`, or alone with `--encode-only`) The writer's encoding of one lockstep step: the
+   real `Vehicle` of benchmarks/autopilot_step.py flies (EKF, hover), its `write_step` entries
+   (CONTROL_STEP_PLAN on the step's real state, setpoint, ControlOutput, IMU sample, health) are
+   recorded, then replayed through `Logger(threaded=False).work()` with the fast builders
+   (`autopilot.ulog.fast_step`) and with the readable ones (`fast_steps=False`) in alternating
+   blocks of the same run, for SDLOG_PROFILE 1 (the default) and all groups; the two files must
+   be byte-identical. Then the same inside the flying vehicle: `logger.work()` as `service()`
+   calls it, fast and readable in alternating blocks of steps.
 Prints median / p90 / p99 in µs. Figures, not assertions.
 """
 from __future__ import annotations
@@ -230,14 +238,85 @@ def bench_service(root: Path) -> None:
     rx.close()
 
 
+def bench_encode(steps: int, blocks: int, root: Path) -> None:
+    """Section 3 of the module docstring."""
+    from benchmarks.autopilot_step import Bench
+
+    bench = Bench(["--noise", "realistic"], root / "vehicle", False)
+    bench.fly()
+    logger = bench.vehicle.log.logger
+    recorded: list[tuple] = []
+    write_step = logger.write_step
+
+    def record(time_us, plan, *args):
+        recorded.append((time_us, plan, args))
+        return write_step(time_us, plan, *args)
+    logger.write_step = record
+    for _ in range(steps):
+        bench.step()
+    del logger.write_step
+    print(f"encoding one lockstep step (the writer's work(), {len(recorded)} recorded steps of the flying vehicle, "
+          f"{len(recorded[0][1])} topics in the plan), {blocks} alternating blocks per path, median / p90 / p99 [µs]:")
+    for profile, label in ((1, "SDLOG_PROFILE 1 (default)"), (ALL_PROFILES, "all profile groups")):
+        times: dict[bool, list[int]] = {True: [], False: []}
+        files: dict[bool, bytes] = {}
+        for block in range(blocks):
+            for fast in (True, False):
+                directory = root / f"replay_{profile}_{block}_{int(fast)}"
+                replay = Logger(directory, threaded=False, fast_steps=fast)
+                replay.start(recorded[0][0], utc_us=1_700_000_000_000_000, profile=profile)
+                replay.work()
+                for time_us, plan, args in recorded:
+                    replay.write_step(time_us, plan, *args)
+                    times[fast].append(_timed_work_of(replay.work))
+                replay.close()
+                files[fast] = list_logs(directory)[0].path.read_bytes()
+                samples = replay.stats().samples
+        fast_s, ref_s = (statistics.median(times[k]) for k in (True, False))
+        print(f"  {label}: {samples / len(recorded):.1f} samples per step, files byte-identical: "
+              f"{files[True] == files[False]} ({len(files[True]) / 1e3:.0f} kB)")
+        print(f"    readable builders (reference)  {_stats([x / 1e9 for x in times[False]])}")
+        print(f"    fast builders                  {_stats([x / 1e9 for x in times[True]])}"
+              f"   readable / fast (medians): {ref_s / fast_s:.2f}")
+    inside: dict[bool, list[int]] = {True: [], False: []}
+    work = logger.work
+    for _ in range(blocks):
+        for fast in (True, False):
+            logger._fast_steps = fast
+            timed = inside[fast]
+            logger.work = lambda: timed.append(_timed_work_of(work))
+            for _ in range(steps // 2):
+                bench.step()
+    del logger.work
+    logger._fast_steps = True
+    print(f"  inside the flying vehicle (service() -> logger.work(), default profile), {blocks} x {steps // 2} steps "
+          f"per path:")
+    print(f"    readable builders (reference)  {_stats([x / 1e9 for x in inside[False]])}")
+    print(f"    fast builders                  {_stats([x / 1e9 for x in inside[True]])}"
+          f"   readable / fast (medians): {statistics.median(inside[False]) / statistics.median(inside[True]):.2f}")
+
+
+def _timed_work_of(work) -> int:
+    t0 = time.perf_counter_ns()
+    work()
+    return time.perf_counter_ns() - t0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seconds", type=float, default=6.0)
     p.add_argument("--rate", type=float, default=250.0)
+    p.add_argument("--encode", action="store_true", help="also section 3: the writer's encoding of a lockstep step")
+    p.add_argument("--encode-only", action="store_true", help="section 3 alone")
+    p.add_argument("--steps", type=int, default=3000, help="section 3: recorded steps")
+    p.add_argument("--blocks", type=int, default=4, help="section 3: alternating blocks per path")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        bench_control_step(args.seconds, args.rate, Path(tmp))
-        bench_service(Path(tmp))
+        if not args.encode_only:
+            bench_control_step(args.seconds, args.rate, Path(tmp))
+            bench_service(Path(tmp))
+        if args.encode or args.encode_only:
+            bench_encode(args.steps, args.blocks, Path(tmp))
     return 0
 
 

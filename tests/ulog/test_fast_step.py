@@ -1,0 +1,168 @@
+"""The fast step encoder (autopilot/ulog/fast_step.py) against the readable one: the same bytes."""
+import math
+import random
+from dataclasses import fields
+
+import numpy as np
+import pytest
+from pyulog import ULog
+
+from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
+from autopilot.control.state import design_state_values
+from autopilot.estimation.interface import EstimatorHealth
+from autopilot.estimation.samples import ImuSample
+from autopilot.ulog import fast_step
+from autopilot.ulog import format as ulog
+from autopilot.ulog.files import list_logs
+from autopilot.ulog.logger import Logger
+from autopilot.ulog.registry import ALL_PROFILES, TOPICS, LogProfile
+from autopilot.ulog.step_plan import CONTROL_STEP_PLAN, StepContext
+from px4.modes import FlightMode
+from quadrotor.frames import GeodeticOrigin, geodetic_from_ned, quat_from_euler_zyx
+from quadrotor.state import VehicleState
+from tests.ulog.test_topics import _random_values
+
+UTC = 1_700_000_000_000_000
+BOX = ([100.0] * 4 + [0.25, -0.5, -0.5, -0.5], [500.0] * 4 + [1.0, 0.5, 0.5, 0.5])
+
+
+class _Output:
+    """A ControlOutput with the fields a newer controller may add (x_aug, error, gain_norm)."""
+
+    def __init__(self, base, **extra):
+        given = vars(base) if hasattr(base, "__dict__") else {f.name: getattr(base, f.name) for f in fields(base)}
+        self.__dict__.update(given, **extra)
+
+
+def _vector(rng: np.random.Generator, n: int, scale: float, odd: bool):
+    v = rng.normal(scale=scale, size=n)
+    if not odd:
+        return v
+    kind = rng.integers(0, 6)
+    if kind == 0:
+        return v.astype(np.float32)
+    if kind == 1:
+        return tuple(v.tolist())
+    if kind == 2:
+        return [np.float32(x) for x in v]
+    if kind == 3:
+        return v[:-1]  # a wrong length: rejected or shifted, as the readable way does
+    if kind == 4:
+        return v.reshape(n, 1)
+    return v.astype(int)
+
+
+def _step(rng: np.random.Generator, k: int, odd: bool) -> tuple:
+    t = 4000 * k
+    q = quat_from_euler_zyx(*rng.uniform(-1.5, 1.5, 3))
+    if rng.random() < 0.05:
+        q = np.zeros(4) if rng.random() < 0.5 else np.full(4, math.nan)  # the design state's NaN case
+    state = VehicleState(t, _vector(rng, 4, 1.0, odd) if odd and rng.random() < 0.3 else q,
+                         _vector(rng, 3, 0.5, odd and rng.random() < 0.3), _vector(rng, 3, 20.0, odd and rng.random() < 0.3),
+                         _vector(rng, 3, 2.0, odd and rng.random() < 0.3))
+    rates = None if rng.random() < 0.5 else rng.normal(size=3)
+    sp = AttitudeAltitudeSetpoint(*rng.uniform(-0.5, 0.5, 3), 5.0, body_rate_ff_rad_s=rates)
+    out = None
+    if rng.random() < 0.85:
+        out = ControlOutput(rng.uniform(0, 1100, 4), rng.uniform(0, 1100, 4),
+                            np.concatenate([rng.uniform(50, 600, 4), rng.uniform(0, 1, 1), rng.normal(size=3)]),
+                            bool(rng.random() < 0.2), rng.normal(size=12))
+        extra = {}
+        if rng.random() < 0.2:
+            extra["x_aug"] = rng.normal(size=12) if rng.random() < 0.7 else list(rng.normal(size=12))
+        if rng.random() < 0.2:
+            extra["error"] = rng.normal(size=12) if rng.random() < 0.7 else tuple(rng.normal(size=12))
+        if rng.random() < 0.3:
+            extra["gain_norm"] = float(rng.uniform(0, 500))
+        if extra:
+            out = _Output(out, **extra)
+        if odd and rng.random() < 0.2:
+            out = _Output(out, x_ref=_vector(rng, 12, 1.0, True), rho=_vector(rng, 8, 100.0, True))
+    imu = None if rng.random() < 0.1 else ImuSample(t, tuple(rng.normal(size=3)), tuple(rng.normal(size=3)))
+    if odd and imu is not None and rng.random() < 0.3:
+        imu = ImuSample(t, _vector(rng, 3, 9.0, True), _vector(rng, 3, 0.1, True))
+    health = None if rng.random() < 0.1 else EstimatorHealth(
+        last_update_us=t, pos_horiz_accuracy_m=float(rng.uniform(0, 2)), pos_vert_accuracy_m=float(rng.uniform(0, 2)),
+        mag_ratio=float(rng.random()), attitude_ok=bool(rng.random() < 0.5),
+        innovations=(("baro_vpos", float(rng.normal())), ("gps_hvel[1]", float(rng.normal()))))
+    origin = None if rng.random() < 0.2 else GeodeticOrigin(*rng.uniform(-80, 80, 1), *rng.uniform(-179, 179, 1),
+                                                             float(rng.uniform(0, 3000)))
+    mode = FlightMode.OFFBOARD if rng.random() < 0.5 else FlightMode.ALTCTL
+    ctx = StepContext(bool(rng.random() < 0.8), mode, mode_since_us=int(rng.integers(0, t + 1)), armed_since_us=5,
+                      scheme=int(rng.integers(1, 4)), omega_max_rad_s=1100.0, origin=origin, origin_time_us=17,
+                      nominal_period_us=4000.0, overruns=int(rng.integers(0, 5)),
+                      imu_period_us=int(rng.integers(-1, 5000)), offboard_attitude=bool(rng.random() < 0.5))
+    if odd and rng.random() < 0.1:
+        ctx = ctx._replace(scheme=300)  # does not fit uint8: rejected both ways
+    compute_us = float(rng.uniform(20, 200)) if not (odd and rng.random() < 0.05) else 1e39  # > float32: rejected
+    return state, sp, out, imu, health, compute_us, float(rng.uniform(3900, 4100)), ctx
+
+
+def _encode(root, fast: bool, steps, profile: int, box):
+    logger = Logger(root, threaded=False, fast_steps=fast)
+    logger.start(0, utc_us=UTC, profile=profile, box=box)
+    for k, args in enumerate(steps):
+        logger.write_step(4000 * k if k != 7 else 4000 * k - 9000, CONTROL_STEP_PLAN, *args)  # one step back in time
+        if k % 50 == 0:
+            logger.work()
+    logger.close()
+    return list_logs(root)[0].path.read_bytes(), logger.stats()
+
+
+@pytest.mark.parametrize("profile", [LogProfile.DEFAULT, ALL_PROFILES, LogProfile.ESTIMATOR_REPLAY])
+@pytest.mark.parametrize("box", [None, BOX, (*BOX, "rotor")])
+@pytest.mark.parametrize("odd", [False, True])
+def test_the_fast_step_writes_the_readable_steps_bytes(tmp_path, profile, box, odd):
+    rng = np.random.default_rng(hash((int(profile), box is None, odd)) % 2**32)
+    steps = [_step(rng, k, odd) for k in range(400)]
+    fast, fast_stats = _encode(tmp_path / "fast", True, steps, int(profile), box)
+    readable, readable_stats = _encode(tmp_path / "readable", False, steps, int(profile), box)
+    assert fast == readable
+    assert fast_stats == readable_stats and fast_stats.samples > 0
+    if odd:
+        assert fast_stats.rejected > 0  # the odd values did reach the readable way's checks
+    ULog(str(list_logs(tmp_path / "fast")[0].path))  # and pyulog reads it
+
+
+def test_the_fast_path_is_the_one_taken_for_the_vehicle_plan(tmp_path):
+    calls = []
+    logger = Logger(tmp_path, threaded=False)
+    logger.start(0, utc_us=UTC, profile=ALL_PROFILES)
+    rng = np.random.default_rng(3)
+    logger.write_step(0, CONTROL_STEP_PLAN, *_step(rng, 0, False))
+    logger.work()
+    (plan, entries), = logger._compiled.values()
+    assert plan is CONTROL_STEP_PLAN and all(fast is not None for _, fast, _ in entries)
+    readable = [name for name, f in ((TOPICS[t].name, f) for t, f, _ in entries) if f.__qualname__.startswith("readable")]
+    assert "vehicle_local_position" not in readable and "lpv_reference" not in readable
+    for topic, factory in fast_step.CONTROL_STEP_FAST.items():  # every wire layout matches the registry
+        if hasattr(factory, "signature"):
+            calls.append(topic)
+            assert fast_step.wire_struct(TOPICS[topic], 3).signature == factory.signature, TOPICS[topic].name
+    assert len(calls) == 7
+
+
+def test_generated_packers_equal_the_reference_data_message_for_every_topic():
+    rng = random.Random(11)
+    for msg_id, topic in enumerate(TOPICS):
+        pack = topic.data_packer(msg_id)
+        for _ in range(30):
+            values, t = _random_values(topic, rng), rng.randint(0, 1 << 60)
+            derived = tuple(topic.derive(values, BOX)) if topic.derive else ()
+            assert pack(t, *values, *derived) == ulog.data(msg_id, topic.pack_reference(t, values, BOX)), topic.name
+        with pytest.raises(TypeError):
+            pack(1, *values[:-1], *derived)
+
+
+def test_the_design_state_and_the_projection_are_the_controllers_and_the_frames_floats():
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        q = rng.normal(size=4) * (10.0 ** rng.uniform(-12, 2))
+        state = VehicleState(0, q, rng.normal(size=3), rng.normal(size=3) * 50, rng.normal(size=3))
+        floats = (q.tolist(), state.omega_frd_rad_s.tolist(), state.pos_ned_m.tolist(), state.vel_ned_m_s.tolist())
+        expected, got = design_state_values(state), fast_step._design_state_values(floats, state)
+        assert np.array_equal(np.array(got), np.array(expected), equal_nan=True)
+        origin = GeodeticOrigin(*rng.uniform(-89, 89, 1), *rng.uniform(-180, 180, 1), float(rng.uniform(-100, 4000)))
+        n, e, d = (rng.normal(size=3) * 10.0 ** rng.uniform(-3, 5)).tolist() if rng.random() < 0.9 else (0.0, 0.0, 1.0)
+        assert fast_step._geodetic_from_ned(n, e, d, fast_step._origin_terms(origin)) == geodetic_from_ned(
+            n, e, d, origin.lat_deg, origin.lon_deg, origin.alt_amsl_m)

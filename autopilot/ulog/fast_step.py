@@ -1,14 +1,15 @@
 """A control step's samples encoded the fast way (docs/logs.md, "Encoding cost per step").
 
 A `StepPlan` is a step plan as `Logger.write_step` takes it (the readable `(topic, build)` pairs,
-which stay the reference) that also names, for some of its topics, a *fast builder factory*:
+which stay the reference) that also names, for some of its topics, a *fast builder factory*, and
+optionally a `prepare(args)` whose value every fast builder of the step gets (conversions the
+step's topics share, done once):
 
-    factory(topic, msg_id, build, context, floats) -> fast
-    fast(t, args) -> bytes | None
+    factory(topic, msg_id, build, context) -> fast
+    fast(t, args, prepared) -> bytes | None
 
 `topic` and `msg_id` are the file's subscription, `build` the readable builder of that plan entry,
-`context` the session's derive context (the LPV box), `floats` the plan's `state_floats` (the
-step's VehicleState as floats, shared by the step's topics). `fast` returns the complete 'D' message of
+`context` the session's derive context (the LPV box). `fast` returns the complete 'D' message of
 the sample `build(*args)` describes, or None where `build` logs nothing. It reads the same
 attributes and does the same arithmetic as the readable builder; what it leaves out cannot change
 a byte: the `float()` of a value bound for a float field (`struct.pack` converts a number exactly
@@ -20,8 +21,11 @@ Two kinds of fast builders:
 - `readable`: the readable builder, then the topic's generated `Topic.data_packer` (one call and
   one `struct.pack` instead of `sample`); for the topics logged every 10 ms or less often.
 - the per-step topics' own (`@wire(signature)`): one `WireStruct.pack` of the values in wire
-  order, the fixed runs passed as pre-packed bytes. The signature is the layout the builder is
-  written for; a topic whose layout differs (a registry change) gets `readable` instead.
+  order, the fixed runs passed as pre-packed bytes, the few functions they need written out
+  (the design state, the projection: copies of `autopilot.control.state.design_state_values`
+  and `quadrotor.frames.geodetic_from_ned`, tested equal to the float). The signature is the
+  layout the builder is written for; a topic whose layout differs (a registry change) gets
+  `readable` instead.
 
 `compile_plan(plan, session)` binds the factories to one file's subscriptions (once per file).
 tests/ulog/test_fast_step.py compares both ways byte for byte on random steps.
@@ -39,13 +43,12 @@ from autopilot.ulog import vehicle_topics as vt
 from autopilot.ulog.format import UlogEncodeError
 from autopilot.ulog.registry import N_DOMINANT_VERTICES, TopicId
 from autopilot.ulog.topic import DATA_TYPE, Topic, WireStruct
-from quadrotor.frames import (EARTH_RADIUS_M, GeodeticOrigin, euler_rates_from_body_rates_floats,
-                              euler_zyx_from_quat_wxyz)
+from quadrotor.frames import EARTH_RADIUS_M, GeodeticOrigin
 
 NAN = math.nan
 D = DATA_TYPE
-Fast = Callable[[int, tuple], "bytes | None"]
-Factory = Callable[[Topic, int, Callable[..., Any], Any, Callable[[tuple], Any]], Fast]
+Fast = Callable[[int, tuple, Any], "bytes | None"]
+Factory = Callable[[Topic, int, Callable[..., Any], Any], Fast]
 
 _NDARRAY = np.ndarray
 _F64 = np.dtype(np.float64)
@@ -53,31 +56,36 @@ _F64 = np.dtype(np.float64)
 
 class StepPlan(tuple):
     """`(topic, build)` pairs (a plain step plan, iterated as one) plus `fast`: {topic: factory}
-    for the topics that have a fast builder."""
+    for the topics that have a fast builder, and `prepare(args)` (must not raise) or None."""
 
     fast: Mapping[int, Factory]
+    prepare: Callable[[tuple], Any] | None
 
-    def __new__(cls, pairs: Sequence[tuple[int, Callable[..., Any]]], fast: Mapping[int, Factory]) -> "StepPlan":
+    def __new__(cls, pairs: Sequence[tuple[int, Callable[..., Any]]], fast: Mapping[int, Factory],
+                prepare: Callable[[tuple], Any] | None = None) -> "StepPlan":
         self = super().__new__(cls, pairs)
-        self.fast = dict(fast)
+        self.fast, self.prepare = dict(fast), prepare
         return self
 
 
-def compile_plan(plan: Sequence, session) -> tuple[tuple[int, Fast | None, Callable[..., Any]], ...]:
-    """(topic, fast, build) for each entry of `plan`; `fast` None where the plan has no factory, the
-    file does not subscribe the topic or its messages cannot be generated (the readable way then)."""
+def compile_plan(plan: Sequence, session) -> tuple[Callable[[tuple], Any] | None, tuple] | None:
+    """(prepare, entries): `entries` holds (topic, fast, build) for each entry of `plan`, `fast`
+    None where the plan has no factory, the file does not subscribe the topic or its messages
+    cannot be generated (the readable way then). None for a plan naming a topic the file does not
+    have (the readable loop counts it)."""
     factories = getattr(plan, "fast", {})
-    floats = state_floats()
     entries = []
     for topic, build in plan:
+        if type(topic) is not int and not isinstance(topic, TopicId) or not 0 <= topic < len(session.topics):
+            return None
         factory, msg_id, fast = factories.get(topic), session.msg_ids.get(topic), None
         if factory is not None and msg_id is not None:
             try:
-                fast = factory(session.topics[topic], msg_id, build, session.start.box, floats)
+                fast = factory(session.topics[topic], msg_id, build, session.start.box)
             except UlogEncodeError:
                 fast = None
         entries.append((topic, fast, build))
-    return tuple(entries)
+    return getattr(plan, "prepare", None), tuple(entries)
 
 
 _CACHE: dict[tuple[str, int, int], tuple[Topic, Any]] = {}
@@ -101,40 +109,32 @@ def wire_struct(topic: Topic, msg_id: int) -> WireStruct:
 
 
 def wire(signature: str) -> Callable[[Callable[..., Fast]], Factory]:
-    """A factory `f(ws, build, topic, context, floats)` that packs with `WireStruct` `ws` in the
-    layout `signature` (`WireStruct.signature`); `readable` for a topic laid out otherwise."""
+    """A factory `f(ws, build, topic, context)` that packs with `WireStruct` `ws` in the layout
+    `signature` (`WireStruct.signature`); `readable` for a topic laid out otherwise."""
     def decorate(factory: Callable[..., Fast]) -> Factory:
-        def checked(topic: Topic, msg_id: int, build, context, floats) -> Fast:
+        def checked(topic: Topic, msg_id: int, build, context) -> Fast:
             ws = wire_struct(topic, msg_id)
             if ws.signature != signature:
-                return readable(topic, msg_id, build, context, floats)
-            return factory(ws, build, topic, context, floats)
+                return readable(topic, msg_id, build, context)
+            return factory(ws, build, topic, context)
         checked.__doc__, checked.__name__, checked.signature = factory.__doc__, factory.__name__, signature
         return checked
     return decorate
 
 
-def state_floats() -> Callable[[tuple], tuple | None]:
-    """`floats(args)`: the step's VehicleState (`args[0]`) as Python floats, (q, omega, pos, vel)
-    lists, converted once for all the topics of one step (the same `args` tuple: the same step;
-    held until the next step, so a later tuple cannot take its id). None when the four are not
-    all float64 ndarrays (each builder then converts as the readable one does). One per compiled
-    plan: a logger's writer calls it from one thread."""
-    memo: list = [None, None]
-
-    def floats(args: tuple) -> tuple | None:
-        if args is memo[0]:
-            return memo[1]
+def state_floats(args: tuple) -> tuple | None:
+    """`CONTROL_STEP_PLAN`'s `prepare`: the step's VehicleState (`args[0]`) as Python floats,
+    (q, omega, pos, vel) lists, for all the topics of the step; None unless the four are float64
+    ndarrays (each builder then converts as the readable one does). Never raises."""
+    try:
         state = args[0]
         q, omega, pos, vel = state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m, state.vel_ned_m_s
-        if (type(q) is _NDARRAY and type(omega) is _NDARRAY and type(pos) is _NDARRAY and type(vel) is _NDARRAY
-                and q.dtype is _F64 and omega.dtype is _F64 and pos.dtype is _F64 and vel.dtype is _F64):
-            value = (q.tolist(), omega.tolist(), pos.tolist(), vel.tolist())
-        else:
-            value = None
-        memo[0], memo[1] = args, value
-        return value
-    return floats
+    except Exception:  # not a state: the builders' own conversions say what happens
+        return None
+    if (type(q) is _NDARRAY and type(omega) is _NDARRAY and type(pos) is _NDARRAY and type(vel) is _NDARRAY
+            and q.dtype is _F64 and omega.dtype is _F64 and pos.dtype is _F64 and vel.dtype is _F64):
+        return q.tolist(), omega.tolist(), pos.tolist(), vel.tolist()
+    return None
 
 
 def _floats(v) -> list:
@@ -155,28 +155,41 @@ def _entries(v) -> Sequence:
     return vt._f(v)
 
 
+def _origin_terms(origin: GeodeticOrigin) -> tuple[float, ...]:
+    """What `quadrotor.frames.geodetic_from_ned` computes from the reference point alone: lat0,
+    lon0 [rad], the sine and cosine of lat0, alt0."""
+    lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
+    return lat0, lon0, math.sin(lat0), math.cos(lat0), origin.alt_amsl_m
+
+
 def _design_state_values(floats: tuple | None, state) -> list[float]:
-    """`autopilot.control.state.design_state_values(state)` (the same functions of the same floats)
-    from `state_floats`'s lists; without them, or for a degenerate quaternion, that function."""
+    """`autopilot.control.state.design_state_values(state)` from `state_floats`'s lists, its
+    operations in its order (with `quadrotor.frames.euler_zyx_from_quat_wxyz` and
+    `euler_rates_from_body_rates_floats` written out); without them, or for a degenerate
+    quaternion, that function itself."""
     if floats is None:
         return design_state_values(state)
-    (w, x, y, z), (p, qq, r), pos, vel = floats
+    (w, x, y, z), (p, q, r), pos, vel = floats
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not (math.isfinite(n) and n > 1e-9):
         return design_state_values(state)
-    phi, theta, psi = euler_zyx_from_quat_wxyz(w / n, x / n, y / n, z / n)
-    phi_d, theta_d, psi_d = euler_rates_from_body_rates_floats(phi, theta, p, qq, r)
-    return [-vel[2], -pos[2], phi_d, phi, theta_d, theta, psi_d, psi]
+    w, x, y, z = w / n, x / n, y / n, z / n
+    phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    theta = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct, tt = math.cos(theta), math.tan(theta)
+    return [-vel[2], -pos[2], p + sf * tt * q + cf * tt * r, phi, cf * q - sf * r, theta, (sf * q + cf * r) / ct, psi]
 
 
 # ---- factories: the builders of `autopilot.ulog.step_plan.CONTROL_STEP_PLAN`; `args` is the step's
-# (state, setpoint, output, imu, health, compute_us, period_us, ctx)
+# (state, setpoint, output, imu, health, compute_us, period_us, ctx), `f` its `state_floats`
 
-def readable(topic: Topic, msg_id: int, build, context, floats=None) -> Fast:
+def readable(topic: Topic, msg_id: int, build, context) -> Fast:
     """Any topic: the readable builder, then the generated packer instead of `SessionEncoder.sample`."""
     pack, derive = data_packer(topic, msg_id), topic.derive
 
-    def fast(t, args):
+    def fast(t, args, f):
         values = build(*args)
         if values is None:
             return None
@@ -189,22 +202,20 @@ def readable(topic: Topic, msg_id: int, build, context, floats=None) -> Fast:
 
 
 @wire("timestamp timestamp_sample q *")
-def attitude(ws, build, topic, context, floats) -> Fast:
+def attitude(ws, build, topic, context) -> Fast:
     pack, n, mid, (k0,) = ws.pack, ws.size, ws.msg_id, ws.fixed
 
-    def fast(t, args):
-        f = floats(args)
+    def fast(t, args, f):
         w, x, y, z = f[0] if f is not None else vt._f(args[0].q_ned_frd)
         return pack(n, D, mid, t, t, w, x, y, z, k0)
     return fast
 
 
 @wire("timestamp timestamp_sample xyz *")
-def angular_velocity(ws, build, topic, context, floats) -> Fast:
+def angular_velocity(ws, build, topic, context) -> Fast:
     pack, n, mid, (k0,) = ws.pack, ws.size, ws.msg_id, ws.fixed
 
-    def fast(t, args):
-        f = floats(args)
+    def fast(t, args, f):
         p, q, r = f[1] if f is not None else vt._f(args[0].omega_frd_rad_s)
         return pack(n, D, mid, t, t, p, q, r, k0)
     return fast
@@ -212,18 +223,17 @@ def angular_velocity(ws, build, topic, context, floats) -> Fast:
 
 @wire("timestamp timestamp_sample ref_timestamp ref_lat ref_lon x y z * vx vy vz z_deriv * ax ay az heading * "
       "ref_alt * eph epv * xy_valid z_valid v_xy_valid v_z_valid * xy_global z_global *")
-def local_position(ws, build, topic, context, floats) -> Fast:
+def local_position(ws, build, topic, context) -> Fast:
     """`step_plan._local_position` (`vehicle_topics.local_position` with the health's accuracies)."""
     pack, n, mid, (k0, k1, k2, k3, k4, k5, k6) = ws.pack, ws.size, ws.msg_id, ws.fixed
     atan2, nan = math.atan2, NAN
 
-    def fast(t, args):
+    def fast(t, args, f):
         health, ctx = args[4], args[7]
         if health is not None:
             eph, epv = health.pos_horiz_accuracy_m, health.pos_vert_accuracy_m
         else:
             eph = epv = nan
-        f = floats(args)
         if f is not None:
             (w, qx, qy, qz), _, (x, y, z), (vx, vy, vz) = f
         else:
@@ -243,70 +253,55 @@ def local_position(ws, build, topic, context, floats) -> Fast:
     return fast
 
 
-def _origin_terms(origin: GeodeticOrigin) -> tuple[float, ...]:
-    """What `geodetic_from_ned` computes from the reference point alone: lat0, lon0 [rad], their
-    sine and cosine of lat0, alt0."""
-    lat0, lon0 = math.radians(origin.lat_deg), math.radians(origin.lon_deg)
-    return lat0, lon0, math.sin(lat0), math.cos(lat0), origin.alt_amsl_m
-
-
-def _geodetic_from_ned(n_m: float, e_m: float, d_m: float, terms: tuple[float, ...]) -> tuple[float, float, float]:
-    """`quadrotor.frames.geodetic_from_ned` with `_origin_terms` (the same operations in the same
-    order, so the same floats)."""
-    lat0, lon0, sin_lat0, cos_lat0, alt0_m = terms
-    x_rad, y_rad = n_m / EARTH_RADIUS_M, e_m / EARTH_RADIUS_M
-    c = math.sqrt(x_rad * x_rad + y_rad * y_rad)
-    if c > 0.0:
-        sin_c, cos_c = math.sin(c), math.cos(c)
-        lat = math.asin(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c)
-        lon = lon0 + math.atan2(y_rad * sin_c, c * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
-    else:
-        lat, lon = lat0, lon0
-    return math.degrees(lat), math.degrees(lon), alt0_m - d_m
-
-
 @wire("timestamp timestamp_sample lat lon alt * eph epv * lat_lon_valid alt_valid *")
-def global_position(ws, build, topic, context, floats) -> Fast:
+def global_position(ws, build, topic, context) -> Fast:
     """`vehicle_topics.global_position(state, ctx.origin)`; a `GeodeticOrigin`'s projection of
     the position's floats with the origin's terms computed once per origin (it is frozen)."""
     pack, n, mid, (k0, k1, k2) = ws.pack, ws.size, ws.msg_id, ws.fixed
-    nan = NAN
+    nan, sqrt, sin, cos, asin, atan2, degrees = NAN, math.sqrt, math.sin, math.cos, math.asin, math.atan2, math.degrees
     cache: list = [None, None]  # the origin, its `_origin_terms`
 
-    def fast(t, args):
+    def fast(t, args, f):
         origin = args[7].origin
         if origin is None:
             return None
-        f = floats(args) if type(origin) is GeodeticOrigin else None
-        if f is not None:
-            if origin is not cache[0]:
-                cache[0], cache[1] = origin, _origin_terms(origin)
-            north, east, down = f[2]
-            lat, lon, alt = _geodetic_from_ned(north, east, down, cache[1])
-        else:
+        if f is None or type(origin) is not GeodeticOrigin:
             lat, lon, alt = origin.to_geodetic(args[0].pos_ned_m)
-        return pack(n, D, mid, t, t, lat, lon, alt, k0, nan, nan, k1, True, True, k2)
+            return pack(n, D, mid, t, t, lat, lon, alt, k0, nan, nan, k1, True, True, k2)
+        if origin is not cache[0]:
+            cache[0], cache[1] = origin, _origin_terms(origin)
+        lat0, lon0, sin_lat0, cos_lat0, alt0_m = cache[1]
+        n_m, e_m, d_m = f[2]  # quadrotor.frames.geodetic_from_ned, its operations in its order:
+        x_rad, y_rad = n_m / EARTH_RADIUS_M, e_m / EARTH_RADIUS_M
+        c = sqrt(x_rad * x_rad + y_rad * y_rad)
+        if c > 0.0:
+            sin_c, cos_c = sin(c), cos(c)
+            lat = asin(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / c)
+            lon = lon0 + atan2(y_rad * sin_c, c * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
+        else:
+            lat, lon = lat0, lon0
+        return pack(n, D, mid, t, t, degrees(lat), degrees(lon), alt0_m - d_m, k0, nan, nan, k1, True, True, k2)
     return fast
 
 
 @wire("timestamp gyro_rad gyro_integral_dt * accelerometer_m_s2 accelerometer_integral_dt *")
-def sensor_combined(ws, build, topic, context, floats) -> Fast:
+def sensor_combined(ws, build, topic, context) -> Fast:
     pack, n, mid, (k0, k1) = ws.pack, ws.size, ws.msg_id, ws.fixed
 
-    def fast(t, args):
+    def fast(t, args, f):
         imu = args[3]
         if imu is None:
             return None
         gyro, accel, period = imu.gyro_frd_rad_s, imu.accel_frd_m_s2, args[7].imu_period_us
         dt = int(period) if period > 0 else 0
-        gx, gy, gz = _entries(gyro)
-        ax, ay, az = _entries(accel)
+        gx, gy, gz = gyro if type(gyro) is tuple else _entries(gyro)
+        ax, ay, az = accel if type(accel) is tuple else _entries(accel)
         return pack(n, D, mid, t, gx, gy, gz, dt, k0, ax, ay, az, dt, k1)
     return fast
 
 
 @wire("timestamp rho gain_norm vertex_weight vertex_index outside_box")
-def lpv_schedule(ws, build, topic, context, floats) -> Fast:
+def lpv_schedule(ws, build, topic, context) -> Fast:
     """`vehicle_topics.lpv_schedule` and the topic's derived vertices (from the same values)."""
     pack, n, mid, derive, k = ws.pack, ws.size, ws.msg_id, topic.derive, N_DOMINANT_VERTICES
     # no box: the vertices are unknown whatever rho is (`registry._schedule_vertices`), once
@@ -314,11 +309,12 @@ def lpv_schedule(ws, build, topic, context, floats) -> Fast:
     if unknown is not None:
         w0, w1, w2, w3, i0, i1, i2, i3 = (*unknown[k:], *unknown[:k]) if len(unknown) == 2 * k == 8 else (None,) * 8
 
-    def fast(t, args):
+    def fast(t, args, f):
         out = args[2]
         if out is None:
             return None
-        r0, r1, r2, r3, r4, r5, r6, r7 = rho = _floats(out.rho)
+        rho = out.rho
+        r0, r1, r2, r3, r4, r5, r6, r7 = rho = rho.tolist() if type(rho) is _NDARRAY and rho.dtype is _F64 else vt._f(rho)
         outside, gain = bool(out.rho_outside_box), float(getattr(out, "gain_norm", NAN))
         if unknown is None:
             vertices = derive((*rho, outside, gain), context)  # (index, ..., weight, ...)
@@ -328,20 +324,20 @@ def lpv_schedule(ws, build, topic, context, floats) -> Fast:
 
 
 @wire("timestamp x_ref x error w_rad_s scheme")
-def lpv_reference(ws, build, topic, context, floats) -> Fast:
+def lpv_reference(ws, build, topic, context) -> Fast:
     """`step_plan._reference`: x = ControlOutput.x_aug or the design state and the rotor commands,
     error = ControlOutput.error or x - x_ref (an x_aug or error other than a float64 array goes
     through the readable builder)."""
     pack, n, mid, sub = ws.pack, ws.size, ws.msg_id, operator.sub
     given = data_packer(topic, ws.msg_id)
 
-    def fast(t, args):
+    def fast(t, args, f):
         out = args[2]
         if out is None:
             return None
         x_aug, error = getattr(out, "x_aug", None), getattr(out, "error", None)
         if x_aug is None:
-            x = _design_state_values(floats(args), args[0]) + out.rotor_omega_cmd_rad_s.tolist()
+            x = _design_state_values(f, args[0]) + out.rotor_omega_cmd_rad_s.tolist()
         elif type(x_aug) is _NDARRAY and x_aug.dtype is _F64:
             x = x_aug.tolist()
         else:

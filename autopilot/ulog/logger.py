@@ -379,11 +379,13 @@ class Logger:
         if isinstance(t, int) and t > self._last_time_us:
             self._last_time_us = t
 
-    def _encode_compiled(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, entries) -> None:
-        """`_encode_step` with `compile_plan`'s entries: a due topic's fast builder gives its 'D'
-        message; a topic without one, or whose fast builder raises, or whose time went backwards,
+    def _encode_compiled(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, compiled) -> None:
+        """`_encode_step` with `compile_plan`'s (prepare, entries): a due topic's fast builder gives
+        its 'D' message; a topic without one, or whose fast builder raises, or whose time went backwards,
         goes the readable way (`_step_sample`), which logs it or counts it as it always did."""
         due, interval, last = self._step_due, self._step_interval_us, session.last_us
+        prepare, entries = compiled
+        prepared = prepare(args) if prepare is not None else None
         encoded = 0
         try:
             for topic, fast, build in entries:
@@ -392,7 +394,7 @@ class Logger:
                 due[topic] = t + interval[topic]
                 if fast is not None and t >= last[topic]:
                     try:
-                        msg = fast(t, args)
+                        msg = fast(t, args, prepared)
                     except Exception:  # an unexpected value: the readable way says what happens
                         msg = False
                     if msg is None:  # nothing for this topic in this step

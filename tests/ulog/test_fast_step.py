@@ -15,10 +15,11 @@ from autopilot.ulog import fast_step
 from autopilot.ulog import format as ulog
 from autopilot.ulog.files import list_logs
 from autopilot.ulog.logger import Logger
-from autopilot.ulog.registry import ALL_PROFILES, TOPICS, LogProfile
+from autopilot.ulog import vehicle_topics as vt
+from autopilot.ulog.registry import ALL_PROFILES, TOPICS, LogProfile, TopicId
 from autopilot.ulog.step_plan import CONTROL_STEP_PLAN, StepContext
 from px4.modes import FlightMode
-from quadrotor.frames import GeodeticOrigin, geodetic_from_ned, quat_from_euler_zyx
+from quadrotor.frames import GeodeticOrigin, quat_from_euler_zyx
 from quadrotor.state import VehicleState
 from tests.ulog.test_topics import _random_values
 
@@ -131,8 +132,9 @@ def test_the_fast_path_is_the_one_taken_for_the_vehicle_plan(tmp_path):
     rng = np.random.default_rng(3)
     logger.write_step(0, CONTROL_STEP_PLAN, *_step(rng, 0, False))
     logger.work()
-    (plan, entries), = logger._compiled.values()
-    assert plan is CONTROL_STEP_PLAN and all(fast is not None for _, fast, _ in entries)
+    (plan, (prepare, entries)), = logger._compiled.values()
+    assert plan is CONTROL_STEP_PLAN and prepare is fast_step.state_floats
+    assert all(fast is not None for _, fast, _ in entries)
     readable = [name for name, f in ((TOPICS[t].name, f) for t, f, _ in entries) if f.__qualname__.startswith("readable")]
     assert "vehicle_local_position" not in readable and "lpv_reference" not in readable
     for topic, factory in fast_step.CONTROL_STEP_FAST.items():  # every wire layout matches the registry
@@ -155,6 +157,7 @@ def test_generated_packers_equal_the_reference_data_message_for_every_topic():
 
 
 def test_the_design_state_and_the_projection_are_the_controllers_and_the_frames_floats():
+    """The two functions the fast builders write out, on random inputs (the projection's c = 0 too)."""
     rng = np.random.default_rng(5)
     for _ in range(2000):
         q = rng.normal(size=4) * (10.0 ** rng.uniform(-12, 2))
@@ -162,7 +165,13 @@ def test_the_design_state_and_the_projection_are_the_controllers_and_the_frames_
         floats = (q.tolist(), state.omega_frd_rad_s.tolist(), state.pos_ned_m.tolist(), state.vel_ned_m_s.tolist())
         expected, got = design_state_values(state), fast_step._design_state_values(floats, state)
         assert np.array_equal(np.array(got), np.array(expected), equal_nan=True)
+
+    topic, build = TOPICS[TopicId.VEHICLE_GLOBAL_POSITION], CONTROL_STEP_PLAN[TopicId.VEHICLE_GLOBAL_POSITION][1]
+    fast = fast_step.global_position(topic, 4, build, None)
+    for k in range(2000):
         origin = GeodeticOrigin(*rng.uniform(-89, 89, 1), *rng.uniform(-180, 180, 1), float(rng.uniform(-100, 4000)))
-        n, e, d = (rng.normal(size=3) * 10.0 ** rng.uniform(-3, 5)).tolist() if rng.random() < 0.9 else (0.0, 0.0, 1.0)
-        assert fast_step._geodetic_from_ned(n, e, d, fast_step._origin_terms(origin)) == geodetic_from_ned(
-            n, e, d, origin.lat_deg, origin.lon_deg, origin.alt_amsl_m)
+        pos = rng.normal(size=3) * 10.0 ** rng.uniform(-3, 6) if k % 10 else np.zeros(3)
+        args = (VehicleState(0, np.array([1.0, 0, 0, 0]), np.zeros(3), pos, np.zeros(3)), None, None, None, None, 0.0,
+                0.0, StepContext(True, FlightMode.ALTCTL, origin=origin))
+        expected = ulog.data(4, topic.pack(k, vt.global_position(args[0], origin)))
+        assert fast(k, args, fast_step.state_floats(args)) == expected == ulog.data(4, topic.pack(k, build(*args)))

@@ -282,13 +282,13 @@ def bench_encode(steps: int, blocks: int, root: Path) -> None:
     work = logger.work
     for _ in range(blocks):
         for fast in (True, False):
-            logger._fast_steps = fast
+            logger.fast_steps = fast
             timed = inside[fast]
             logger.work = lambda: timed.append(_timed_work_of(work))
             for _ in range(steps // 2):
                 bench.step()
     del logger.work
-    logger._fast_steps = True
+    logger.fast_steps = True
     print(f"  inside the flying vehicle (service() -> logger.work(), default profile), {blocks} x {steps // 2} steps "
           f"per path:")
     print(f"    readable builders (reference)  {_stats([x / 1e9 for x in inside[False]])}")

@@ -76,7 +76,9 @@ Notice = Callable[[Severity, str], None]
 
 
 class Logger:
-    """See the module docstring. `root` None: logging is off (every call is a no-op)."""
+    """See the module docstring. `root` None: logging is off (every call is a no-op).
+    `fast_steps` False: `write_step` entries are encoded with the plan's readable builders even
+    when it has fast ones (the same bytes, slower; `autopilot.ulog.fast_step`)."""
 
     def __init__(self, root: Path | str | None, identity: LogIdentity = LogIdentity(),
                  on_notice: Notice | None = None, capacity: int = 1 << 14, flush_interval_s: float = 0.5,
@@ -117,7 +119,7 @@ class Logger:
         self._samples = self._rejected = 0
         self._step_due = [NEVER] * len(self.topics)  # write_step's intervals, applied here
         self._step_interval_us = [0] * len(self.topics)
-        self._fast_steps = fast_steps  # False: every step plan the readable way (the reference)
+        self.fast_steps = fast_steps  # False: every step plan the readable way (the reference); may change
         self._plan_session: SessionEncoder | None = None  # the file `_compiled` was made for
         self._compiled: dict[int, tuple] = {}  # id(plan) -> (plan, compile_plan(plan, session))
         self._closed = False
@@ -352,39 +354,27 @@ class Logger:
 
     def _encode_step(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:
         """One `write_step` entry: the plan's fast builders where it has them (a `StepPlan`, see
-        `autopilot.ulog.fast_step`), else the readable builders; the same bytes either way."""
-        if self._fast_steps and isinstance(plan, StepPlan):
+        `autopilot.ulog.fast_step`; compiled once per file), else `_encode_step_readable`; the
+        same bytes either way. A due topic's fast builder gives its 'D' message; a topic without
+        one, or whose fast builder raises, or whose time went backwards, goes the readable way
+        (`_step_sample`), which logs it or counts it as it always did."""
+        compiled = self._compiled.get(id(plan)) if self.fast_steps and session is self._plan_session else None
+        if compiled is None or compiled[0] is not plan:
+            if not self.fast_steps or not isinstance(plan, StepPlan):
+                self._encode_step_readable(session, buf, t, args, plan)
+                return
             if session is not self._plan_session:
                 self._plan_session, self._compiled = session, {}
-            entry = self._compiled.get(id(plan))
-            if entry is None or entry[0] is not plan:
-                try:
-                    entry = (plan, compile_plan(plan, session))
-                except (TypeError, ValueError, IndexError):  # not a plan: the readable loop counts it
-                    entry = (plan, None)
-                self._compiled[id(plan)] = entry
-            if entry[1] is not None:
-                self._encode_compiled(session, buf, t, args, entry[1])
-                return
-        due, interval = self._step_due, self._step_interval_us
-        try:
-            for topic, build in plan:
-                if t < due[topic]:
-                    continue
-                due[topic] = t + interval[topic]
-                self._step_sample(session, buf, topic, build, t, args)
-        except (TypeError, ValueError, IndexError):  # not a plan, or no usable time
-            self._rejected += 1
+            try:
+                compiled = (plan, compile_plan(plan, session))
+            except (TypeError, ValueError, IndexError):  # not a plan: the readable loop counts it
+                compiled = (plan, None)
+            self._compiled[id(plan)] = compiled
+        if compiled[1] is None:
+            self._encode_step_readable(session, buf, t, args, plan)
             return
-        if isinstance(t, int) and t > self._last_time_us:
-            self._last_time_us = t
-
-    def _encode_compiled(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, compiled) -> None:
-        """`_encode_step` with `compile_plan`'s (prepare, entries): a due topic's fast builder gives
-        its 'D' message; a topic without one, or whose fast builder raises, or whose time went backwards,
-        goes the readable way (`_step_sample`), which logs it or counts it as it always did."""
+        prepare, entries = compiled[1]
         due, interval, last = self._step_due, self._step_interval_us, session.last_us
-        prepare, entries = compiled
         prepared = prepare(args) if prepare is not None else None
         encoded = 0
         try:
@@ -411,6 +401,21 @@ class Logger:
         finally:
             session.samples += encoded
             self._samples += encoded
+        if isinstance(t, int) and t > self._last_time_us:
+            self._last_time_us = t
+
+    def _encode_step_readable(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:
+        """`_encode_step` with the plan's readable builders (the reference)."""
+        due, interval = self._step_due, self._step_interval_us
+        try:
+            for topic, build in plan:
+                if t < due[topic]:
+                    continue
+                due[topic] = t + interval[topic]
+                self._step_sample(session, buf, topic, build, t, args)
+        except (TypeError, ValueError, IndexError):  # not a plan, or no usable time
+            self._rejected += 1
+            return
         if isinstance(t, int) and t > self._last_time_us:
             self._last_time_us = t
 

@@ -137,13 +137,6 @@ def state_floats(args: tuple) -> tuple | None:
     return None
 
 
-def _floats(v) -> list:
-    """`vehicle_topics._f` (Python floats of a small vector), a float64 ndarray without the call."""
-    if type(v) is _NDARRAY and v.dtype is _F64:
-        return v.tolist()
-    return vt._f(v)
-
-
 def _entries(v) -> Sequence:
     """A small vector's entries for float fields: a tuple or list as it is, an ndarray's `tolist()`,
     anything else through `vehicle_topics._f`."""

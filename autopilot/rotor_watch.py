@@ -23,6 +23,9 @@ MAX_COMPENSATED_LOSS = 0.8
 class RotorWatch:
     def __init__(self, vehicle: VehicleParams) -> None:
         self._vehicle = vehicle
+        self._omega_max = vehicle.omega_max_rad_s
+        # thrust of hover per sum of squared normalised commands: (omega_max / omega_hover)^2 / 4
+        self._thrust_per_sum_sq = (vehicle.omega_max_rad_s / vehicle.hover_omega_rad_s) ** 2 / 4.0
         self.monitor: RotorMonitor | None = None  # built at arming (the period may have changed)
         self.sent_controls = [0.0] * 4  # the normalised rotor commands last sent to the plant
         self.degraded_motor: tuple[int, float] | None = None  # (index 0..3, command gain) while compensated
@@ -43,13 +46,21 @@ class RotorWatch:
             return
         if imu is None:
             return
-        omega_max = self._vehicle.omega_max_rad_s
-        health = self.monitor.update([u * omega_max for u in self.sent_controls], imu.gyro_frd_rad_s,
-                                     imu.accel_frd_m_s2)
-        if self.degraded_motor is None and health.failed_rotor is not None:
-            loss = health.loss[health.failed_rotor - 1]
+        omega_max = self._omega_max
+        u0, u1, u2, u3 = self.sent_controls
+        failed = self.monitor.step((u0 * omega_max, u1 * omega_max, u2 * omega_max, u3 * omega_max),
+                                   imu.gyro_frd_rad_s, imu.accel_frd_m_s2)
+        if self.degraded_motor is None and failed is not None:
+            loss = self.monitor.loss(failed)
             if loss < MAX_COMPENSATED_LOSS:
-                self.degraded_motor = (health.failed_rotor - 1, 1.0 / math.sqrt(1.0 - loss))
+                self.degraded_motor = (failed - 1, 1.0 / math.sqrt(1.0 - loss))
+
+    def failure(self) -> tuple[int | None, float]:
+        """(failed motor 1..4 or None, its thrust-loss estimate or 0) from the rotor monitor: what
+        the commander's observation needs, without building the monitor's whole verdict."""
+        m = self.monitor
+        failed = m.failed_rotor if m is not None else None
+        return (failed, m.loss(failed)) if failed is not None else (None, 0.0)
 
     def allocate(self, controls) -> list[float]:
         """The controller's normalised rotor commands with a degraded motor's made up for; these
@@ -63,5 +74,5 @@ class RotorWatch:
 
     def thrust_of_hover(self) -> float:
         """The collective thrust last sent, as a fraction of hover thrust (thrust ∝ speed²)."""
-        v = self._vehicle
-        return (v.omega_max_rad_s / v.hover_omega_rad_s) ** 2 / 4.0 * sum(u * u for u in self.sent_controls)
+        u0, u1, u2, u3 = self.sent_controls
+        return self._thrust_per_sum_sq * (u0 * u0 + u1 * u1 + u2 * u2 + u3 * u3)

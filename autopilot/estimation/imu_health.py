@@ -23,6 +23,12 @@ be done is to see it and stop flying on it. Per sensor, on every HIL_SENSOR:
 
 A sensor that has been good for `RECOVER_SAMPLES` samples is good again. A wrong (biased) sensor
 is not detected here: the EKF estimates the bias. Pure: per-sample values in, `ImuHealth` out.
+
+`ImuMonitor` keeps running counts of the jumps and shocks in its windows (added as a sample
+enters, taken off as it leaves) instead of summing them at every sample, knows a window of
+identical readings has no spread without searching it, and judges stillness only when the gyro
+repeats itself; `ImuMonitorReference` is the readable form that sums and searches the windows. A
+test runs both on random sample sequences (tests/estimation/test_imu_health_fast.py).
 """
 from __future__ import annotations
 
@@ -66,7 +72,117 @@ class ImuHealth:
 
 
 class _SensorWatch:
-    """One sensor's recent readings and its verdict."""
+    """One sensor's recent readings, its jump and shock counts, and its verdict.
+
+    `jump`: a step between two readings beyond this is a jump (garbage); `shock`: a step beyond
+    this is a shock (the readings' change says nothing about motion; `moving`)."""
+
+    def __init__(self, jump: float, shock: float) -> None:
+        self._jump, self._shock = jump, shock
+        self.fault: ImuFault | None = None
+        self._missing = 0
+        self.window: deque[tuple[float, float, float]] = deque(maxlen=STUCK_SAMPLES)
+        self._jumps: deque[bool] = deque(maxlen=GARBAGE_WINDOW)
+        self._n_jumps = 0  # True in _jumps
+        self._shocks: deque[bool] = deque(maxlen=STUCK_SAMPLES)  # each step of the window above `shock` (or NaN)
+        self._n_shocks = 0  # True in _shocks
+        self._good = 0
+        self._run = 0  # consecutive readings equal to the previous one
+
+    def add(self, present: bool, value: tuple[float, float, float]) -> None:
+        if not present:
+            self._missing += 1
+            self.window.clear()
+            self._shocks.clear()
+            self._n_shocks = 0
+            self._run = 0
+            return
+        self._missing = 0
+        w = self.window
+        if w:
+            last = w[-1]
+            self._run = self._run + 1 if value == last else 0
+            x0, x1, x2 = value
+            y0, y1, y2 = last
+            d = math.sqrt((x0 - y0) ** 2 + (x1 - y1) ** 2 + (x2 - y2) ** 2)
+            jump = not d <= self._jump  # NaN counts as a jump
+            jumps = self._jumps
+            if len(jumps) == GARBAGE_WINDOW:
+                self._n_jumps -= jumps[0]
+            jumps.append(jump)
+            self._n_jumps += jump
+            shock = not d <= self._shock
+            shocks = self._shocks
+            if len(shocks) == STUCK_SAMPLES:
+                self._n_shocks -= shocks[0]
+            shocks.append(shock)
+            self._n_shocks += shock
+        w.append(value)
+
+    def identical(self) -> bool:
+        return self._run >= STUCK_SAMPLES - 1
+
+    def moving(self, spread: float) -> bool:
+        """Whether the readings changed by more than `spread` in the window, smoothly (no step
+        above the shock, and no NaN)."""
+        if self._n_shocks:
+            return False
+        if self._run >= len(self.window) - 1:  # every reading in the window the same: no spread
+            return False
+        return self.spread() > spread
+
+    def spread(self) -> float:
+        w = self.window
+        if len(w) < 2:
+            return 0.0
+        return max(max(v[i] for v in w) - min(v[i] for v in w) for i in range(3))
+
+    def judge(self, stuck: bool) -> ImuFault | None:
+        fault = None
+        if self._missing >= OFF_SAMPLES:
+            fault = ImuFault.OFF
+        elif stuck:
+            fault = ImuFault.STUCK
+        elif self._n_jumps >= GARBAGE_JUMPS:
+            fault = ImuFault.GARBAGE
+        if fault is not None:
+            self.fault, self._good = fault, 0
+        elif self.fault is not None:
+            self._good += 1
+            if self._good >= RECOVER_SAMPLES:
+                self.fault = None
+        return self.fault
+
+
+class ImuMonitor:
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self._gyro = _SensorWatch(GYRO_JUMP_RAD_S, GYRO_SHOCK_RAD_S)
+        self._accel = _SensorWatch(ACCEL_JUMP_M_S2, ACCEL_SHOCK_M_S2)
+        self.health = ImuHealth()
+
+    def update(self, accel_present: bool, accel_frd_m_s2, gyro_present: bool, gyro_frd_rad_s) -> ImuHealth:
+        gw, aw = self._gyro, self._accel
+        gw.add(gyro_present, tuple(map(float, gyro_frd_rad_s)))
+        aw.add(accel_present, tuple(map(float, accel_frd_m_s2)))
+        gyro_stuck = False
+        if gw.identical():  # a full window of one reading: stuck unless still or the vehicle is not moving
+            x, y, z = gw.window[-1]
+            still = math.sqrt(x * x + y * y + z * z) < GYRO_STILL_RAD_S
+            gyro_stuck = not still and aw.moving(ACCEL_MOTION_M_S2)
+        g = gw.judge(gyro_stuck)
+        a = aw.judge(aw.identical() and gw.moving(GYRO_MOTION_RAD_S))
+        h = self.health
+        if g is not h.gyro or a is not h.accel:
+            self.health = ImuHealth(g, a)
+        return self.health
+
+
+class _SensorWatchReference:
+    """One sensor's recent readings and its verdict (the readable form: the windows summed and
+    searched at every sample)."""
 
     def __init__(self, jump: float) -> None:
         self._jump = jump
@@ -125,13 +241,15 @@ class _SensorWatch:
         return self.fault
 
 
-class ImuMonitor:
+class ImuMonitorReference:
+    """The readable form of `ImuMonitor` (same verdicts at the same samples)."""
+
     def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
-        self._gyro = _SensorWatch(GYRO_JUMP_RAD_S)
-        self._accel = _SensorWatch(ACCEL_JUMP_M_S2)
+        self._gyro = _SensorWatchReference(GYRO_JUMP_RAD_S)
+        self._accel = _SensorWatchReference(ACCEL_JUMP_M_S2)
         self.health = ImuHealth()
 
     def update(self, accel_present: bool, accel_frd_m_s2, gyro_present: bool, gyro_frd_rad_s) -> ImuHealth:

@@ -18,7 +18,12 @@ explains most of the residual (fit error below `fit_ratio` of |r|), and both hol
 A loss spread over all rotors (mass or thrust-coefficient mismatch) or a torque residual without
 the thrust loss that goes with it (inertia mismatch) fits no single rotor and is not a failure.
 
-Pure: values in, `RotorHealth` out; it runs on plain floats (a few µs per step).
+Pure: values in, `RotorHealth` out. `RotorMonitor` is the per-step form: the same arithmetic on
+plain floats, unrolled, in the same order (bit-identical results), with the structurally zero
+signature entries (rotor 1 and 3 make no roll torque, 2 and 4 no pitch torque) held at their
+constant value instead of being filtered, and the verdict built into a `RotorHealth` only when it is
+read. `RotorMonitorReference` is the readable form written as the equations above; a test runs
+both on random input sequences (tests/estimation/test_rotor_health_fast.py).
 """
 from __future__ import annotations
 
@@ -40,8 +45,18 @@ class RotorHealth:
     failed_rotor: int | None = None
 
 
-class RotorMonitor:
-    """Parameters
+def _fit(x0: float, x1: float, x2: float, x3: float, r0: float, r1: float, r2: float, r3: float) -> tuple[float, float]:
+    """One hypothesis: the least-squares loss k = a·r / a·a of signature a for residual r, and the
+    fit error |r - k a| (each sum in the reference's order: from 0.0, term by term)."""
+    aa = x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3
+    k = (0.0 + x0 * r0 + x1 * r1 + x2 * r2 + x3 * r3) / aa if aa > 1e-12 else 0.0
+    return k, math.sqrt((r0 - k * x0) ** 2 + (r1 - k * x1) ** 2 + (r2 - k * x2) ** 2 + (r3 - k * x3) ** 2)
+
+
+class _RotorModel:
+    """The monitor's constants from the vehicle model.
+
+    Parameters
     ----------
     vehicle : the autopilot's model of the vehicle (mass, inertia, b, d, l, J_TP, motor lag)
     dt_s : the control period [s]
@@ -66,6 +81,146 @@ class RotorMonitor:
         self._loss_threshold, self._fit_ratio = loss_threshold, fit_ratio
         self._hold_steps = max(1, int(round(hold_s / dt_s)))
         self.reset()
+
+    def reset(self, rotor_omega_rad_s: tuple[float, ...] | None = None) -> None:
+        raise NotImplementedError
+
+
+class RotorMonitor(_RotorModel):
+    """The per-step form (module docstring). `update` returns the verdict; `step` does the same
+    work and returns only the failed rotor (1..4 or None), leaving `health` to be built when read."""
+
+    def reset(self, rotor_omega_rad_s: tuple[float, ...] | None = None) -> None:
+        """Start over (e.g. at arming) with the rotors at `rotor_omega_rad_s` (default: stopped)."""
+        o = list(rotor_omega_rad_s) if rotor_omega_rad_s is not None else [0.0] * 4
+        self._o0, self._o1, self._o2, self._o3 = o[0], o[1], o[2], o[3]
+        self._started = False  # the filters start on the first sample
+        self._wf = (0.0, 0.0, 0.0)  # filtered body rates
+        self._pred_f = (0.0, 0.0, 0.0, 0.0)  # filtered prediction
+        self._meas_f0 = 0.0  # filtered thrust (the torques are not filtered again: module docstring)
+        # the filtered single-rotor signatures a_j without their zero entries (rotor 1, 3: no roll
+        # torque; 2, 4: no pitch torque): (thrust, torque, yaw) of each
+        self._a_f = (0.0,) * 12
+        # the zero entries scaled (0 * scale: 0.0 for any finite scale)
+        self._zero_x, self._zero_y = 0.0 * self._scale[1], 0.0 * self._scale[2]
+        self._streak_rotor: int | None = None
+        self._streak = 0
+        self._losses = (0.0, 0.0, 0.0, 0.0)
+        self._best: int | None = None  # 0..3
+        self._best_err = 0.0
+        self._r_norm = 0.0
+        self._failed: int | None = None  # 1..4
+        self._health: RotorHealth | None = RotorHealth()
+
+    @property
+    def health(self) -> RotorHealth:
+        """The verdict of the last sample (built on first read after it)."""
+        h = self._health
+        if h is None:
+            best = self._best
+            h = self._health = RotorHealth(self._losses, None if best is None else best + 1, self._best_err,
+                                           self._r_norm, self._failed)
+        return h
+
+    @property
+    def failed_rotor(self) -> int | None:
+        return self._failed
+
+    def loss(self, rotor: int) -> float:
+        """Rotor `rotor`'s (1..4) thrust-loss estimate at the last sample."""
+        return self._losses[rotor - 1]
+
+    def update(self, command_rad_s, omega_frd_rad_s, specific_force_frd_m_s2) -> RotorHealth:
+        """One control period: `command_rad_s` the rotor speeds commanded for the period that just
+        ended, `omega_frd_rad_s` the body rates and `specific_force_frd_m_s2` the accelerometer at
+        its end. Non-finite inputs leave the verdict as it was."""
+        self.step(command_rad_s, omega_frd_rad_s, specific_force_frd_m_s2)
+        return self.health
+
+    def step(self, command_rad_s, omega_frd_rad_s, specific_force_frd_m_s2) -> int | None:
+        """`update` without building the verdict: returns the failed rotor (1..4) or None."""
+        c0, c1, c2, c3 = map(float, command_rad_s)
+        w0, w1, w2 = map(float, omega_frd_rad_s)
+        fz = float(specific_force_frd_m_s2[2])
+        # the reference's sum(c) + sum(w) + fz, in its order
+        if not math.isfinite((0.0 + c0 + c1 + c2 + c3) + (0.0 + w0 + w1 + w2) + fz):
+            return self._failed
+        beta = self._beta
+        gb = 1.0 - beta
+        o0 = self._o0 = beta * self._o0 + gb * c0  # the rotors over the period, under the command
+        o1 = self._o1 = beta * self._o1 + gb * c1
+        o2 = self._o2 = beta * self._o2 + gb * c2
+        o3 = self._o3 = beta * self._o3 + gb * c3
+        s0, s1, s2, s3 = o0 * o0, o1 * o1, o2 * o2, o3 * o3
+        b, bl, d = self._b, self._bl, self._d
+        nbl, nd = -bl, -d
+        p0, p1, p2, p3 = b * (s0 + s1 + s2 + s3), bl * (s3 - s1), bl * (s0 - s2), d * (s0 + s2 - s1 - s3)
+        # the signatures' non-zero entries: rotor 1 (b s0, 0, bl s0, d s0), 2 (b s1, -bl s1, 0, -d s1),
+        # 3 (b s2, 0, -bl s2, d s2), 4 (b s3, bl s3, 0, -d s3)
+        t0, t1, t2, t3, t4, t5 = b * s0, bl * s0, d * s0, b * s1, nbl * s1, nd * s1
+        t6, t7, t8, t9, t10, t11 = b * s2, nbl * s2, d * s2, b * s3, bl * s3, nd * s3
+        if not self._started:  # first sample: the filters start on it
+            self._started = True
+            self._wf = (w0, w1, w2)
+            self._pred_f = (p0, p1, p2, p3)
+            self._meas_f0 = p0
+            self._a_f = (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11)
+            return self._failed
+        al, dt = self._alpha, self._dt
+        v0, v1, v2 = self._wf
+        f0, f1, f2 = v0 + al * (w0 - v0), v1 + al * (w1 - v1), v2 + al * (w2 - v2)
+        self._wf = (f0, f1, f2)
+        ixx, iyy, izz = self._ixx, self._iyy, self._izz
+        h = self._jtp * (o1 + o3 - o0 - o2)
+        lx, ly, lz = ixx * f0, iyy * f1, izz * f2 + h
+        m0 = self._meas_f0
+        m0 = self._meas_f0 = m0 + al * (-self._m * fz - m0)
+        m1 = ixx * ((f0 - v0) / dt) + (f1 * lz - f2 * ly)
+        m2 = iyy * ((f1 - v1) / dt) + (f2 * lx - f0 * lz)
+        m3 = izz * ((f2 - v2) / dt) + (f0 * ly - f1 * lx)
+        q0, q1, q2, q3 = self._pred_f
+        q0, q1, q2, q3 = q0 + al * (p0 - q0), q1 + al * (p1 - q1), q2 + al * (p2 - q2), q3 + al * (p3 - q3)
+        self._pred_f = (q0, q1, q2, q3)
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11 = self._a_f
+        a0, a1, a2, a3 = a0 + al * (t0 - a0), a1 + al * (t1 - a1), a2 + al * (t2 - a2), a3 + al * (t3 - a3)
+        a4, a5, a6, a7 = a4 + al * (t4 - a4), a5 + al * (t5 - a5), a6 + al * (t6 - a6), a7 + al * (t7 - a7)
+        a8, a9, a10, a11 = a8 + al * (t8 - a8), a9 + al * (t9 - a9), a10 + al * (t10 - a10), a11 + al * (t11 - a11)
+        self._a_f = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11)
+        # the judgement (the reference's _judge), each sum in the reference's order
+        k0, k1, k2, k3 = self._scale
+        r0, r1, r2, r3 = (q0 - m0) * k0, (q1 - m1) * k1, (q2 - m2) * k2, (q3 - m3) * k3
+        r_norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
+        zx, zy = self._zero_x, self._zero_y
+        l0, e0 = _fit(a0 * k0, zx, a1 * k2, a2 * k3, r0, r1, r2, r3)
+        l1, e1 = _fit(a3 * k0, a4 * k1, zy, a5 * k3, r0, r1, r2, r3)
+        l2, e2 = _fit(a6 * k0, zx, a7 * k2, a8 * k3, r0, r1, r2, r3)
+        l3, e3 = _fit(a9 * k0, a10 * k1, zy, a11 * k3, r0, r1, r2, r3)
+        losses = (l0, l1, l2, l3)
+        best, best_err = None, math.inf  # the first best fit (a NaN error fits nothing)
+        if e0 < best_err:
+            best, best_err = 0, e0
+        if e1 < best_err:
+            best, best_err = 1, e1
+        if e2 < best_err:
+            best, best_err = 2, e2
+        if e3 < best_err:
+            best, best_err = 3, e3
+        suspect = best is not None and losses[best] > self._loss_threshold and best_err < self._fit_ratio * r_norm
+        if suspect and self._streak_rotor == best:
+            self._streak += 1
+        else:
+            self._streak_rotor, self._streak = (best if suspect else None), (1 if suspect else 0)
+        failed = self._failed
+        if failed is None and self._streak >= self._hold_steps:
+            failed = self._failed = best + 1
+        self._losses, self._best, self._best_err, self._r_norm = losses, best, best_err, r_norm
+        self._health = None
+        return failed
+
+
+class RotorMonitorReference(_RotorModel):
+    """The readable form: the module docstring's equations as written (lists, sums, one loop per
+    hypothesis). `RotorMonitor` gives the same verdicts, bit for bit."""
 
     def reset(self, rotor_omega_rad_s: tuple[float, ...] | None = None) -> None:
         """Start over (e.g. at arming) with the rotors at `rotor_omega_rad_s` (default: stopped)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping
 
-from autopilot.commander.failsafes import FailsafeAction, SafetyFailsafe, SafetyInputs, SafetyMonitor, Trigger
+from autopilot.commander.failsafes import FailsafeAction, SafetyFailsafe, SafetyMonitor, Trigger
 from autopilot.commander.land_detector import LandDetector
 from autopilot.commander.modes import SUPPORTED_MODES
 from autopilot.commander.monitors import FailureMonitors, OffboardLink, prearm_failures
@@ -115,13 +115,15 @@ class Commander:
 
     # ---- inputs ------------------------------------------------------------------------------
     def observe(self, obs: Observation) -> None:
-        """Take the latest vehicle condition and run the time-driven transitions."""
+        """Take the latest vehicle condition and run the time-driven transitions (the clock read
+        once: every monitor judges the observation at the same vehicle time)."""
         self._obs = obs
+        now = self._clock()
         self._update_plant_failsafe()
-        self._update_failure_detector()
-        self._update_estimator_failsafe()
-        self._update_land_detector()
-        self._update_safety_failsafes()
+        self._update_failure_detector(now)
+        self._update_estimator_failsafe(now)
+        self._update_land_detector(now)
+        self._update_safety_failsafes(now)
         for event in self.navigator.update(self._mode, obs, self._armed, self.in_air):
             self._on_navigation(event)
         self._update_offboard_loss()
@@ -273,31 +275,30 @@ class Commander:
         if lost and self._armed and Failsafe.PLANT_LOSS not in self._failsafes:
             self._failsafes.add(Failsafe.PLANT_LOSS)
             self._notify(Severity.CRITICAL, "Failsafe: plant data lost")
-        elif not lost and Failsafe.PLANT_LOSS in self._failsafes:
+        elif not lost and self._failsafes and Failsafe.PLANT_LOSS in self._failsafes:
             self._failsafes.discard(Failsafe.PLANT_LOSS)
             self._notify(Severity.INFO, "Plant data regained")
 
-    def _update_failure_detector(self) -> None:
+    def _update_failure_detector(self, now: int) -> None:
         """Motors off when the failure detector trips (the vehicle is lost; stopping is the safe end)."""
-        axis = self._monitors.attitude_failure(self._obs.roll_rad, self._obs.pitch_rad, self._armed and self.in_air,
-                                               self._clock())
+        axis = self._monitors.attitude_failure(self._obs.roll_rad, self._obs.pitch_rad, self._armed and self._land.in_air,
+                                               now)
         if axis is not None:
             self._failsafes.add(Failsafe.ATTITUDE)
             self._land.reset_on_ground()
             limit = "FD_FAIL_R" if axis == "roll" else "FD_FAIL_P"
             self._do_disarm(f"Failure detector: {axis} beyond {limit}, motors off", Severity.EMERGENCY)
 
-    def _update_estimator_failsafe(self) -> None:
-        if (self._monitors.estimator_failed(self._obs.estimator_failing, self._armed and self.in_air, self._clock())
+    def _update_estimator_failsafe(self, now: int) -> None:
+        if (self._monitors.estimator_failed(self._obs.estimator_failing, self._armed and self._land.in_air, now)
                 and Failsafe.ESTIMATOR not in self._failsafes):
             self._failsafes.add(Failsafe.ESTIMATOR)
             self._enter(FlightMode.AUTO_LAND)
             self._notify(Severity.CRITICAL, "Failsafe: estimator failed, landing")
 
-    def _update_land_detector(self) -> None:
-        now = self._clock()
-        change = self._land.update(self._armed, self._obs.altitude_m, self._obs.climb_rate_m_s, now,
-                                   self._obs.thrust_of_hover)
+    def _update_land_detector(self, now: int) -> None:
+        obs = self._obs
+        change = self._land.update(self._armed, obs.altitude_m, obs.climb_rate_m_s, now, obs.thrust_of_hover)
         if change == "liftoff":
             self._took_off_since_arm = True
         elif change == "landed":
@@ -317,13 +318,15 @@ class Commander:
         self._failsafes.add(Failsafe.OFFBOARD_LOSS)
         self._notify(Severity.CRITICAL, f"Failsafe: offboard lost, {'landing' if target is FlightMode.AUTO_LAND else 'holding'}")
 
-    def _update_safety_failsafes(self) -> None:
+    def _update_safety_failsafes(self, now: int) -> None:
         obs = self._obs
+        if not (self._armed and self._land.in_air):  # on the ground: the monitor only forgets (no inputs needed)
+            self._safety.check(now, False)
+            return
         home_n, home_e, home_d = self.navigator.home_ned_m
         distance = (math.hypot(obs.pos_ne_m[0] - home_n, obs.pos_ne_m[1] - home_e) if obs.horizontal_ok else None)
-        inputs = SafetyInputs(self._clock(), self._armed and self.in_air, self._gcs_heartbeat_us, obs.battery,
-                              distance, obs.altitude_m + home_d, obs.failed_motor, obs.motor_loss, obs.imu_fault)
-        for trigger in self._safety.update(inputs):
+        for trigger in self._safety.check(now, True, self._gcs_heartbeat_us, obs.battery, distance,
+                                          obs.altitude_m + home_d, obs.failed_motor, obs.motor_loss, obs.imu_fault):
             self._carry_out(trigger)
 
     def _carry_out(self, t: Trigger) -> None:

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 from autopilot.battery import ChargeState
 from autopilot.commander.monitors import Persistence
+from autopilot.commander.param_cache import DerivedParams
 from px4.wire import Severity
 
 
@@ -114,15 +115,43 @@ def _text(what: str, action: FailsafeAction, short: str) -> str:
     return text[:STATUSTEXT_CHARS]
 
 
+class _Settings(NamedTuple):
+    """The parameters as the failsafes use them (derived once per parameter change)."""
+
+    data_link_loss_us: int  # COM_DL_LOSS_T
+    data_link_action: FailsafeAction  # NAV_DLL_ACT
+    battery_actions: tuple[FailsafeAction, FailsafeAction]  # COM_LOW_BAT_ACT: (critical, emergency)
+    battery_hold_us: int  # COM_BAT_ACT_T
+    geofence_hor_m: float  # GF_MAX_HOR_DIST
+    geofence_ver_m: float  # GF_MAX_VER_DIST
+    geofence_action: FailsafeAction  # GF_ACTION
+    motor_action: FailsafeAction  # COM_ACT_FAIL_ACT
+
+
+def _settings(p: Mapping[str, float]) -> _Settings:
+    return _Settings(int(float(p["COM_DL_LOSS_T"]) * 1e6), _action(NAV_DLL_ACT, p["NAV_DLL_ACT"]),
+                     COM_LOW_BAT_ACT.get(int(p["COM_LOW_BAT_ACT"]), COM_LOW_BAT_ACT[0]),
+                     int(float(p["COM_BAT_ACT_T"]) * 1e6), float(p["GF_MAX_HOR_DIST"]), float(p["GF_MAX_VER_DIST"]),
+                     _action(GF_ACTION, p["GF_ACTION"]), _action(COM_ACT_FAIL_ACT, p["COM_ACT_FAIL_ACT"]))
+
+
+_CLEARED_ON_GROUND = frozenset({SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENCE})
+
+
 class SafetyMonitor:
     """Parameters read: COM_DL_LOSS_T, NAV_DLL_ACT, COM_LOW_BAT_ACT, COM_BAT_ACT_T, GF_ACTION,
-    GF_MAX_HOR_DIST, GF_MAX_VER_DIST, COM_ACT_FAIL_ACT."""
+    GF_MAX_HOR_DIST, GF_MAX_VER_DIST, COM_ACT_FAIL_ACT (derived once per change, `param_cache`).
+
+    Per observation only the conditions are evaluated; a failsafe's action and text are made when
+    its condition starts or ends (the edge), not while it holds or stays clear."""
 
     def __init__(self, params: Mapping[str, float]) -> None:
         self._p = params
+        self._settings = DerivedParams(params, _settings)
         self._active: set[SafetyFailsafe] = set()
         self._announced: set[SafetyFailsafe] = set()  # active with a trigger sent (their end is announced)
-        self._battery_wait = {ChargeState.CRITICAL: Persistence(), ChargeState.EMERGENCY: Persistence()}
+        self._critical_wait, self._emergency_wait = Persistence(), Persistence()
+        self._battery_wait = {ChargeState.CRITICAL: self._critical_wait, ChargeState.EMERGENCY: self._emergency_wait}
 
     @property
     def active(self) -> frozenset[SafetyFailsafe]:
@@ -136,43 +165,53 @@ class SafetyMonitor:
             p.reset()
 
     def update(self, s: SafetyInputs) -> list[Trigger]:
-        if not s.flying:
-            for p in self._battery_wait.values():
-                p.reset()
-            self._active -= {SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENCE}
-            self._announced -= {SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENCE}
+        return self.check(s.now_us, s.flying, s.gcs_heartbeat_us, s.battery, s.distance_from_home_m,
+                          s.height_above_home_m, s.failed_motor, s.motor_loss, s.imu_fault)
+
+    def check(self, now_us: int, flying: bool, gcs_heartbeat_us: int | None = None,
+              battery: ChargeState = ChargeState.UNDEFINED, distance_from_home_m: float | None = None,
+              height_above_home_m: float = 0.0, failed_motor: int | None = None, motor_loss: float = 0.0,
+              imu_fault: str | None = None) -> list[Trigger]:
+        """`update` on the `SafetyInputs` fields themselves (the commander's call: nothing built)."""
+        active = self._active
+        if not flying:
+            self._critical_wait.reset()
+            self._emergency_wait.reset()
+            if active:
+                active -= _CLEARED_ON_GROUND
+                self._announced -= _CLEARED_ON_GROUND
             return []
         out: list[Trigger] = []
-        p = self._p
+        k = self._settings()
         # data link: silence from every ground station (only once one has been heard)
-        lost = (s.gcs_heartbeat_us is not None
-                and s.now_us - s.gcs_heartbeat_us > int(float(p["COM_DL_LOSS_T"]) * 1e6))
-        self._edge(out, SafetyFailsafe.DATA_LINK, lost, _action(NAV_DLL_ACT, p["NAV_DLL_ACT"]), "data link lost",
-                   regained="Data link regained")
+        lost = gcs_heartbeat_us is not None and now_us - gcs_heartbeat_us > k.data_link_loss_us
+        if lost != (bool(active) and SafetyFailsafe.DATA_LINK in active):
+            self._edge(out, SafetyFailsafe.DATA_LINK, lost, k.data_link_action, "data link lost",
+                       regained="Data link regained")
         # battery: one trigger per level, the actions after COM_BAT_ACT_T
-        if s.battery >= ChargeState.LOW:
+        if battery >= ChargeState.LOW and SafetyFailsafe.BATTERY_LOW not in active:
             self._edge(out, SafetyFailsafe.BATTERY_LOW, True, FailsafeAction.WARN, "low battery level")
-        critical, emergency = COM_LOW_BAT_ACT.get(int(p["COM_LOW_BAT_ACT"]), COM_LOW_BAT_ACT[0])
-        hold_us = int(float(p["COM_BAT_ACT_T"]) * 1e6)
-        for level, fs, act, what in ((ChargeState.CRITICAL, SafetyFailsafe.BATTERY_CRITICAL, critical,
-                                      "critical battery level"),
-                                     (ChargeState.EMERGENCY, SafetyFailsafe.BATTERY_EMERGENCY, emergency,
-                                      "emergency battery level")):
-            due = self._battery_wait[level].update(s.battery >= level, s.now_us, hold_us)
-            if due:
-                self._edge(out, fs, True, act, what)
+        if battery >= ChargeState.CRITICAL:
+            critical, emergency = k.battery_actions
+            if self._critical_wait.update(True, now_us, k.battery_hold_us):
+                self._edge(out, SafetyFailsafe.BATTERY_CRITICAL, True, critical, "critical battery level")
+            if self._emergency_wait.update(battery >= ChargeState.EMERGENCY, now_us, k.battery_hold_us):
+                self._edge(out, SafetyFailsafe.BATTERY_EMERGENCY, True, emergency, "emergency battery level")
+        else:
+            self._critical_wait.reset()
+            self._emergency_wait.reset()
         # geofence (against home; PX4 also predicts the breach, this checks where the vehicle is)
-        hor, ver = float(p["GF_MAX_HOR_DIST"]), float(p["GF_MAX_VER_DIST"])
-        outside_h = hor > 0 and s.distance_from_home_m is not None and s.distance_from_home_m > hor
-        outside_v = ver > 0 and s.height_above_home_m > ver
-        what = f"geofence ({s.distance_from_home_m:.0f} m from home)" if outside_h else f"geofence (height {ver:g} m)"
-        self._edge(out, SafetyFailsafe.GEOFENCE, outside_h or outside_v, _action(GF_ACTION, p["GF_ACTION"]), what,
-                   regained="Geofence: back inside")
-        # a failed motor, a failed IMU
-        self._edge(out, SafetyFailsafe.MOTOR, s.failed_motor is not None, _action(COM_ACT_FAIL_ACT, p["COM_ACT_FAIL_ACT"]),
-                   f"motor {s.failed_motor} lost {s.motor_loss:.0%} thrust")
-        self._edge(out, SafetyFailsafe.IMU, s.imu_fault is not None, FailsafeAction.TERMINATE,
-                   f"IMU failure ({s.imu_fault})")
+        hor, ver = k.geofence_hor_m, k.geofence_ver_m
+        outside_h = hor > 0 and distance_from_home_m is not None and distance_from_home_m > hor
+        outside = outside_h or (ver > 0 and height_above_home_m > ver)
+        if outside != (bool(active) and SafetyFailsafe.GEOFENCE in active):
+            what = f"geofence ({distance_from_home_m:.0f} m from home)" if outside_h else f"geofence (height {ver:g} m)"
+            self._edge(out, SafetyFailsafe.GEOFENCE, outside, k.geofence_action, what, regained="Geofence: back inside")
+        # a failed motor, a failed IMU (no end: they stay for the flight)
+        if failed_motor is not None and SafetyFailsafe.MOTOR not in active:
+            self._edge(out, SafetyFailsafe.MOTOR, True, k.motor_action, f"motor {failed_motor} lost {motor_loss:.0%} thrust")
+        if imu_fault is not None and SafetyFailsafe.IMU not in active:
+            self._edge(out, SafetyFailsafe.IMU, True, FailsafeAction.TERMINATE, f"IMU failure ({imu_fault})")
         return out
 
     def _edge(self, out: list[Trigger], fs: SafetyFailsafe, condition: bool, action: FailsafeAction, what: str,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 from autopilot.battery import ChargeState
+from autopilot.commander.param_cache import DerivedParams
 from autopilot.commander.types import Observation, PrearmFailure
 
 
@@ -32,16 +33,15 @@ class FailureMonitors:
     """PX4's attitude failure detector (roll beyond FD_FAIL_R or pitch beyond FD_FAIL_P for
     FD_FAIL_R_TTRI / FD_FAIL_P_TTRI) and the estimator failsafe's trigger (the attitude or height
     estimate unusable for COM_EKF_FAIL_T), both only in the air. Pure: the caller passes the
-    condition, whether the vehicle is flying and vehicle time."""
+    condition, whether the vehicle is flying and vehicle time. The limits and times are derived from
+    the parameters once per change (`param_cache`)."""
 
     def __init__(self, params) -> None:
         self._p = params
         self._roll = Persistence()
         self._pitch = Persistence()
         self._estimator = Persistence()
-
-    def _hold_us(self, name: str) -> int:
-        return int(float(self._p[name]) * 1e6)
+        self._limits = DerivedParams(params, _failure_limits)
 
     def attitude_failure(self, roll_rad: float, pitch_rad: float, flying: bool, now_us: int) -> str | None:
         """"roll" or "pitch" when that axis has been beyond its limit for its trigger time."""
@@ -49,17 +49,23 @@ class FailureMonitors:
             self._roll.reset()
             self._pitch.reset()
             return None
-        roll = self._roll.update(abs(roll_rad) > math.radians(float(self._p["FD_FAIL_R"])), now_us,
-                                 self._hold_us("FD_FAIL_R_TTRI"))
-        pitch = self._pitch.update(abs(pitch_rad) > math.radians(float(self._p["FD_FAIL_P"])), now_us,
-                                   self._hold_us("FD_FAIL_P_TTRI"))
+        roll_max_rad, roll_hold_us, pitch_max_rad, pitch_hold_us, _ = self._limits()
+        roll = self._roll.update(abs(roll_rad) > roll_max_rad, now_us, roll_hold_us)
+        pitch = self._pitch.update(abs(pitch_rad) > pitch_max_rad, now_us, pitch_hold_us)
         return "roll" if roll else "pitch" if pitch else None
 
     def estimator_failed(self, failing: bool, flying: bool, now_us: int) -> bool:
         if not flying:
             self._estimator.reset()
             return False
-        return self._estimator.update(failing, now_us, self._hold_us("COM_EKF_FAIL_T"))
+        return self._estimator.update(failing, now_us, self._limits()[4])
+
+
+def _failure_limits(p) -> tuple[float, int, float, int, int]:
+    """FD_FAIL_R [rad], FD_FAIL_R_TTRI [µs], FD_FAIL_P [rad], FD_FAIL_P_TTRI [µs], COM_EKF_FAIL_T [µs]."""
+    return (math.radians(float(p["FD_FAIL_R"])), int(float(p["FD_FAIL_R_TTRI"]) * 1e6),
+            math.radians(float(p["FD_FAIL_P"])), int(float(p["FD_FAIL_P_TTRI"]) * 1e6),
+            int(float(p["COM_EKF_FAIL_T"]) * 1e6))
 
 
 class OffboardLink:

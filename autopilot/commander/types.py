@@ -3,6 +3,7 @@ failsafes, what a flight mode asks of the loop (`Guidance`) and what the command
 vehicle (`Observation`). Values only; the state machine is `autopilot.commander.commander`."""
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 
@@ -10,6 +11,31 @@ from autopilot.battery import ChargeState
 from autopilot.navigation.types import HorizontalTarget, Vec2
 from px4.wire import Severity
 from quadrotor.frames import GeodeticOrigin
+
+
+def fast_frozen_init(cls):
+    """Give the frozen dataclass `cls` an `__init__` that fills the instance's dict in one go.
+
+    The generated one calls `object.__setattr__` once per field (frozen): about 2 µs for an
+    `Observation`'s 20 fields, built every control step. The replacement has the same signature
+    and defaults and stores the same values; the instances stay frozen (assigning still raises),
+    and equality, hashing, `repr` and `dataclasses.replace` are the dataclass's own. Only for
+    dataclasses without slots, default factories, keyword-only fields or `__post_init__`."""
+    fields = dataclasses.fields(cls)
+    if (hasattr(cls, "__slots__") or hasattr(cls, "__post_init__")
+            or any(f.default_factory is not dataclasses.MISSING or not f.init or f.kw_only for f in fields)):
+        raise TypeError(f"{cls.__name__}: fast_frozen_init needs plain fields")
+    names = [f.name for f in fields]
+    params = ", ".join(f.name if f.default is dataclasses.MISSING else f"{f.name}=_default_{f.name}" for f in fields)
+    src = (f"def __init__(self, {params}):\n"
+           f"    self.__dict__.update({{{', '.join(f'{n!r}: {n}' for n in names)}}})\n")
+    namespace = {f"_default_{f.name}": f.default for f in fields if f.default is not dataclasses.MISSING}
+    exec(src, namespace)  # noqa: S102 - generated from the field names, as dataclasses does
+    init = namespace["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    init.__doc__ = cls.__init__.__doc__
+    cls.__init__ = init
+    return cls
 
 
 class Verdict(enum.Enum):
@@ -103,6 +129,7 @@ class GuidanceKind(enum.Enum):
     OFFBOARD = "offboard"  # follow the offboard setpoint
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class Guidance:
     """What the flight mode asks of the loop; the shell turns it into a controller setpoint."""
@@ -115,6 +142,7 @@ class Guidance:
     altitude_rate_ff_m_s: float = 0.0  # the altitude target's rate (up), with altitude_m
 
 
+@fast_frozen_init
 @dataclass(frozen=True)
 class Observation:
     """The vehicle's condition as the commander needs it."""

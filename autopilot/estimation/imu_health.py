@@ -24,11 +24,11 @@ be done is to see it and stop flying on it. Per sensor, on every HIL_SENSOR:
 A sensor that has been good for `RECOVER_SAMPLES` samples is good again. A wrong (biased) sensor
 is not detected here: the EKF estimates the bias. Pure: per-sample values in, `ImuHealth` out.
 
-`ImuMonitor` keeps running counts of the jumps and shocks in its windows (added as a sample
-enters, taken off as it leaves) instead of summing them at every sample, knows a window of
+`ImuMonitor` keeps only the jumps and shocks still in their windows (their step numbers: one in,
+the oldest out, per sample) instead of a flag per step summed at every sample, knows a window of
 identical readings has no spread without searching it, and judges stillness only when the gyro
 repeats itself; `ImuMonitorReference` is the readable form that sums and searches the windows. A
-test runs both on random sample sequences (tests/estimation/test_imu_health_fast.py).
+test runs both on random sample sequences and flights (tests/estimation/test_imu_health_fast.py).
 """
 from __future__ import annotations
 
@@ -72,20 +72,21 @@ class ImuHealth:
 
 
 class _SensorWatch:
-    """One sensor's recent readings, its jump and shock counts, and its verdict.
+    """One sensor's recent readings, its jumps and shocks, and its verdict.
 
     `jump`: a step between two readings beyond this is a jump (garbage); `shock`: a step beyond
-    this is a shock (the readings' change says nothing about motion; `moving`)."""
+    this is a shock (the readings' change says nothing about motion; `moving`). The steps are
+    numbered; only the numbers of the jumps and shocks are kept, as long as they are in their
+    window (the last GARBAGE_WINDOW steps; the last STUCK_SAMPLES steps since a missing sample)."""
 
     def __init__(self, jump: float, shock: float) -> None:
         self._jump, self._shock = jump, shock
         self.fault: ImuFault | None = None
         self._missing = 0
         self.window: deque[tuple[float, float, float]] = deque(maxlen=STUCK_SAMPLES)
-        self._jumps: deque[bool] = deque(maxlen=GARBAGE_WINDOW)
-        self._n_jumps = 0  # True in _jumps
-        self._shocks: deque[bool] = deque(maxlen=STUCK_SAMPLES)  # each step of the window above `shock` (or NaN)
-        self._n_shocks = 0  # True in _shocks
+        self._steps = 0  # steps between readings so far
+        self._jumps: deque[int] = deque()  # the numbers of the steps that were jumps, in the window
+        self._shocks: deque[int] = deque()  # and of those that were shocks
         self._good = 0
         self._run = 0  # consecutive readings equal to the previous one
 
@@ -94,29 +95,29 @@ class _SensorWatch:
             self._missing += 1
             self.window.clear()
             self._shocks.clear()
-            self._n_shocks = 0
             self._run = 0
             return
         self._missing = 0
         w = self.window
         if w:
             last = w[-1]
-            self._run = self._run + 1 if value == last else 0
+            n = self._steps = self._steps + 1
+            if value == last:
+                self._run += 1
+            else:
+                self._run = 0
             x0, x1, x2 = value
             y0, y1, y2 = last
             d = math.sqrt((x0 - y0) ** 2 + (x1 - y1) ** 2 + (x2 - y2) ** 2)
-            jump = not d <= self._jump  # NaN counts as a jump
-            jumps = self._jumps
-            if len(jumps) == GARBAGE_WINDOW:
-                self._n_jumps -= jumps[0]
-            jumps.append(jump)
-            self._n_jumps += jump
-            shock = not d <= self._shock
-            shocks = self._shocks
-            if len(shocks) == STUCK_SAMPLES:
-                self._n_shocks -= shocks[0]
-            shocks.append(shock)
-            self._n_shocks += shock
+            if not d <= self._jump:  # NaN counts as a jump
+                self._jumps.append(n)
+            if not d <= self._shock:
+                self._shocks.append(n)
+            jumps, shocks = self._jumps, self._shocks
+            if jumps and jumps[0] <= n - GARBAGE_WINDOW:
+                jumps.popleft()
+            if shocks and shocks[0] <= n - STUCK_SAMPLES:
+                shocks.popleft()
         w.append(value)
 
     def identical(self) -> bool:
@@ -125,7 +126,7 @@ class _SensorWatch:
     def moving(self, spread: float) -> bool:
         """Whether the readings changed by more than `spread` in the window, smoothly (no step
         above the shock, and no NaN)."""
-        if self._n_shocks:
+        if self._shocks:
             return False
         if self._run >= len(self.window) - 1:  # every reading in the window the same: no spread
             return False
@@ -143,7 +144,7 @@ class _SensorWatch:
             fault = ImuFault.OFF
         elif stuck:
             fault = ImuFault.STUCK
-        elif self._n_jumps >= GARBAGE_JUMPS:
+        elif len(self._jumps) >= GARBAGE_JUMPS:
             fault = ImuFault.GARBAGE
         if fault is not None:
             self.fault, self._good = fault, 0

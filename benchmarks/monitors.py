@@ -279,7 +279,8 @@ def main(argv: list[str] | None = None) -> int:
     i = out["imu_monitor_us"]
     ratios["imu monitor reference / fast"] = i["reference (ImuMonitorReference)"] / i["fast (ImuMonitor)"]
     if base:
-        ratios["rotor monitor baseline / fast step"] = r["baseline (RotorMonitor.update)"] / r["fast (RotorMonitor.step)"]
+        ratios["rotor monitor baseline / fast step"] = (r["baseline (RotorMonitor.update)"]
+                                                        / r["fast (RotorMonitor.step)"])
         ratios["imu monitor baseline / fast"] = i["baseline (ImuMonitor)"] / i["fast (ImuMonitor)"]
         c = out["commander_observe_us"]
         ratios["commander observe baseline / current (recorded)"] = c["baseline"] / c["current"]

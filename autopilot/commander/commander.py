@@ -281,8 +281,8 @@ class Commander:
 
     def _update_failure_detector(self, now: int) -> None:
         """Motors off when the failure detector trips (the vehicle is lost; stopping is the safe end)."""
-        axis = self._monitors.attitude_failure(self._obs.roll_rad, self._obs.pitch_rad, self._armed and self._land.in_air,
-                                               now)
+        obs = self._obs
+        axis = self._monitors.attitude_failure(obs.roll_rad, obs.pitch_rad, self._armed and self._land.in_air, now)
         if axis is not None:
             self._failsafes.add(Failsafe.ATTITUDE)
             self._land.reset_on_ground()

@@ -209,7 +209,8 @@ class SafetyMonitor:
             self._edge(out, SafetyFailsafe.GEOFENCE, outside, k.geofence_action, what, regained="Geofence: back inside")
         # a failed motor, a failed IMU (no end: they stay for the flight)
         if failed_motor is not None and SafetyFailsafe.MOTOR not in active:
-            self._edge(out, SafetyFailsafe.MOTOR, True, k.motor_action, f"motor {failed_motor} lost {motor_loss:.0%} thrust")
+            self._edge(out, SafetyFailsafe.MOTOR, True, k.motor_action,
+                       f"motor {failed_motor} lost {motor_loss:.0%} thrust")
         if imu_fault is not None and SafetyFailsafe.IMU not in active:
             self._edge(out, SafetyFailsafe.IMU, True, FailsafeAction.TERMINATE, f"IMU failure ({imu_fault})")
         return out

@@ -16,7 +16,9 @@ in alternating blocks of the same run (fair on a shared machine), per sample:
   tests/commander/random_flight.py (failsafes, landings, parameter changes); with a baseline
   (`--baseline-rev`: that commit of this repository via `git archive`; `--baseline DIR`: a source
   tree), the baseline's commander, rotor and IMU monitors replay the same inputs alongside, and
-  their decisions are checked equal to the current ones (`identical`).
+  their decisions are checked equal to the current ones (`identical`); the commander is also timed
+  with the navigator (shared, not part of this comparison) stubbed out, and the `Observation`
+  the vehicle builds per step on its own.
 
 Prints the median µs per sample (per observation for the commander) of each form and the ratios.
 Figures, not assertions.
@@ -42,6 +44,7 @@ from autopilot.commander.commander import Commander  # noqa: E402
 from autopilot.commander.types import Observation  # noqa: E402
 from autopilot.estimation.imu_health import ImuMonitor, ImuMonitorReference  # noqa: E402
 from autopilot.estimation.rotor_health import RotorMonitor, RotorMonitorReference  # noqa: E402
+from autopilot.navigation.navigator import Navigator  # noqa: E402
 from autopilot.params.store import ParamStore  # noqa: E402
 from quadrotor.airframe import BRESCIANI  # noqa: E402
 from tests.commander import random_flight  # noqa: E402
@@ -273,6 +276,19 @@ def main(argv: list[str] | None = None) -> int:
         }
     out["commander_observe_us"] = _blocks(forms, args.blocks)
     out["commander_observe_random_sessions_us"] = _blocks(rforms, max(1, args.blocks // 2))
+    # the commander's own work: the navigator (autopilot/navigation, shared by both) stubbed out;
+    # timing only (without the navigator the session's decisions differ)
+    update = Navigator.update
+    Navigator.update = lambda self, mode, obs, armed, in_air: []
+    try:
+        out["commander_observe_without_navigator_us"] = _blocks(forms, args.blocks)
+    finally:
+        Navigator.update = update
+    observations = [args_[0] for _, name, (args_, _) in session if name == "observe"]
+    oforms = {"current": _build(Observation, observations)}
+    if base:
+        oforms["baseline"] = _build(b_obs, observations)
+    out["observation_build_us"] = _blocks(oforms, args.blocks)
     r = out["rotor_monitor_us"]
     ratios = {"rotor monitor reference / fast step": r["reference (RotorMonitorReference.update)"]
               / r["fast (RotorMonitor.step)"]}
@@ -286,22 +302,45 @@ def main(argv: list[str] | None = None) -> int:
         ratios["commander observe baseline / current (recorded)"] = c["baseline"] / c["current"]
         c = out["commander_observe_random_sessions_us"]
         ratios["commander observe baseline / current (random sessions)"] = c["baseline"] / c["current"]
+        c = out["commander_observe_without_navigator_us"]
+        ratios["commander observe without navigator baseline / current"] = c["baseline"] / c["current"]
+        o = out["observation_build_us"]
+        ratios["Observation build baseline / current"] = o["baseline"] / o["current"]
+        per_step_base = (r["baseline (RotorMonitor.update)"] + i["baseline (ImuMonitor)"] + c["baseline"]
+                         + o["baseline"])
+        per_step = r["fast (RotorMonitor.step)"] + i["fast (ImuMonitor)"] + c["current"] + o["current"]
+        out["monitors_per_step_us"] = {"baseline": per_step_base, "current": per_step}
+        ratios["monitors per step (rotor + IMU + commander without navigator + Observation) baseline / current"] = (
+            per_step_base / per_step)
     out["ratios"] = ratios
     if args.json:
         print(json.dumps(out))
         return 0
     print(f"monitors on a recorded flight (noise {args.noise}; samples {out['samples']}), {args.blocks} blocks; "
           f"{out['machine']}")
-    for key in ("rotor_monitor_us", "imu_monitor_us", "commander_observe_us", "commander_observe_random_sessions_us"):
+    for key in ("rotor_monitor_us", "imu_monitor_us", "commander_observe_us", "commander_observe_random_sessions_us",
+                "commander_observe_without_navigator_us", "observation_build_us", "monitors_per_step_us"):
+        if key not in out:
+            continue
         print(f"  {key} (medians):")
         for name, value in out[key].items():
             print(f"    {name:44s} {value:7.2f}")
     print("  ratios (medians, same run):")
     for name, value in ratios.items():
-        print(f"    {name:56s} {value:5.2f}")
+        print(f"    {name:60s} {value:5.2f}")
     if "identical" in out:
         print(f"  identical decisions: {out['identical']}")
     return 0
+
+
+def _build(cls, fields: list[dict]):
+    def run(out):
+        clock = time.perf_counter_ns
+        for f in fields:
+            t = clock()
+            cls(**f)
+            out.append(clock() - t)
+    return run
 
 
 def _rotor_verdicts(cls, samples) -> list:

@@ -138,6 +138,10 @@ class _SensorWatch:
             return 0.0
         return max(max(v[i] for v in w) - min(v[i] for v in w) for i in range(3))
 
+    def quiet(self) -> bool:
+        """Good, present and without garbage: `judge(False)` would change nothing and say None."""
+        return self.fault is None and self._missing < OFF_SAMPLES and len(self._jumps) < GARBAGE_JUMPS
+
     def judge(self, stuck: bool) -> ImuFault | None:
         fault = None
         if self._missing >= OFF_SAMPLES:
@@ -166,15 +170,19 @@ class ImuMonitor:
 
     def update(self, accel_present: bool, accel_frd_m_s2, gyro_present: bool, gyro_frd_rad_s) -> ImuHealth:
         gw, aw = self._gyro, self._accel
-        gw.add(gyro_present, tuple(map(float, gyro_frd_rad_s)))
-        aw.add(accel_present, tuple(map(float, accel_frd_m_s2)))
+        x, y, z = gyro_frd_rad_s
+        gw.add(gyro_present, (float(x), float(y), float(z)))
+        x, y, z = accel_frd_m_s2
+        aw.add(accel_present, (float(x), float(y), float(z)))
         gyro_stuck = False
         if gw.identical():  # a full window of one reading: stuck unless still or the vehicle is not moving
             x, y, z = gw.window[-1]
             still = math.sqrt(x * x + y * y + z * z) < GYRO_STILL_RAD_S
             gyro_stuck = not still and aw.moving(ACCEL_MOTION_M_S2)
-        g = gw.judge(gyro_stuck)
-        a = aw.judge(aw.identical() and gw.moving(GYRO_MOTION_RAD_S))
+        accel_stuck = aw.identical() and gw.moving(GYRO_MOTION_RAD_S)
+        # judged only when there is something to judge (`quiet`: judge(False) would change nothing)
+        g = gw.judge(gyro_stuck) if gyro_stuck or not gw.quiet() else None
+        a = aw.judge(accel_stuck) if accel_stuck or not aw.quiet() else None
         h = self.health
         if g is not h.gyro or a is not h.accel:
             self.health = ImuHealth(g, a)

@@ -137,3 +137,35 @@ def test_same_verdicts_in_a_flight(failure):
     steps = [(s.command_rad_s, s.imu.gyro_frd_rad_s, s.imu.accel_frd_m_s2) for s in fly(4.0, failure=request)]
     detected = run_both(steps, start=(BRESCIANI.hover_omega_rad_s,) * 4)
     assert [rotor for _, rotor in detected] == ([] if failure is None else [failure[1]])
+
+
+def test_rotor_watch_feeds_and_reads_the_monitor_as_the_reference_would():
+    """`RotorWatch` (the vehicle's feed: sent commands, `step`, `failure`, the degraded motor's
+    gain, the thrust fraction) against the same feed into `RotorMonitorReference`."""
+    from types import SimpleNamespace
+
+    from autopilot.rotor_watch import MAX_COMPENSATED_LOSS, RotorWatch
+    v = BRESCIANI
+    watch, ref, gain = RotorWatch(v), None, None
+    rng = random.Random(5)
+    seen = set()
+    for k, (cmd, gyro, accel) in enumerate(vehicle_samples(rng, 400, 1, 0.5, 100)):
+        imu = SimpleNamespace(gyro_frd_rad_s=gyro, accel_frd_m_s2=accel)
+        sent = [u * v.omega_max_rad_s for u in watch.sent_controls]
+        watch.update(True, DT_S, imu)
+        if ref is None:
+            ref = RotorMonitorReference(v, DT_S)  # built at arming, like the watch's
+        else:
+            h = ref.update(sent, gyro, accel)
+            expected = (h.failed_rotor, h.loss[h.failed_rotor - 1]) if h.failed_rotor else (None, 0.0)
+            assert watch.failure() == expected, f"sample {k}"
+            if gain is None and h.failed_rotor is not None and h.loss[h.failed_rotor - 1] < MAX_COMPENSATED_LOSS:
+                gain = (h.failed_rotor - 1, 1.0 / math.sqrt(1.0 - h.loss[h.failed_rotor - 1]))
+            assert watch.degraded_motor == gain
+            seen.add(h.failed_rotor)
+        out = watch.allocate([c / v.omega_max_rad_s for c in cmd])
+        assert watch.sent_controls == out
+        assert watch.thrust_of_hover() == (v.omega_max_rad_s / v.hover_omega_rad_s) ** 2 / 4.0 * sum(u * u for u in out)
+    assert seen == {None, 2} and gain is not None
+    watch.update(False, DT_S, None)
+    assert watch.failure() == (None, 0.0) and watch.health is None

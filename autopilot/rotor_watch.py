@@ -34,10 +34,10 @@ class RotorWatch:
     def health(self) -> RotorHealth | None:
         return self.monitor.health if self.monitor is not None else None
 
-    def update(self, armed: bool, period_s: float, imu) -> None:
+    def update(self, armed: bool, period_s: float, imu, flown_controls) -> None:
         """One sample while armed: `imu` (with gyro and accelerometer) measured at the end of the
-        period the last sent commands flew; None when no new sample came. Starts afresh at every
-        arming, rotors stopped."""
+        period that `flown_controls` (normalised, as sent) flew; None when no new sample came.
+        Starts afresh at every arming, rotors stopped."""
         if not armed:
             self.monitor, self.degraded_motor = None, None
             return
@@ -47,7 +47,7 @@ class RotorWatch:
         if imu is None:
             return
         omega_max = self._omega_max
-        u0, u1, u2, u3 = self.sent_controls
+        u0, u1, u2, u3 = flown_controls
         failed = self.monitor.step((u0 * omega_max, u1 * omega_max, u2 * omega_max, u3 * omega_max),
                                    imu.gyro_frd_rad_s, imu.accel_frd_m_s2)
         if self.degraded_motor is None and failed is not None:

@@ -120,6 +120,7 @@ class Vehicle:
         self.signing.attach(gcs_links, self.faults)  # the plant link stays unsigned
         self.battery = BatteryMonitor(params)
         self.rotors = RotorWatch(config.vehicle_params)  # the rotor monitor and the allocation
+        self._controls_flown = [0.0] * 4  # the rotor commands sent before the last answer
         self._rotor_imu_steps = 0  # the plant link's sensor_steps the rotor monitor has seen
         self.failures = FailureRelay(self.plant.send if self.plant is not None else None, self.gcs.statustext)
         if self.plant is not None:
@@ -212,26 +213,26 @@ class Vehicle:
             pos_ne, vel_ne = (float(s.pos_ned_m[0]), float(s.pos_ned_m[1])), (float(s.vel_ned_m_s[0]), float(s.vel_ned_m_s[1]))
         horizontal_ok = s is not None and alive and h.position_horiz_ok and h.velocity_horiz_ok
         imu = self.plant.imu_monitor.health if self.plant is not None else None
-        rotors = self.rotors.health if self.commander.armed else None
+        failed_motor, motor_loss = self.rotors.failure() if self.commander.armed else (None, 0.0)
         self.commander.observe(Observation(alt, climb, psi, alive, s is not None and alive and h.converged,
                                            self.flight.gains_verified(), self.control.controller is not None,
                                            self.plant_rate_ok(), failing, phi, theta, pos_ne, vel_ne, horizontal_ok,
                                            self.flight.estimator.origin, battery=self.battery.current(now_us).state,
-                                           failed_motor=rotors.failed_rotor if rotors is not None else None,
-                                           motor_loss=(rotors.loss[rotors.failed_rotor - 1]
-                                                       if rotors is not None and rotors.failed_rotor else 0.0),
+                                           failed_motor=failed_motor, motor_loss=motor_loss,
                                            imu_fault=None if imu is None or imu.ok else imu.describe(),
                                            thrust_of_hover=self.rotors.thrust_of_hover()))
 
     def watch_rotors(self) -> None:
         """The rotor monitor's sample (docs/safety.md, "Motor failures"): once per new IMU sample
-        while armed, with the commands sent over the period that just ended."""
+        while armed, with the commands that flew over the period the sample closes (those sent
+        before this period's answer: it runs after the send)."""
         plant = self.plant
         if plant is None:
             return
         new = plant.sensor_steps != self._rotor_imu_steps
         self._rotor_imu_steps = plant.sensor_steps
-        self.rotors.update(self.commander.armed, 1.0 / self.params["LPV_RATE_HZ"], plant.last_imu if new else None)
+        self.rotors.update(self.commander.armed, 1.0 / self.params["LPV_RATE_HZ"], plant.last_imu if new else None,
+                           self._controls_flown)
 
     # ---- the loop's entry points ----------------------------------------------------------------
     def poll_plant(self) -> int:
@@ -261,7 +262,6 @@ class Vehicle:
         PX4 controller uses the last published vehicle_control_mode (one period, docs/timing.md)."""
         now = self.now_us()
         self._step_time_us = now
-        self.watch_rotors()
         t0 = time.perf_counter_ns()
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
         trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
@@ -280,14 +280,17 @@ class Vehicle:
 
     def send_step(self) -> None:
         """HIL_ACTUATOR_CONTROLS with the commands of the last `compute_step`."""
+        self._controls_flown = self.rotors.sent_controls  # what flew over the period that just ended
         controls = self.rotors.allocate(self.control.controls)
         if self.plant is not None:
             self.plant.send_actuators(controls, self.commander.armed, self._step_time_us)
 
     def after_step(self) -> None:
-        """After the answer left: the commander observes the period's estimate (its decisions
-        reach the next period), the loop meter and the flight log get the period's figures."""
+        """After the answer left: the rotor monitor gets the period's sample, the commander
+        observes the period's estimate (their decisions reach the next period: a degraded motor's
+        compensation, a failsafe), the loop meter and the flight log get the period's figures."""
         now, armed = self._step_time_us, self._step_armed
+        self.watch_rotors()
         self.observe(now)
         self.meter.record(now, self._compute_us)
         if self.log.enabled:

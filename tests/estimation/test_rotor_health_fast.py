@@ -151,8 +151,9 @@ def test_rotor_watch_feeds_and_reads_the_monitor_as_the_reference_would():
     seen = set()
     for k, (cmd, gyro, accel) in enumerate(vehicle_samples(rng, 400, 1, 0.5, 100)):
         imu = SimpleNamespace(gyro_frd_rad_s=gyro, accel_frd_m_s2=accel)
-        sent = [u * v.omega_max_rad_s for u in watch.sent_controls]
-        watch.update(True, DT_S, imu)
+        flown = watch.sent_controls
+        sent = [u * v.omega_max_rad_s for u in flown]
+        watch.update(True, DT_S, imu, flown)
         if ref is None:
             ref = RotorMonitorReference(v, DT_S)  # built at arming, like the watch's
         else:
@@ -167,5 +168,5 @@ def test_rotor_watch_feeds_and_reads_the_monitor_as_the_reference_would():
         assert watch.sent_controls == out
         assert watch.thrust_of_hover() == (v.omega_max_rad_s / v.hover_omega_rad_s) ** 2 / 4.0 * sum(u * u for u in out)
     assert seen == {None, 2} and gain is not None
-    watch.update(False, DT_S, None)
+    watch.update(False, DT_S, None, watch.sent_controls)
     assert watch.failure() == (None, 0.0) and watch.health is None

@@ -18,8 +18,10 @@ from quadrotor.state import VehicleState
 
 def normalised_controls(omega_rad_s, omega_max_rad_s: float) -> list[float]:
     """clip(nan_to_num(omega, nan=0) / omega_max, 0, 1) in plain floats (NaN -> 0, ±inf -> 1 / 0)."""
+    values = omega_rad_s.tolist() if type(omega_rad_s) is np.ndarray else np.asarray(omega_rad_s, float).tolist()
     out = []
-    for v in np.asarray(omega_rad_s, float).tolist():
+    for v in values:
+        v = float(v)
         c = v / omega_max_rad_s if v == v else 0.0
         out.append(0.0 if c < 0.0 else 1.0 if c > 1.0 else c)
     return out

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Mapping
 
 from autopilot.commander.types import Guidance, GuidanceKind
 from autopilot.control.interface import AttitudeAltitudeSetpoint
@@ -42,6 +43,45 @@ class HorizontalLoop:
                                      self.limits, self.dt_s, acc_up_m_s2)
         self.command = cmd
         return None if cmd is None else (cmd.phi_rad, cmd.theta_rad)
+
+
+POSITION_LOOP_PARAMS = frozenset({"MPC_XY_P", "MPC_XY_VEL_P_ACC", "MPC_XY_VEL_I_ACC", "MPC_XY_VEL_D_ACC", "MPC_VELD_LP",
+                                  "MPC_TILTMAX_AIR", "LPV_TILT_MAX", "MPC_XY_VEL_MAX", "LPV_RATE_HZ"})
+
+
+class HorizontalLoopParams:
+    """The horizontal loop's gains, limits and period from the parameters
+    (`PositionGains.from_params`, `PositionLimits.from_params`, 1 / LPV_RATE_HZ), built again only
+    after one of `POSITION_LOOP_PARAMS` changed: a `ParamStore` tells through its change listener;
+    a plain mapping (no `add_listener`) is read on every call. A value the gains or limits refuse
+    raises on every call, as building them each step did."""
+
+    def __init__(self, params: Mapping[str, float]) -> None:
+        self._params = params
+        self._value: tuple[PositionGains, PositionLimits, float] | None = None
+        add_listener = getattr(params, "add_listener", None)
+        self._cached = add_listener is not None
+        if add_listener is not None:
+            add_listener(self._on_change)
+
+    def _on_change(self, spec, value: float) -> None:
+        if spec.name in POSITION_LOOP_PARAMS:
+            self._value = None
+
+    def current(self) -> tuple[PositionGains, PositionLimits, float]:
+        """(gains, limits, dt_s) of the parameters in force."""
+        value = self._value
+        if value is None:
+            p = self._params
+            value = (PositionGains.from_params(p), PositionLimits.from_params(p), 1.0 / p["LPV_RATE_HZ"])
+            if self._cached:
+                self._value = value
+        return value
+
+    def loop(self, controller: PositionController, state: VehicleState | None) -> HorizontalLoop:
+        """The `HorizontalLoop` of one control step with the parameters in force."""
+        gains, limits, dt_s = self.current()
+        return HorizontalLoop(controller, state, gains, limits, dt_s)
 
 
 def _fresh(t_us: int | None, now_us: int, timeout_us: int) -> bool:

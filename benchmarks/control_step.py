@@ -1,14 +1,20 @@
-"""Median time of one control step per scheme, and of `schedule.feedback` alone.
+"""Median time of one control step per scheme, compiled and plain-float, and of `schedule.feedback` alone.
 
-    .venv/bin/python benchmarks/control_step.py [--steps 4000]
+    .venv/bin/python benchmarks/control_step.py [--steps 4000] [--blocks 4] [--evict-kb 0] [--json]
 
-The controllers fly thesis scenario 1's reference on a frozen hover state (the step's cost does
-not depend on the plant); the certified default LMI design (autopilot.lpv.design, cached).
-Prints median and 90th percentile in µs. Figures, not assertions.
+The controllers fly thesis scenario 1's reference (trajectory mode) and a fixed setpoint (the
+flight's mode) on a frozen hover state (the step's cost does not depend on the plant); the
+certified default LMI design (autopilot.lpv.design, cached). Scheme 1 is timed on both of its
+paths, the compiled one (`make_controller(..., fast=True)`, the default) and the plain-float
+reference (`fast=False`), in alternating blocks of the same run, so their ratio is fair on a
+shared machine. `--evict-kb N` reads N kB of other memory before every step, as the rest of the
+autopilot's step does between two control steps (the 229 kB of vertex gains then come from a
+slower cache). Prints median and 90th percentile in µs. Figures, not assertions.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import time
 
@@ -31,33 +37,51 @@ def _state(k: int, dt_s: float) -> VehicleState:
                         vel_ned_m_s=np.array([0.0, 0.0, 0.1]))
 
 
-def _median_us(samples: list[float]) -> tuple[float, float]:
+def _quantiles_us(samples: list[float]) -> dict:
     s = sorted(samples)
-    return 1e6 * statistics.median(s), 1e6 * s[int(0.9 * (len(s) - 1))]
+    return {"median_us": 1e6 * statistics.median(s), "p90_us": 1e6 * s[int(0.9 * (len(s) - 1))]}
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--steps", type=int, default=4000)
+    p.add_argument("--steps", type=int, default=4000, help="steps per block")
+    p.add_argument("--blocks", type=int, default=4, help="alternating blocks per path")
+    p.add_argument("--evict-kb", type=int, default=0, help="kB of other memory read before each step")
+    p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     design = load_or_synthesize(BRESCIANI)
     loop_hz = 250.0
     dt = 1.0 / loop_hz
     states = [_state(k, dt) for k in range(args.steps)]
-    sp = AttitudeAltitudeSetpoint(altitude_m=10.0)
-    print(f"control step, {args.steps} steps, {design.region.describe()}; median / p90 [µs]")
-    for scheme in (1, 2, 3):
-        c = make_controller(scheme, design, BRESCIANI, ReferenceLimits(), loop_hz,
-                            trajectory=thesis_scenario(1).trajectory())
-        c.reset(states[0], sp)
-        times = []
-        clock = time.perf_counter
-        for st in states:
-            t0 = clock()
-            c.step(st, sp)
-            times.append(clock() - t0)
-        med, p90 = _median_us(times[100:])
-        print(f"  scheme {scheme} ({c.name}): {med:7.1f} / {p90:7.1f}")
+    sp = AttitudeAltitudeSetpoint(altitude_m=10.0, psi_rad=0.2)
+    other = np.ones(max(1, args.evict_kb * 128))
+    evict = args.evict_kb > 0
+    paths = [(1, True), (1, False), (2, True), (3, True)]
+    samples: dict[str, list[float]] = {}
+    names: dict[str, str] = {}
+    for _ in range(args.blocks):
+        for mode in ("trajectory", "setpoint"):
+            for scheme, fast in paths:
+                key = f"scheme {scheme} {'compiled' if fast and scheme == 1 else 'plain'}, {mode}"
+                traj = thesis_scenario(1).trajectory() if mode == "trajectory" else None
+                c = make_controller(scheme, design, BRESCIANI, ReferenceLimits(), loop_hz, trajectory=traj, fast=fast)
+                names[key] = c.name
+                c.reset(states[0], sp)
+                times = samples.setdefault(key, [])
+                clock = time.perf_counter
+                for k, st in enumerate(states):
+                    if evict:
+                        other.sum()
+                    t0 = clock()
+                    c.step(st, sp)
+                    t1 = clock()
+                    if k >= 100:
+                        times.append(t1 - t0)
+    out = {"steps_per_block": args.steps, "blocks": args.blocks, "evict_kb": args.evict_kb,
+           "region": design.region.describe(), "paths": {k: _quantiles_us(v) for k, v in samples.items()}}
+    for mode in ("trajectory", "setpoint"):
+        plain = out["paths"][f"scheme 1 plain, {mode}"]["median_us"]
+        out[f"scheme1_plain_over_compiled_{mode}"] = plain / out["paths"][f"scheme 1 compiled, {mode}"]["median_us"]
     sched = design.new_schedule()
     rng = np.random.default_rng(0)
     lo, hi = sched.polytope.lower, sched.polytope.upper
@@ -68,8 +92,19 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         sched.feedback(rho, e)
         times.append(time.perf_counter() - t0)
-    med, p90 = _median_us(times)
-    print(f"  schedule.feedback alone ({sched.polytope.n_vertices} vertices): {med:7.1f} / {p90:7.1f}")
+    out["schedule_feedback_numpy"] = _quantiles_us(times)
+    out["vertices"] = sched.polytope.n_vertices
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"control step, {args.blocks} x {args.steps} steps per path, {out['region']}, "
+          f"evict {args.evict_kb} kB; median / p90 [µs]")
+    for key, q in out["paths"].items():
+        print(f"  {key:34s} ({names[key]}): {q['median_us']:7.1f} / {q['p90_us']:7.1f}")
+    for mode in ("trajectory", "setpoint"):
+        print(f"  scheme 1 plain / compiled (medians), {mode}: {out[f'scheme1_plain_over_compiled_{mode}']:.2f}")
+    q = out["schedule_feedback_numpy"]
+    print(f"  schedule.feedback alone, numpy ({out['vertices']} vertices): {q['median_us']:7.1f} / {q['p90_us']:7.1f}")
     return 0
 
 

@@ -29,6 +29,7 @@ def make_controller(
     trajectory: Trajectory | None = None,
     feedforward: str = "rigid",
     integrator_limits: IntegratorLimits = IntegratorLimits(),
+    fast: bool = True,
 ) -> AttitudeAltitudeController:
     """The controller of thesis scheme 1 (4.12), 2 (4.13–4.14) or 3 (4.15–4.16).
 
@@ -44,6 +45,8 @@ def make_controller(
     feedforward : "rigid" (exact rigid-body inversion, default) or "design" (the thesis' design
         model) for the feed-forward rotor speeds (`autopilot.control.feedforward`)
     integrator_limits : clamps of the integral action (used when the design has integrators)
+    fast : scheme 1 stepped by the compiled kernel (`autopilot.control.fast_controller`, the
+        default); False gives the plain-float `FeedbackFeedforward` it is tested against
 
     The controller's model has the design's parameterisation and options (integrators, prefilter)
     with `vehicle`'s parameters.
@@ -52,6 +55,10 @@ def make_controller(
         cls = SCHEMES[int(scheme)]
     except (KeyError, TypeError, ValueError):
         raise UnknownScheme(f"scheme must be 1, 2 or 3, got {scheme!r}") from None
+    if cls is FeedbackFeedforward and fast:
+        from autopilot.control.fast_controller import FastFeedbackFeedforward
+
+        cls = FastFeedbackFeedforward
     schedule = design.new_schedule()
     model = LpvModel(vehicle, design.box.parameterisation, design.model.options)
     return cls(schedule, schedule.polytope, model, vehicle, limits, loop_hz,

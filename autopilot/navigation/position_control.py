@@ -105,9 +105,72 @@ class PositionController:
         pos_ne_m, vel_ne_m_s : the estimate (north, east);  psi_rad : heading to fly at;
         target : what to follow;  dt_s : control period [s];  acc_up_m_s2 : the vertical
         acceleration the altitude channel is asked for (enters G)
+
+        The control step's form of `update_readable` (same arithmetic in the same order; the input
+        check is one sum, with the element-wise check when the sum is not finite, and the filter
+        loop is unrolled); `tests/navigation/test_position_control.py` holds them equal.
         """
+        if len(pos_ne_m) == 2 and len(vel_ne_m_s) == 2:
+            pn, pe = pos_ne_m
+            vn, ve = vel_ne_m_s
+            total = pn + pe + vn + ve + psi_rad + dt_s + acc_up_m_s2
+            finite = math.isfinite(total) or all(math.isfinite(v) for v in (pn, pe, vn, ve, psi_rad, dt_s,
+                                                                             acc_up_m_s2))
+        else:
+            finite = all(math.isfinite(v) for v in (*pos_ne_m, *vel_ne_m_s, psi_rad, dt_s, acc_up_m_s2))
+        if not (finite and dt_s > 0 and target.finite()):
+            return None
+        g = self.gravity_m_s2
+        g_eff = max(g + acc_up_m_s2, 0.5 * g)
+        a_max = g_eff * math.tan(limits.tilt_max_rad)
+        vn, ve = float(vel_ne_m_s[0]), float(vel_ne_m_s[1])
+        # velocity derivative through the first-order low-pass (H3)
+        prev = self._vel_prev
+        if prev is None:
+            prev = (vn, ve)
+        alpha = 1.0 - math.exp(-2.0 * math.pi * gains.veld_lp_hz * dt_s)
+        dv = self._dv_f
+        dv[0] += alpha * ((vn - prev[0]) / dt_s - dv[0])
+        dv[1] += alpha * ((ve - prev[1]) / dt_s - dv[1])
+        self._vel_prev = (vn, ve)
+
+        a_ff = target.acc_ne_m_s2 or (0.0, 0.0)
+        vel_sp: Vec2 | None = None
+        pos_sp, vel_tgt = target.pos_ne_m, target.vel_ne_m_s
+        if pos_sp is not None:  # (H1)
+            v_ff = vel_tgt or (0.0, 0.0)
+            kp = gains.xy_p_1_s
+            vx = v_ff[0] + kp * (pos_sp[0] - float(pos_ne_m[0]))
+            vy = v_ff[1] + kp * (pos_sp[1] - float(pos_ne_m[1]))
+            vx, vy, _ = _clip_norm(vx, vy, limits.vel_max_m_s)
+            vel_sp = (vx, vy)
+        elif vel_tgt is not None:
+            vx, vy, _ = _clip_norm(vel_tgt[0], vel_tgt[1], limits.vel_max_m_s)
+            vel_sp = (vx, vy)
+
+        if vel_sp is None:  # acceleration only: open loop
+            ax, ay, sat = _clip_norm(a_ff[0], a_ff[1], a_max)
+        else:
+            ex, ey = vel_sp[0] - vn, vel_sp[1] - ve  # (H2)
+            I = self.integral_ne_m_s2
+            kv, kd = gains.vel_p_1_s, gains.vel_d_s
+            ux = a_ff[0] + kv * ex + I[0] - kd * dv[0]  # (H3)
+            uy = a_ff[1] + kv * ey + I[1] - kd * dv[1]
+            ax, ay, sat = _clip_norm(ux, uy, a_max)  # (H4)
+            if not (sat and ex * ux + ey * uy > 0.0):  # (H5)
+                ki = gains.vel_i_1_s2
+                I[0] += ki * ex * dt_s
+                I[1] += ki * ey * dt_s
+                I[0], I[1], _ = _clip_norm(I[0], I[1], a_max)
+        phi, theta = tilt_from_acceleration(ax, ay, psi_rad, g_eff)  # (H6)-(H7)
+        return HorizontalCommand(phi, theta, (ax, ay), vel_sp, sat)
+
+    def update_readable(self, pos_ne_m: Vec2, vel_ne_m_s: Vec2, psi_rad: float, target: HorizontalTarget,
+                        gains: PositionGains, limits: PositionLimits, dt_s: float,
+                        acc_up_m_s2: float = 0.0) -> HorizontalCommand | None:
+        """`update` written the way (H1)-(H7) read: the reference it is tested against."""
         values = (*pos_ne_m, *vel_ne_m_s, psi_rad, dt_s, acc_up_m_s2)
-        if not (all(math.isfinite(v) for v in values) and dt_s > 0 and target.finite()):
+        if not (all(math.isfinite(v) for v in values) and dt_s > 0 and target.finite_readable()):
             return None
         g_eff = max(self.gravity_m_s2 + acc_up_m_s2, 0.5 * self.gravity_m_s2)
         a_max = g_eff * math.tan(limits.tilt_max_rad)

@@ -28,6 +28,17 @@ class HorizontalTarget:
     acc_ne_m_s2: Vec2 | None = None
 
     def finite(self) -> bool:
+        """Every given component is finite, and at least one group is given (`finite_readable`
+        with a sum per group, checked element-wise only when the sum is not finite)."""
+        p, v, a = self.pos_ne_m, self.vel_ne_m_s, self.acc_ne_m_s2
+        if p is None and v is None and a is None:
+            return False
+        for g in (p, v, a):
+            if g is not None and not math.isfinite(sum(g)) and not all(math.isfinite(x) for x in g):
+                return False
+        return True
+
+    def finite_readable(self) -> bool:
         """Every given component is finite, and at least one group is given."""
         groups = [g for g in (self.pos_ne_m, self.vel_ne_m_s, self.acc_ne_m_s2) if g is not None]
         return bool(groups) and all(math.isfinite(v) for g in groups for v in g)

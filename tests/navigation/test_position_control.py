@@ -103,3 +103,30 @@ def test_gains_and_limits_are_checked_on_construction():
     with pytest.raises(ValueError):
         PositionLimits(tilt_max_rad=math.pi / 2)
     assert PositionGains(vel_i_1_s2=0.0, vel_d_s=0.0).vel_i_1_s2 == 0.0
+
+
+def test_the_control_step_form_equals_the_readable_update_on_random_input():
+    """`update` (one-sum input check, unrolled filter) against `update_readable`, bit for bit, on
+    random estimates and targets of every kind, with non-finite values now and then."""
+    rng = np.random.default_rng(17)
+    fast, slow = PositionController(G), PositionController(G)
+    specials = (math.nan, math.inf, -math.inf, 1e308)
+    limits = PositionLimits(math.radians(25.0), 4.0)
+    for k in range(3000):
+        pos, vel = tuple(rng.normal(scale=20.0, size=2)), tuple(rng.normal(scale=3.0, size=2))
+        groups = [tuple(rng.normal(scale=s, size=2)) if rng.random() < 0.6 else None for s in (30.0, 3.0, 2.0)]
+        if k % 17 == 0:
+            pos = (specials[k % 4], pos[1])
+        if k % 23 == 0 and groups[0] is not None:
+            groups[0] = (groups[0][0], specials[k % 4])
+        target = HorizontalTarget(*groups)
+        psi, up = float(rng.uniform(-4, 4)), float(rng.normal())
+        a = fast.update(pos, vel, psi, target, GAINS, limits, 0.004, up)
+        b = slow.update_readable(pos, vel, psi, target, GAINS, limits, 0.004, up)
+        assert a == b, k
+        assert target.finite() == target.finite_readable()
+        assert fast.integral_ne_m_s2 == slow.integral_ne_m_s2 and fast._dv_f == slow._dv_f
+        if k % 500 == 0:
+            fast.reset()
+            slow.reset()
+    assert HorizontalTarget().finite() is False and HorizontalTarget((1e308, 1e308)).finite()

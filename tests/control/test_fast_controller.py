@@ -1,0 +1,195 @@
+"""The compiled scheme-1 step (`autopilot.control.fast_controller`) equals the plain-float
+`FeedbackFeedforward` it replaces, step after step, on random states and setpoints (both designs,
+both feed-forward models, setpoint and trajectory modes, non-finite and unusual inputs), and keeps
+the controller's attributes meaning what they meant."""
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.control import fast_kernel
+from autopilot.control.factory import make_controller
+from autopilot.control.fast_controller import FastFeedbackFeedforward
+from autopilot.control.feedback_feedforward import FeedbackFeedforward
+from autopilot.control.interface import AttitudeAltitudeSetpoint
+from autopilot.control.limits import ReferenceLimits
+from autopilot.control.reference import ReferenceGenerator
+from quadrotor import frames
+from quadrotor.airframe import BRESCIANI
+from quadrotor.state import VehicleState
+from tests.control.helpers import default_design, thesis_design
+from thesis.scenario import thesis_scenario
+
+DESIGNS = {"default": default_design(), "thesis": thesis_design()}
+FIELDS = ("rotor_omega_cmd_rad_s", "prefilter_input_rad_s", "rho", "x_ref", "integrator_state")
+REL = 1e-9
+
+
+def _pair(design, **kw):
+    fast = make_controller(1, design, BRESCIANI, ReferenceLimits(), 250.0, **kw)
+    slow = make_controller(1, design, BRESCIANI, ReferenceLimits(), 250.0, fast=False, **kw)
+    assert type(fast) is FastFeedbackFeedforward and type(slow) is FeedbackFeedforward
+    return fast, slow
+
+
+def _state(k: int, rng) -> VehicleState:
+    eta = rng.uniform(-0.9, 0.9, 3) * [1, 1, 3.5]
+    return VehicleState(k * 4000, frames.quat_from_euler_zyx(*eta), rng.normal(scale=0.8, size=3),
+                        np.array([rng.normal(), rng.normal(), -10.0 + rng.normal()]), rng.normal(scale=0.5, size=3))
+
+
+def _setpoint(k: int, rng) -> AttitudeAltitudeSetpoint:
+    phi, theta = rng.uniform(-1.4, 1.4, 2)  # beyond the tilt limit sometimes
+    psi = rng.uniform(-7, 7)
+    kind = k % 6
+    if kind == 0:
+        return AttitudeAltitudeSetpoint(phi, theta, psi, float(rng.uniform(0, 20)), float(rng.normal()))
+    if kind == 1:
+        return AttitudeAltitudeSetpoint(phi, theta, psi, None, float(rng.normal(scale=5)))
+    if kind == 2:
+        return AttitudeAltitudeSetpoint(phi, theta, psi, 11.0, 0.0, tuple(rng.normal(size=3)))
+    if kind == 3:
+        att = tuple(tuple(row) for row in rng.normal(size=(3, 5)))
+        return AttitudeAltitudeSetpoint(phi, theta, psi, 12.0, 0.0, None, att, tuple(rng.normal(size=5)))
+    if kind == 4:
+        return AttitudeAltitudeSetpoint(phi, theta, psi, None, 0.5, None, None, tuple(rng.normal(size=5)))
+    return AttitudeAltitudeSetpoint(phi, theta, psi, 9.0, 0.3)
+
+
+def _assert_same(a, b, k):
+    for field in FIELDS:
+        got, ref = np.asarray(getattr(a, field), float), np.asarray(getattr(b, field), float)
+        assert got.shape == ref.shape and got == pytest.approx(ref, rel=REL, abs=REL), (k, field)
+    assert a.rho_outside_box == b.rho_outside_box and a.integrators_frozen == b.integrators_frozen, k
+
+
+def _assert_same_state(fast, slow):
+    for name in ("x", "x_ref", "u_ref", "acc_ref", "w_ref"):
+        assert getattr(fast, name) == pytest.approx(getattr(slow, name), rel=REL, abs=REL), name
+    assert fast.prefilter.xu == pytest.approx(slow.prefilter.xu, rel=REL, abs=REL)
+    assert fast.integral.xi == pytest.approx(slow.integral.xi, rel=REL, abs=REL)
+    for name in ("p", "v", "a", "j"):
+        assert getattr(fast.generator, name) == pytest.approx(getattr(slow.generator, name), rel=REL, abs=REL)
+    for name in ("steps", "invalid_input_count", "invalid_setpoint_count", "last_input_valid"):
+        assert getattr(fast, name) == getattr(slow, name), name
+    assert fast.integral.frozen_steps == slow.integral.frozen_steps
+    assert fast.polytope.clip_count == slow.polytope.clip_count
+    assert fast.setpoint_target.altitude_m == pytest.approx(slow.setpoint_target.altitude_m, rel=REL, abs=REL)
+    assert fast._saturated == slow._saturated and fast.inverse.saturated == slow.inverse.saturated
+
+
+@pytest.mark.parametrize("name", sorted(DESIGNS))
+@pytest.mark.parametrize("feedforward", ["rigid", "design"])
+def test_the_compiled_step_equals_the_plain_step_on_random_states_and_setpoints(name, feedforward):
+    fast, slow = _pair(DESIGNS[name], feedforward=feedforward)
+    rng = np.random.default_rng(7)
+    s0, sp0 = _state(0, rng), _setpoint(0, rng)
+    fast.reset(s0, sp0)
+    slow.reset(s0, sp0)
+    outside = frozen = 0
+    for k in range(1, 1500):
+        s, sp = _state(k, rng), _setpoint(k, rng)
+        if k % 97 == 0:  # a non-finite measurement is held
+            s = VehicleState(s.time_us, np.array([math.nan, 0, 0, 0]), s.omega_frd_rad_s, s.pos_ned_m, s.vel_ned_m_s)
+        if k % 89 == 0:  # a non-finite setpoint: the last good one is held
+            sp = AttitudeAltitudeSetpoint(math.nan, 0.0, 0.0, math.inf)
+        if k % 83 == 0:
+            sp = AttitudeAltitudeSetpoint(0.1, 0.0, 0.0, 10.0, 0.0, (0.0, math.nan, 0.0))
+        hold = (k // 50) % 4 == 1
+        fast.hold_integrators(hold)
+        slow.hold_integrators(hold)
+        a, b = fast.step(s, sp), slow.step(s, sp)
+        _assert_same(a, b, k)
+        outside += a.rho_outside_box
+        frozen += a.integrators_frozen
+        if k % 250 == 0:
+            _assert_same_state(fast, slow)
+        if k == 700:  # re-arming resets both
+            fast.reset(s, sp)
+            slow.reset(s, sp)
+    _assert_same_state(fast, slow)
+    assert 0 < outside < 1499 and fast.invalid_input_count >= 15 and fast.invalid_setpoint_count >= 30
+    if DESIGNS[name].model.n_int:
+        assert 50 < frozen < 1499
+
+
+def test_the_compiled_step_equals_the_plain_step_on_a_trajectory():
+    design = DESIGNS["default"]
+    fast, slow = _pair(design, trajectory=thesis_scenario(1).trajectory())
+    rng = np.random.default_rng(11)
+    s0 = _state(0, rng)
+    fast.reset(s0, AttitudeAltitudeSetpoint())
+    slow.reset(s0, AttitudeAltitudeSetpoint())
+    for k in range(1, 800):
+        s = _state(k, rng)
+        if k % 101 == 0:  # the trajectory's time then runs on the step count
+            s = VehicleState(s.time_us, s.q_ned_frd, np.array([math.inf, 0, 0]), s.pos_ned_m, s.vel_ned_m_s)
+        _assert_same(fast.step(s, AttitudeAltitudeSetpoint()), slow.step(s, AttitudeAltitudeSetpoint()), k)
+    _assert_same_state(fast, slow)
+
+
+def test_inputs_the_kernel_does_not_take_go_the_plain_way_with_the_same_result():
+    fast, slow = _pair(DESIGNS["default"])
+    rng = np.random.default_rng(5)
+    s0 = _state(0, rng)
+    sp = AttitudeAltitudeSetpoint(0.1, 0.0, 0.2, 10.0)
+    fast.reset(s0, sp)
+    slow.reset(s0, sp)
+    for k in range(1, 60):
+        s = _state(k, rng)
+        if k % 3 == 0:  # lists instead of float64 arrays, a float32 quaternion, a wrong length
+            s = VehicleState(s.time_us, s.q_ned_frd.tolist(), tuple(s.omega_frd_rad_s), list(s.pos_ned_m), s.vel_ned_m_s)
+        elif k % 3 == 1:
+            s = VehicleState(s.time_us, s.q_ned_frd.astype(np.float32), s.omega_frd_rad_s, s.pos_ned_m, s.vel_ned_m_s)
+        if k == 10:
+            s = VehicleState(s.time_us, np.zeros(5), s.omega_frd_rad_s, s.pos_ned_m, s.vel_ned_m_s)
+        spk = sp if k % 4 else AttitudeAltitudeSetpoint(0.1, 0.0, "north", 10.0)  # not a number: held
+        _assert_same(fast.step(s, spk), slow.step(s, spk), k)
+    _assert_same_state(fast, slow)
+    assert fast.invalid_setpoint_count == 14 and fast.invalid_input_count == slow.invalid_input_count >= 1
+
+
+def test_the_state_backed_attributes_read_and_write_the_kernel_state():
+    fast, _ = _pair(DESIGNS["default"])
+    s = _state(0, np.random.default_rng(1))
+    fast.reset(s, AttitudeAltitudeSetpoint(altitude_m=10.0))
+    assert fast.integral.xi == [0.0, 0.0] and fast.steps == 0 and fast.last_input_valid
+    fast.integral.xi = [0.25, -0.125]
+    assert fast._S[fast_kernel.XI:fast_kernel.XI + 2].tolist() == [0.25, -0.125]
+    e = fast.aug_error([0.0] * 8, [0.0] * 4, [0.0] * 8, [0.0] * 4)
+    assert e[-2:].tolist() == [0.25, -0.125]
+    assert fast.x.base is fast._S and fast.prefilter.xu.base is fast._S
+    # the state-backed generator steps like the plain one
+    gen, ref = fast.generator, ReferenceGenerator(ReferenceLimits(), fast.dt_s)
+    ref.reset(np.array(gen.p), np.array(gen.v))
+    target = np.array([[12.0, 0.5, 0, 0, 0], [0.3, 0, 0, 0, 0], [-0.2, 0, 0, 0, 0], [3.0, 0, 0, 0, 0]])
+    for _ in range(50):
+        gen.step(target)
+        ref.step(target)
+    for name in ("p", "v", "a", "j"):
+        assert getattr(gen, name) == pytest.approx(getattr(ref, name), rel=1e-12, abs=1e-12)
+    out = fast.step(s, AttitudeAltitudeSetpoint(altitude_m=10.0))
+    assert fast.steps == 1 and out.integrator_state == tuple(fast.integral.xi)
+
+
+def test_a_too_short_body_rate_feed_forward_raises_as_before():
+    fast, slow = _pair(DESIGNS["default"])
+    s = _state(0, np.random.default_rng(2))
+    sp = AttitudeAltitudeSetpoint(altitude_m=10.0)
+    fast.reset(s, sp)
+    slow.reset(s, sp)
+    bad = AttitudeAltitudeSetpoint(altitude_m=10.0, body_rate_ff_rad_s=(0.1, 0.2))
+    with pytest.raises(ValueError):
+        slow.step(s, bad)
+    with pytest.raises(ValueError):
+        fast.step(s, bad)
+
+
+def test_normalised_controls_of_arrays_lists_and_specials():
+    from autopilot.control_step import normalised_controls
+
+    ref = lambda om: [0.0 if v != v else min(1.0, max(0.0, v / 800.0)) for v in np.asarray(om, float).tolist()]
+    for om in (np.array([0.0, 400.0, 900.0, -5.0]), [math.nan, math.inf, -math.inf, 200], np.array([1, 2, 3, 4]),
+               np.array([400.0, 1.0, 2.0, 3.0], dtype=np.float32)):
+        got = normalised_controls(om, 800.0)
+        assert got == ref(om) and all(type(v) is float for v in got)

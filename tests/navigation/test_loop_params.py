@@ -36,3 +36,22 @@ def test_a_plain_mapping_is_read_every_time_and_a_refused_value_raises_every_tim
     for _ in range(2):
         with pytest.raises(ValueError):
             source.current()
+
+
+def test_the_navigator_keeps_its_approach_limits_until_a_limit_parameter_changes():
+    from autopilot.navigation.mission import MissionStore
+    from autopilot.navigation.navigator import Navigator
+
+    store = ParamStore(None)
+    nav = Navigator(lambda: 0, store, MissionStore())
+    first = nav._limits(None)
+    assert first == nav._build_limits(store["MPC_XY_CRUISE"]) and nav._limits(None) is first
+    assert nav._limits(2.0).speed_xy_m_s == 2.0 and nav._limits(None) is first
+    store.set("MIS_TAKEOFF_ALT", 4.0)  # not a limit
+    assert nav._limits(None) is first
+    store.set("MPC_ACC_HOR", 2.0)
+    assert nav._limits(None).acc_xy_m_s2 == 2.0 and nav._limits(2.0).acc_xy_m_s2 == 2.0
+    plain = ParamStore(None).as_dict()
+    nav = Navigator(lambda: 0, plain, MissionStore())
+    plain["MPC_XY_CRUISE"] = 1.5
+    assert nav._limits(None).speed_xy_m_s == 1.5

@@ -26,6 +26,7 @@ from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import ReferenceGenerator, SetpointTarget, Trajectory
 from autopilot.lpv.options import CHANNELS
 from autopilot.lpv.parameterisation import Parameterisation
+from autopilot.lpv.symmetry import Symmetry, orbits, quadrotor_candidates
 from quadrotor.airframe import VehicleParams
 from quadrotor.state import VehicleState
 
@@ -141,10 +142,10 @@ class FastFeedbackFeedforward(FeedbackFeedforward):
         self.x, self.x_ref, self.u_ref = S[fk.X:fk.X + 8], S[fk.XR:fk.XR + 8], S[fk.UR:fk.UR + 4]
         self.acc_ref, self.w_ref = S[fk.AR:fk.AR + 4], S[fk.WR:fk.WR + 4]
         self._target = S[fk.TGT:fk.TGT + 20].reshape(4, 5)
-        self._kb = np.array(schedule._k_b, dtype=float, order="C")  # writable: the kernel takes plain arrays
+        self._kr, self._sym = gain_tables(schedule, polytope.box.parameterisation, channels)
         self._n_out = fk.N_OUT_FIXED + len(channels)
         self._out = np.zeros(self._n_out)
-        self._work = np.zeros(fk.work_size(self._kb))
+        self._work = np.zeros(fk.work_size(self._kr, self._sym))
         self._sp = np.zeros(fk.SP_LEN)
         self._tgt = np.zeros(20)
         self._none3 = np.zeros(3)
@@ -169,13 +170,13 @@ class FastFeedbackFeedforward(FeedbackFeedforward):
             t_s = (int(state.time_us) - int(self.t0_us or 0)) * 1e-6 if self.last_input_valid else self.steps * self.dt_s
             self._tgt.reshape(4, 5)[:] = self.trajectory.derivatives(t_s)
         try:
-            code = fk.step_scheme1(S, self._C, self._kb, *arrays, measured, self._sp, status, self._tgt, hold,
+            code = fk.step_scheme1(S, self._C, self._kr, self._sym, *arrays, measured, self._sp, status, self._tgt, hold,
                                    self._out, self._work)
         except TypeError:  # not float64 arrays: the plain-float measurement, then the kernel
             if not measured:
                 LpvController_measure(self, state)
             n3, n4 = self._none3, self._none4
-            code = fk.step_scheme1(S, self._C, self._kb, n4, n3, n3, n3, 1, self._sp, status, self._tgt, hold,
+            code = fk.step_scheme1(S, self._C, self._kr, self._sym, n4, n3, n3, n3, 1, self._sp, status, self._tgt, hold,
                                    self._out, self._work)
         if code & fk.CODE_SP_ACCEPTED:
             self._setpoint = setpoint
@@ -234,6 +235,57 @@ class FastFeedbackFeedforward(FeedbackFeedforward):
             else:
                 buf[:] = math.nan
         return fk.SP_PACKED
+
+
+GAIN_SYMMETRY_TOL = 1e-12  # |K_g(i) - P K_i T'| <= this x max |K| for a map to be used
+
+
+def gain_tables(schedule, parameterisation: Parameterisation, integrators: tuple[str, ...],
+                tol: float = GAIN_SYMMETRY_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """The vertex gains as orbit representatives and the maps that give the others
+    (`fast_kernel._feedback`): the quadrotor's candidate symmetries (`autopilot.lpv.symmetry`)
+    that map the box onto itself and under which the gains themselves are symmetric,
+    K_g(i) = P K_i T' to `tol` x max |K| (the synthesis builds them so, up to the rounding of
+    K = Y X⁻¹: ~3e-13 for the shipped designs). No such map: every vertex stands for itself.
+
+    Returns (KR (n_r, n_u n_aug), SYM int64 [n_g, n_r, index of W per vertex (g n_r + r),
+    state source and sign of T_g' e per g, input source of P_g per g])."""
+    k = schedule.vertex_gains
+    n_v, n_u, n_aug = k.shape
+    poly = schedule.polytope
+    verts = poly.vertices
+    span = np.abs(verts).max(axis=0) + 1.0
+    scale = np.abs(k).max()
+    syms = []
+    for cand in quadrotor_candidates(parameterisation, integrators):
+        t, p = cand.t_state, cand.p_input
+        if t.shape != (n_aug, n_aug) or p.shape != (n_u, n_u) or cand.r_rho.shape != (poly.n_params,) * 2:
+            continue
+        images = verts @ cand.r_rho.T
+        dist = np.abs((images[:, None, :] - verts[None, :, :]) / span).max(axis=2)
+        vmap = dist.argmin(axis=1)
+        if dist[np.arange(n_v), vmap].max() > 1e-12 or len(set(vmap.tolist())) != n_v:
+            continue
+        if np.abs(k[vmap] - np.einsum("uv,ivx,yx->iuy", p, k, t)).max() > tol * scale:
+            continue
+        syms.append(Symmetry(cand.name, t, p, vmap))
+    if not syms:
+        return fk.identity_tables(k)
+    reps, rep_of, how = orbits(n_v, syms)
+    maps = [(np.eye(n_aug), np.eye(n_u))] + [(s.t_state, s.p_input) for s in syms]
+    n_g, n_r = len(maps), len(reps)
+    rep_index = {int(r): i for i, r in enumerate(reps)}
+    idx = [(int(how[i]) + 1) * n_r + rep_index[int(rep_of[i])] for i in range(n_v)]
+    tsrc, tsgn, psrc = [], [], []
+    for t, p in maps:
+        for xk in range(n_aug):  # (T' e)[xk] = T[y, xk] e[y] for the one y with T[y, xk] != 0
+            y = int(np.flatnonzero(t[:, xk])[0])
+            tsrc.append(y)
+            tsgn.append(int(t[y, xk]))
+        for u in range(n_u):  # (P v)[u] = v[psrc[u]]
+            psrc.append(int(np.flatnonzero(p[u])[0]))
+    kr = np.ascontiguousarray(k[reps].reshape(n_r, n_u * n_aug), dtype=float).copy()
+    return kr, np.array([n_g, n_r, *idx, *tsrc, *tsgn, *psrc], dtype=np.int64)
 
 
 def LpvController_measure(ctrl: FeedbackFeedforward, state: VehicleState) -> None:

@@ -17,8 +17,10 @@ on random states and setpoints over many steps. One call does, for control perio
    lead, the saturation flag; the reference shifted to k+1.
 
 Layouts: the state `S` (offsets below; the controller's numpy attributes are views into it), the
-constants `C` (`pack_constants`), the vertex gains `KB` (`GainSchedule._k_b`, (n_b, n_a n_u n_x)),
-the packed setpoint (`SP_*`), the output `OUT` (command 4, w 4, rho 8, x_ref 12, xi n_int).
+constants `C` (`pack_constants`), the gain tables `KR`, `SYM` (the vertex gains as orbit
+representatives under the quadrotor's symmetries and how to map them, `fast_controller.gain_tables`:
+a quarter of the 229 kB of the default design's gains, which the rest of the autopilot's step
+pushes out of the fast caches between two control steps), the packed setpoint (`SP_*`), the output `OUT` (command 4, w 4, rho 8, x_ref 12, xi n_int).
 
 Compiled with explicit signatures and cached on disk (`cache=True`, next to this file in
 __pycache__); `warm_up()` loads them. Arguments of other types raise TypeError (the caller then
@@ -285,11 +287,28 @@ def _inverse(C, x, acc, out, or_guess):
 
 
 @njit(cache=True)
-def _feedback(C, KB, p_c, e, fb, wa, wb, partial):
-    """K(p) e (n_u,) into fb, `GainSchedule.feedback`; returns whether the schedule's own
-    coordinates left [0, 1] (`GainSchedule.last_outside`)."""
+def _feedback(C, KR, SYM, p_c, e, fb, work):
+    """K(p) e (n_u,) into fb (`GainSchedule.feedback`); returns whether the schedule's own
+    coordinates left [0, 1] (`GainSchedule.last_outside`).
+
+    K(p) = sum_i pi_i(p) K_i with the multilinear weights pi_i = wa_a wb_b (i = a + 2^n_a b,
+    `GainSchedule.weights`), the vertex gains given by orbit representatives (`gain_tables`):
+    K_i = P_g K_r T_g' for vertex i = g(r), so
+
+        K(p) e = sum_g P_g Kbar_g T_g' e,    Kbar_g = sum_r W[g, r] K_r,   W[g_i, r_i] = pi_i.
+
+    Without symmetries there is one g (the identity) and every vertex is its own representative."""
     n_p = int(C[C_N_P])
-    n_a = int(C[C_N_A])
+    n_lo = int(C[C_N_A])
+    n_a = 1 << n_lo
+    n_g, n_r = SYM[0], SYM[1]
+    n_v = 1 << n_p
+    n_u, n_aug = int(C[C_N_U]), int(C[C_N_AUG])
+    size = n_u * n_aug
+    wa = work[0:n_a]
+    wb = work[n_a:n_a + (n_v >> n_lo)]
+    wts = work[n_a + (n_v >> n_lo):n_a + (n_v >> n_lo) + n_g * n_r]
+    kbar = work[n_a + (n_v >> n_lo) + n_g * n_r:n_a + (n_v >> n_lo) + n_g * n_r + n_g * size]
     outside = False
     # weights of the low bits (wa) and the high bits (wb), `_weights_1d`
     wa[0] = 1.0
@@ -299,8 +318,8 @@ def _feedback(C, KB, p_c, e, fb, wa, wb, partial):
         if not (0.0 <= v <= 1.0):
             outside = True
             v = 0.0 if v < 0.0 else 1.0 if v > 1.0 else 0.5
-        w = wa if j < n_a else wb
-        if j == n_a:
+        w = wa if j < n_lo else wb
+        if j == n_lo:
             w[0] = 1.0
             m = 1
         c = 1.0 - v
@@ -308,43 +327,45 @@ def _feedback(C, KB, p_c, e, fb, wa, wb, partial):
             w[m + i] = w[i] * v
             w[i] = w[i] * c
         m *= 2
-    n_b = KB.shape[0]
-    width = KB.shape[1]
-    for k in range(width):
-        partial[k] = 0.0
-    b = 0
-    while b + 4 <= n_b:  # four rows per pass over `partial` (the same sums, in the same order)
-        w0, w1, w2, w3 = wb[b], wb[b + 1], wb[b + 2], wb[b + 3]
-        r0, r1, r2, r3 = KB[b], KB[b + 1], KB[b + 2], KB[b + 3]
-        for k in range(width):
-            partial[k] = (((partial[k] + w0 * r0[k]) + w1 * r1[k]) + w2 * r2[k]) + w3 * r3[k]
-        b += 4
-    while b < n_b:
+    for i in range(n_g * n_r):
+        wts[i] = 0.0
+    for b in range(n_v >> n_lo):
         wbb = wb[b]
-        row = KB[b]
-        for k in range(width):
-            partial[k] += wbb * row[k]
-        b += 1
-    n_u, n_aug = int(C[C_N_U]), int(C[C_N_AUG])
-    size = n_u * n_aug
-    n_wa = width // size
+        for a in range(n_a):
+            wts[SYM[2 + a + n_a * b]] = wa[a] * wbb
+    for k in range(n_g * size):
+        kbar[k] = 0.0
+    for r in range(n_r):
+        row = KR[r]
+        for g in range(n_g):
+            w = wts[g * n_r + r]
+            if w != 0.0:
+                base = g * size
+                for k in range(size):
+                    kbar[base + k] += w * row[k]
+    t_off = 2 + n_v
+    s_off = t_off + n_g * n_aug
+    p_off = s_off + n_g * n_aug
     for u in range(n_u):
-        acc = 0.0
-        for xk in range(n_aug):
-            kk = u * n_aug + xk
-            g = 0.0
-            for a in range(n_wa):
-                g += wa[a] * partial[a * size + kk]
-            acc += g * e[xk]
-        fb[u] = acc
+        fb[u] = 0.0
+    tmp = work[0:n_u]  # wa is no longer needed
+    for g in range(n_g):
+        for v in range(n_u):
+            acc = 0.0
+            base = g * size + v * n_aug
+            for xk in range(n_aug):
+                acc += kbar[base + xk] * (SYM[s_off + g * n_aug + xk] * e[SYM[t_off + g * n_aug + xk]])
+            tmp[v] = acc
+        for u in range(n_u):
+            fb[u] += tmp[SYM[p_off + g * n_u + u]]
     return outside
 
 
-@njit("i8(f8[::1], f8[::1], f8[:, ::1], f8[:], f8[:], f8[:], f8[:], i8, f8[::1], i8, f8[::1], i8, f8[::1], f8[::1])",
-      cache=True)
-def step_scheme1(S, C, KB, q, om, pos, vel, measured, sp, sp_status, target, hold, out, work):
-    """One scheme-1 control step (module docstring); returns the CODE_* bits. `work` is scratch
-    (>= 48 + n_a + n_b + n_a n_u n_aug floats)."""
+@njit("i8(f8[::1], f8[::1], f8[:, ::1], i8[::1], f8[:], f8[:], f8[:], f8[:], i8, f8[::1], i8, f8[::1], i8, f8[::1], "
+      "f8[::1])", cache=True)
+def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target, hold, out, work):
+    """One scheme-1 control step (module docstring); returns the CODE_* bits. KR, SYM: the gain
+    tables (`gain_tables`); `work`: scratch of `work_size` floats."""
     code = 0
     if measured == 0:
         _measure(S, q, om, pos, vel)
@@ -424,12 +445,7 @@ def step_scheme1(S, C, KB, q, om, pos, vel, measured, sp, sp_status, target, hol
     for i in range(n_int):
         e[12 + i] = S[XI + i]
     fb = work[41:45]
-    n_a = 1 << int(C[C_N_A])
-    n_b = KB.shape[0]
-    wa = work[48:48 + n_a]
-    wb = work[48 + n_a:48 + n_a + n_b]
-    partial = work[48 + n_a + n_b:48 + n_a + n_b + KB.shape[1]]
-    if _feedback(C, KB, p, e, fb, wa, wb, partial):
+    if _feedback(C, KR, SYM, p, e, fb, work[48:]):
         code |= CODE_SCHED_OUTSIDE
     w = out[4:8]
     for i in range(4):
@@ -507,9 +523,18 @@ def step_scheme1(S, C, KB, q, om, pos, vel, measured, sp, sp_status, target, hol
     return code
 
 
-def work_size(kb: np.ndarray) -> int:
-    """Scratch floats `step_scheme1` needs for vertex gains `kb` (n_b, n_a n_u n_aug)."""
-    return 48 + 32 + kb.shape[0] + kb.shape[1]
+def work_size(kr: np.ndarray, sym: np.ndarray) -> int:
+    """Scratch floats `step_scheme1` needs for the gain tables `kr`, `sym`."""
+    n_g, n_r = int(sym[0]), int(sym[1])
+    return 48 + 2 * 32 + n_g * n_r + n_g * kr.shape[1]
+
+
+def identity_tables(vertex_gains: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gain tables without symmetry: every vertex its own representative, the identity map."""
+    n_v, n_u, n_aug = vertex_gains.shape
+    kr = np.ascontiguousarray(vertex_gains.reshape(n_v, n_u * n_aug), dtype=float).copy()
+    sym = np.concatenate([[1, n_v], np.arange(n_v), np.arange(n_aug), np.ones(n_aug), np.arange(n_u)])
+    return kr, sym.astype(np.int64)
 
 
 def warm_up() -> None:
@@ -517,9 +542,9 @@ def warm_up() -> None:
     S = np.zeros(S_LEN)
     C = np.zeros(C_LEN)
     C[C_N_P], C[C_N_A], C[C_N_U], C[C_N_AUG], C[C_PF_B], C[C_ITERS] = 2, 1, 4, 12, 1.0, 1
-    kb = np.zeros((2, 2 * 4 * 12))
+    kr, sym = identity_tables(np.zeros((4, 4, 12)))
     v = np.array([1.0, 0.0, 0.0, 0.0])
     measure(S, v, v[:3], v[:3], v[:3])
     generator_step(S, C, np.zeros((4, 5)))
-    step_scheme1(S, C, kb, v, v[:3], v[:3], v[:3], 0, np.zeros(SP_LEN), SP_PACKED, np.zeros(20), 0,
-                 np.zeros(N_OUT_FIXED + 4), np.zeros(work_size(kb)))
+    step_scheme1(S, C, kr, sym, v, v[:3], v[:3], v[:3], 0, np.zeros(SP_LEN), SP_PACKED, np.zeros(20), 0,
+                 np.zeros(N_OUT_FIXED + 4), np.zeros(work_size(kr, sym)))

@@ -193,3 +193,50 @@ def test_normalised_controls_of_arrays_lists_and_specials():
                np.array([400.0, 1.0, 2.0, 3.0], dtype=np.float32)):
         got = normalised_controls(om, 800.0)
         assert got == ref(om) and all(type(v) is float for v in got)
+
+
+def _vertex_gains_from_tables(kr, sym, n_v, n_u, n_aug):
+    n_g, n_r = int(sym[0]), int(sym[1])
+    idx = sym[2:2 + n_v]
+    t_src = sym[2 + n_v:2 + n_v + n_g * n_aug].reshape(n_g, n_aug)
+    t_sgn = sym[2 + n_v + n_g * n_aug:2 + n_v + 2 * n_g * n_aug].reshape(n_g, n_aug)
+    p_src = sym[2 + n_v + 2 * n_g * n_aug:].reshape(n_g, n_u)
+    out = np.empty((n_v, n_u, n_aug))
+    for i in range(n_v):
+        g, r = divmod(int(idx[i]), n_r)
+        k_r = kr[r].reshape(n_u, n_aug)
+        t = np.zeros((n_aug, n_aug))
+        t[t_src[g], np.arange(n_aug)] = t_sgn[g]  # T[y, x] with (T' e)[x] = sgn e[y]
+        out[i] = (k_r @ t.T)[p_src[g]]
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(DESIGNS))
+def test_the_gain_tables_give_back_every_vertex_gain(name):
+    from autopilot.control.fast_controller import GAIN_SYMMETRY_TOL, gain_tables
+
+    design = DESIGNS[name]
+    sched = design.new_schedule()
+    k = sched.vertex_gains
+    kr, sym = gain_tables(sched, design.box.parameterisation, design.model.integrator_channels)
+    assert int(sym[0]) == 4 and kr.shape[0] == k.shape[0] // 4  # three maps and the identity; quartered
+    back = _vertex_gains_from_tables(kr, sym, *k.shape)
+    assert np.abs(back - k).max() <= GAIN_SYMMETRY_TOL * np.abs(k).max()
+    # gains that are not symmetric: every vertex stands for itself
+    rng = np.random.default_rng(0)
+    lopsided = type(sched)(sched.polytope, k * (1.0 + 1e-6 * rng.standard_normal(k.shape)))
+    kr, sym = gain_tables(lopsided, design.box.parameterisation, design.model.integrator_channels)
+    assert sym[0] == 1 and np.array_equal(_vertex_gains_from_tables(kr, sym, *k.shape), lopsided.vertex_gains)
+
+
+def test_the_compiled_step_without_symmetry_tables_equals_the_plain_step_too():
+    fast, slow = _pair(DESIGNS["default"])
+    fast._kr, fast._sym = fast_kernel.identity_tables(fast.schedule.vertex_gains)
+    fast._work = np.zeros(fast_kernel.work_size(fast._kr, fast._sym))
+    rng = np.random.default_rng(9)
+    s0, sp0 = _state(0, rng), _setpoint(0, rng)
+    fast.reset(s0, sp0)
+    slow.reset(s0, sp0)
+    for k in range(1, 300):
+        s, sp = _state(k, rng), _setpoint(k, rng)
+        _assert_same(fast.step(s, sp), slow.step(s, sp), k)

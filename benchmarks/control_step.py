@@ -4,10 +4,10 @@
 
 The controllers fly thesis scenario 1's reference (trajectory mode) and a fixed setpoint (the
 flight's mode) on a frozen hover state (the step's cost does not depend on the plant); the
-certified default LMI design (autopilot.lpv.design, cached). Scheme 1 is timed on both of its
+certified default LMI design (autopilot.lpv.design, cached). Each scheme is timed on both of its
 paths, the compiled one (`make_controller(..., fast=True)`, the default) and the plain-float
 reference (`fast=False`), in alternating blocks of the same run, so their ratio is fair on a
-shared machine. `--evict-kb N` reads N kB of other memory before every step, as the rest of the
+shared machine. Trajectory mode includes the trajectory's own evaluation (Python, ~8 µs). `--evict-kb N` reads N kB of other memory before every step, as the rest of the
 autopilot's step does between two control steps (the 229 kB of vertex gains then come from a
 slower cache). Prints median and 90th percentile in µs. Figures, not assertions.
 """
@@ -56,13 +56,13 @@ def main(argv: list[str] | None = None) -> int:
     sp = AttitudeAltitudeSetpoint(altitude_m=10.0, psi_rad=0.2)
     other = np.ones(max(1, args.evict_kb * 128))
     evict = args.evict_kb > 0
-    paths = [(1, True), (1, False), (2, True), (3, True)]
+    paths = [(scheme, fast) for scheme in (1, 2, 3) for fast in (True, False)]
     samples: dict[str, list[float]] = {}
     names: dict[str, str] = {}
     for _ in range(args.blocks):
         for mode in ("trajectory", "setpoint"):
             for scheme, fast in paths:
-                key = f"scheme {scheme} {'compiled' if fast and scheme == 1 else 'plain'}, {mode}"
+                key = f"scheme {scheme} {'compiled' if fast else 'plain'}, {mode}"
                 traj = thesis_scenario(1).trajectory() if mode == "trajectory" else None
                 c = make_controller(scheme, design, BRESCIANI, ReferenceLimits(), loop_hz, trajectory=traj, fast=fast)
                 names[key] = c.name
@@ -79,9 +79,11 @@ def main(argv: list[str] | None = None) -> int:
                         times.append(t1 - t0)
     out = {"steps_per_block": args.steps, "blocks": args.blocks, "evict_kb": args.evict_kb,
            "region": design.region.describe(), "paths": {k: _quantiles_us(v) for k, v in samples.items()}}
-    for mode in ("trajectory", "setpoint"):
-        plain = out["paths"][f"scheme 1 plain, {mode}"]["median_us"]
-        out[f"scheme1_plain_over_compiled_{mode}"] = plain / out["paths"][f"scheme 1 compiled, {mode}"]["median_us"]
+    ratios = out["plain_over_compiled"] = {}
+    for scheme in (1, 2, 3):
+        for mode in ("trajectory", "setpoint"):
+            plain = out["paths"][f"scheme {scheme} plain, {mode}"]["median_us"]
+            ratios[f"scheme {scheme}, {mode}"] = plain / out["paths"][f"scheme {scheme} compiled, {mode}"]["median_us"]
     sched = design.new_schedule()
     rng = np.random.default_rng(0)
     lo, hi = sched.polytope.lower, sched.polytope.upper
@@ -101,8 +103,8 @@ def main(argv: list[str] | None = None) -> int:
           f"evict {args.evict_kb} kB; median / p90 [µs]")
     for key, q in out["paths"].items():
         print(f"  {key:34s} ({names[key]}): {q['median_us']:7.1f} / {q['p90_us']:7.1f}")
-    for mode in ("trajectory", "setpoint"):
-        print(f"  scheme 1 plain / compiled (medians), {mode}: {out[f'scheme1_plain_over_compiled_{mode}']:.2f}")
+    for key, r in ratios.items():
+        print(f"  plain / compiled (medians), {key}: {r:.2f}")
     q = out["schedule_feedback_numpy"]
     print(f"  schedule.feedback alone, numpy ({out['vertices']} vertices): {q['median_us']:7.1f} / {q['p90_us']:7.1f}")
     return 0

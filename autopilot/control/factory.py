@@ -45,8 +45,9 @@ def make_controller(
     feedforward : "rigid" (exact rigid-body inversion, default) or "design" (the thesis' design
         model) for the feed-forward rotor speeds (`autopilot.control.feedforward`)
     integrator_limits : clamps of the integral action (used when the design has integrators)
-    fast : scheme 1 stepped by the compiled kernel (`autopilot.control.fast_controller`, the
-        default); False gives the plain-float `FeedbackFeedforward` it is tested against
+    fast : the step compiled (`autopilot.control.fast_controller`, the default; all schemes but
+        scheme 2 with the design-model reference); False gives the plain-float classes it is
+        tested against
 
     The controller's model has the design's parameterisation and options (integrators, prefilter)
     with `vehicle`'s parameters.
@@ -55,10 +56,10 @@ def make_controller(
         cls = SCHEMES[int(scheme)]
     except (KeyError, TypeError, ValueError):
         raise UnknownScheme(f"scheme must be 1, 2 or 3, got {scheme!r}") from None
-    if cls is FeedbackFeedforward and fast:
-        from autopilot.control.fast_controller import FastFeedbackFeedforward
+    if fast:
+        from autopilot.control.fast_controller import compiled_class
 
-        cls = FastFeedbackFeedforward
+        cls = compiled_class(int(scheme), feedforward) or cls
     schedule = design.new_schedule()
     model = LpvModel(vehicle, design.box.parameterisation, design.model.options)
     return cls(schedule, schedule.polytope, model, vehicle, limits, loop_hz,

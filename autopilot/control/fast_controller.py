@@ -1,15 +1,17 @@
-"""Scheme 1 with its step compiled (`autopilot.control.fast_kernel`): `FastFeedbackFeedforward`,
-the controller `make_controller(1, ...)` builds (`fast=False` gives the plain-float
-`FeedbackFeedforward`, the readable reference it is tested against in
-`tests/control/test_fast_controller.py`).
+"""The three schemes with their step compiled (`autopilot.control.fast_kernel`):
+`FastFeedbackFeedforward`, `FastModelReference` (the rigid-body reference model) and
+`FastModelMatching`, the controllers `make_controller` builds (`fast=False` gives the plain-float
+classes, the readable references they are tested against in `tests/control/test_fast_controller.py`;
+scheme 2 with the design-model reference has only its plain form).
 
 The controller's state lives in one flat float64 array that the kernel advances; the attributes
 the plain-float controller has stay readable and writable with the same meaning: the numpy ones
-(`x`, `x_ref`, `u_ref`, `acc_ref`, `w_ref`, `prefilter.xu`, `_target`) are views into the array,
-the others (`steps`, `invalid_input_count`, `integral.xi`, `generator.p`, ...) are properties over
-it. `reset` is the plain one (it runs once per arming). Inputs the kernel does not take (arrays
-that are not float64, setpoints with values that are not numbers) go through the plain-float
-measurement and the "unusable setpoint" rule, as before.
+(`x`, `x_ref`, `u_ref`, `acc_ref`, `w_ref`, `prefilter.xu`, `_target`, `reference_model_state`,
+`reference_input`) are views into the array, the others (`steps`, `invalid_input_count`,
+`integral.xi`, `generator.p`, ...) are properties over it. `reset` is the plain one (it runs once
+per arming). Inputs the kernel does not take (arrays that are not float64, setpoints with values
+that are not numbers) go through the plain-float measurement and the "unusable setpoint" rule, as
+before.
 """
 from __future__ import annotations
 
@@ -19,9 +21,12 @@ import numpy as np
 
 from autopilot.control import fast_kernel as fk
 from autopilot.control.feedback_feedforward import FeedbackFeedforward
+from autopilot.control.lpv_controller import LpvController
 from autopilot.control.integral import IntegralAction, IntegratorLimits
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from autopilot.control.limits import ReferenceLimits
+from autopilot.control.model_matching import ModelMatching
+from autopilot.control.model_reference import ModelReference
 from autopilot.control.prefilter import DiscretePrefilter
 from autopilot.control.reference import ReferenceGenerator, SetpointTarget, Trajectory
 from autopilot.lpv.options import CHANNELS
@@ -109,8 +114,9 @@ class _Prefilter(DiscretePrefilter):
         self.xu = S[fk.XU:fk.XU + 4]
 
 
-class FastFeedbackFeedforward(FeedbackFeedforward):
-    """Scheme 1 (`FeedbackFeedforward`) stepped by `fast_kernel.step_scheme1` (module docstring)."""
+class _Compiled:
+    """The compiled step for an `LpvController` scheme class (module docstring); put before it in
+    the bases."""
 
     steps = _Slot(fk.STEPS, int)
     invalid_input_count = _Slot(fk.INV_IN, int)
@@ -131,7 +137,7 @@ class FastFeedbackFeedforward(FeedbackFeedforward):
                          feedforward=feedforward, integrator_limits=integrator_limits)
         channels = self.integral.channels
         if len(channels) > 4 or schedule.n_u != 4 or schedule.n_x != 12 + len(channels):
-            raise ValueError("the compiled scheme 1 needs 4 inputs and 12 + n_int (<= 4) states")
+            raise ValueError("the compiled step needs 4 inputs and 12 + n_int (<= 4) states")
         self._C = C = pack_constants(self)
         self.generator = _Generator(S, C, limits, self.dt_s)
         self.setpoint_target = _SetpointTarget(S, limits, self.dt_s)
@@ -237,6 +243,46 @@ class FastFeedbackFeedforward(FeedbackFeedforward):
         return fk.SP_PACKED
 
 
+class FastFeedbackFeedforward(_Compiled, FeedbackFeedforward):
+    """Scheme 1 (`FeedbackFeedforward`) stepped by `fast_kernel.step_scheme1`."""
+
+
+class FastModelReference(_Compiled, ModelReference):
+    """Scheme 2 with the rigid-body reference model (`ModelReference`, feedforward "rigid")
+    stepped by `fast_kernel.step_scheme1`; `reference_model_state` is a view into its state."""
+
+    _or_v = _Slot(fk.OR_LAW)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if not self.rigid_reference:
+            raise ValueError("the compiled scheme 2 has the rigid-body reference model only")
+        self.reference_model_state = self._S[fk.RM:fk.RM + 12]
+
+
+class FastModelMatching(_Compiled, ModelMatching):
+    """Scheme 3 (`ModelMatching`) stepped by `fast_kernel.step_scheme1`; `reference_model_state`
+    and `reference_input` are views into its state."""
+
+    _or_mm = _Slot(fk.OR_LAW)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.reference_model_state = self._S[fk.RM:fk.RM + 8]
+        self.reference_input = self._S[fk.RIN:fk.RIN + 4]
+
+
+COMPILED = {1: FastFeedbackFeedforward, 2: FastModelReference, 3: FastModelMatching}
+
+
+def compiled_class(scheme: int, feedforward: str):
+    """The compiled class of a scheme (None: that scheme and feed-forward have none: scheme 2 with
+    the design-model reference)."""
+    if scheme == 2 and feedforward != "rigid":
+        return None
+    return COMPILED.get(scheme)
+
+
 GAIN_SYMMETRY_TOL = 1e-12  # |K_g(i) - P K_i T'| <= this x max |K| for a map to be used
 
 
@@ -288,13 +334,13 @@ def gain_tables(schedule, parameterisation: Parameterisation, integrators: tuple
     return kr, np.array([n_g, n_r, *idx, *tsrc, *tsgn, *psrc], dtype=np.int64)
 
 
-def LpvController_measure(ctrl: FeedbackFeedforward, state: VehicleState) -> None:
+def LpvController_measure(ctrl, state: VehicleState) -> None:
     """The plain-float `_measure` (any input types) into the controller's state."""
-    FeedbackFeedforward._measure(ctrl, state)
+    LpvController._measure(ctrl, state)
 
 
-def pack_constants(c: FeedbackFeedforward) -> np.ndarray:
-    """The constants of `fast_kernel` (its C_* layout) from a built scheme-1 controller."""
+def pack_constants(c) -> np.ndarray:
+    """The constants of `fast_kernel` (its C_* layout) from a built controller of scheme 1, 2 or 3."""
     C = np.zeros(fk.C_LEN)
     dt = c.dt_s
     gen = ReferenceGenerator(c.limits, dt)
@@ -333,4 +379,12 @@ def pack_constants(c: FeedbackFeedforward) -> np.ndarray:
     C[fk.C_INV_SPAN:fk.C_INV_SPAN + n_p] = sched._inv_span
     C[fk.C_N_U], C[fk.C_N_AUG] = sched.n_u, sched.n_x
     assert tuple(CHANNELS) == ("z", "phi", "theta", "psi")
+    C[fk.C_SCHEME] = c.scheme
+    if c.scheme in (2, 3):
+        C[fk.C_KP:fk.C_KP + 4], C[fk.C_KD:fk.C_KD + 4] = c._kp, c._kd
+    if c.scheme == 2:
+        ref = c.reference_step
+        C[fk.C_BM], C[fk.C_BL], C[fk.C_DRAG], C[fk.C_DECAY], C[fk.C_HALF] = ref._b_m, ref._bl, ref._d, ref.decay, ref.half
+        if ref.dt_s != dt:  # pragma: no cover - both are 1 / loop_hz
+            raise ValueError("reference model and loop periods differ")
     return C

@@ -42,8 +42,10 @@ TGT = 56  # (4, 5) target of the period (held in trajectory mode)
 SPG = 76  # the last finite packed setpoint
 SP_LEN = 32
 OR_REF = SPG + SP_LEN  # 108
-SAT, STEPS, INV_IN, INV_SP, IN_VALID, FROZEN, FROZEN_STEPS, ALT_TGT = range(OR_REF + 1, OR_REF + 9)
-S_LEN = ALT_TGT + 1
+SAT, STEPS, INV_IN, INV_SP, IN_VALID, FROZEN, FROZEN_STEPS, ALT_TGT, OR_LAW = range(OR_REF + 1, OR_REF + 10)
+RM = OR_LAW + 1  # schemes 2 and 3: the reference model's state (12: x^, x^u; 8: x_bar)
+RIN = RM + 12  # scheme 3: its input V
+S_LEN = RIN + 4
 
 # ---- packed setpoint ------------------------------------------------------------------------------
 SP_PHI, SP_THETA, SP_PSI, SP_HAS_ALT, SP_ALT, SP_CLIMB, SP_HAS_RATES, SP_HAS_ATT_REF, SP_HAS_ALT_REF = range(9)
@@ -75,7 +77,10 @@ C_UPPER = 85  # 9
 C_SLOWER = 94  # 9 (the schedule's, `GainSchedule._lower`)
 C_INV_SPAN = 103  # 9
 C_N_U, C_N_AUG = 112, 113
-C_LEN = 114
+C_SCHEME = 114
+C_KP, C_KD = 115, 119  # schemes 2, 3: the reference model's PD gains (4 each)
+C_BM, C_BL, C_DRAG, C_DECAY, C_HALF = 123, 124, 125, 126, 127  # scheme 2: `RigidModelStep`'s
+C_LEN = 128
 
 MIN_CPHI_CTHETA = 0.05  # autopilot.control.feedforward.MIN_CPHI_CTHETA
 N_OUT_FIXED = 28  # command 4, w 4, rho 8, x_ref 12; then xi
@@ -361,10 +366,79 @@ def _feedback(C, KR, SYM, p_c, e, fb, work):
     return outside
 
 
+@njit(cache=True)
+def _model_acceleration(S, C, rm, a_des):
+    """`reference_model_acceleration`: x_ref'' + kd (x_ref' - x^') + kp (x_ref - x^), yaw wrapped,
+    of the reference model at S[rm:] (design layout)."""
+    for c in range(4):
+        dp = S[XR + 2 * c + 1] - S[rm + 2 * c + 1]
+        if c == 3:
+            dp = _wrap_pi(dp)
+        a_des[c] = S[AR + c] + C[C_KD + c] * (S[XR + 2 * c] - S[rm + 2 * c]) + C[C_KP + c] * dp
+
+
+@njit(cache=True)
+def _rigid_derivative(C, x, o, out):
+    """[z'', z', phi'', phi', theta'', theta', psi'', psi'] of the rigid body
+    (`RigidModelStep.acceleration`)."""
+    phd, ph, thd, th, psd = x[2], x[3], x[4], x[5], x[6]
+    o1, o2, o3, o4 = o[0], o[1], o[2], o[3]
+    s1, s2, s3, s4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
+    sf, cf = math.sin(ph), math.cos(ph)
+    st, ct = math.sin(th), math.cos(th)
+    p = phd - st * psd
+    q = cf * thd + sf * ct * psd
+    r = -sf * thd + cf * ct * psd
+    ixx, iyy, izz = C[C_IXX], C[C_IYY], C[C_IZZ]
+    lx, ly, lz = ixx * p, iyy * q, izz * r + C[C_JTP] * (o2 + o4 - o1 - o3)
+    bl = C[C_BL]
+    pd = (bl * (s4 - s2) - (q * lz - r * ly)) / ixx
+    qd = (bl * (s1 - s3) - (r * lx - p * lz)) / iyy
+    rd = (C[C_DRAG] * (s1 + s3 - s2 - s4) - (p * ly - q * lx)) / izz
+    cq = qd - (-sf * phd * thd + cf * ct * phd * psd - sf * st * thd * psd)
+    cr = rd - (-cf * phd * thd - sf * ct * phd * psd - cf * st * thd * psd)
+    thdd = cf * cq - sf * cr
+    psdd = (sf * cq + cf * cr) / ct
+    phdd = pd + ct * thd * psd + st * psdd
+    zdd = cf * ct * C[C_BM] * (s1 + s2 + s3 + s4) - C[C_G]
+    out[0], out[1], out[2], out[3] = zdd, x[0], phdd, x[2]
+    out[4], out[5], out[6], out[7] = thdd, x[4], psdd, x[6]
+
+
+@njit(cache=True)
+def _rigid_advance(S, C, rm, w, tmp):
+    """`RigidModelStep.advance` of z = S[rm:rm + 12] with w held (RK4 on x, the prefilter exactly)."""
+    x = S[rm:rm + 8]
+    xu = S[rm + 8:rm + 12]
+    uh, u1 = tmp[0:4], tmp[4:8]
+    hd, dc = C[C_HALF], C[C_DECAY]
+    for i in range(4):
+        uh[i] = w[i] + hd * (xu[i] - w[i])
+        u1[i] = w[i] + dc * (xu[i] - w[i])
+    h = C[C_DT]
+    k1, k2, k3, k4, y = tmp[8:16], tmp[16:24], tmp[24:32], tmp[32:40], tmp[40:48]
+    _rigid_derivative(C, x, xu, k1)
+    for i in range(8):
+        y[i] = x[i] + 0.5 * h * k1[i]
+    _rigid_derivative(C, y, uh, k2)
+    for i in range(8):
+        y[i] = x[i] + 0.5 * h * k2[i]
+    _rigid_derivative(C, y, uh, k3)
+    for i in range(8):
+        y[i] = x[i] + h * k3[i]
+    _rigid_derivative(C, y, u1, k4)
+    h6 = h / 6.0
+    for i in range(8):
+        x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    for i in range(4):
+        xu[i] = u1[i]
+
+
 @njit("i8(f8[::1], f8[::1], f8[:, ::1], i8[::1], f8[:], f8[:], f8[:], f8[:], i8, f8[::1], i8, f8[::1], i8, f8[::1], "
       "f8[::1])", cache=True)
 def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target, hold, out, work):
-    """One scheme-1 control step (module docstring); returns the CODE_* bits. KR, SYM: the gain
+    """One control step of the scheme C[C_SCHEME] (1; 2 with the rigid-body reference model; 3)
+    (module docstring); returns the CODE_* bits. KR, SYM: the gain
     tables (`gain_tables`); `work`: scratch of `work_size` floats."""
     code = 0
     if measured == 0:
@@ -433,28 +507,80 @@ def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target
         p[j] = v
     if outside:
         code |= CODE_OUTSIDE
-    # the law: e = [x - x_ref; xu - u_ref; xi], w = w_ref + K(p) e
+    # the scheme's law: w[k] and the augmented reference it tracked (out[16:28])
     n_int = int(C[C_N_INT])
     n_aug = 12 + n_int
     e = work[25:25 + n_aug]
+    fb = work[41:45]
+    law = work[48:112]
+    w = out[4:8]
+    scheme = int(C[C_SCHEME])
+    if scheme == 1:  # w = w_ref + K(p) [x - x_ref; xu - u_ref; xi]
+        for i in range(8):
+            out[16 + i] = S[XR + i]
+        for i in range(4):
+            out[24 + i] = S[UR + i]
+    elif scheme == 2:  # the rigid-body reference model: w = V + K(p) [x - x^; xu - x^u; xi]
+        a_des, v = law[0:4], law[4:8]
+        _model_acceleration(S, C, RM, a_des)
+        if _inverse(C, S[RM:RM + 8], a_des, v, S[OR_LAW]):
+            code |= CODE_INV_SAT
+        else:
+            code &= ~CODE_INV_SAT
+        S[OR_LAW] = v[1] + v[3] - v[0] - v[2]
+        total = 0.0
+        for i in range(4):
+            total += v[i]
+        if not math.isfinite(total):
+            for i in range(4):
+                v[i] = S[UR + i]
+        hi = C[C_OMAX]
+        for i in range(4):
+            c = v[i]
+            v[i] = 0.0 if c < 0.0 else hi if c > hi else c
+        for i in range(12):
+            out[16 + i] = S[RM + i]
+    else:  # model matching: w = u_mm + (w_ref - u_ref) + K(p) [x - x_bar; xu - u_mm; xi]
+        a_des, u_mm = law[0:4], law[4:8]
+        _model_acceleration(S, C, RM, a_des)
+        cc = max(out[12], 0.05)
+        S[RIN] = C[C_MASS] * (a_des[0] + C[C_G]) / cc
+        S[RIN + 1], S[RIN + 2], S[RIN + 3] = C[C_IXX] * a_des[1], C[C_IYY] * a_des[2], C[C_IZZ] * a_des[3]
+        if _inverse(C, S[X:X + 8], a_des, u_mm, S[OR_LAW]):
+            code |= CODE_INV_SAT
+        else:
+            code &= ~CODE_INV_SAT
+        S[OR_LAW] = u_mm[1] + u_mm[3] - u_mm[0] - u_mm[2]
+        for i in range(8):
+            out[16 + i] = S[RM + i]
+        for i in range(4):
+            out[24 + i] = u_mm[i]
+    # e = [x - x_r; xu - u_r; xi] with (x_r, u_r) = out[16:28]
     for i in range(8):
-        e[i] = S[X + i] - S[XR + i]
+        e[i] = S[X + i] - out[16 + i]
     e[7] = _wrap_pi(e[7])
     for i in range(4):
-        e[8 + i] = S[XU + i] - S[UR + i]
+        e[8 + i] = S[XU + i] - out[24 + i]
     for i in range(n_int):
         e[12 + i] = S[XI + i]
-    fb = work[41:45]
-    if _feedback(C, KR, SYM, p, e, fb, work[48:]):
+    if _feedback(C, KR, SYM, p, e, fb, work[112:]):
         code |= CODE_SCHED_OUTSIDE
-    w = out[4:8]
-    for i in range(4):
-        w[i] = S[WR + i] + fb[i]
-    # x_ref of the law (k) for the output
-    for i in range(8):
-        out[16 + i] = S[XR + i]
-    for i in range(4):
-        out[24 + i] = S[UR + i]
+    if scheme == 1:
+        for i in range(4):
+            w[i] = S[WR + i] + fb[i]
+    elif scheme == 2:
+        for i in range(4):
+            w[i] = law[4 + i] + fb[i]
+        _rigid_advance(S, C, RM, law[4:8], law[8:64])
+    else:
+        for i in range(4):
+            w[i] = law[4 + i] + (S[WR + i] - S[UR + i]) * 1.0 + fb[i]
+        h = C[C_DT]
+        for c in range(4):
+            S[RM + 2 * c + 1] += S[RM + 2 * c] * h + 0.5 * law[c] * h * h
+            S[RM + 2 * c] += law[c] * h
+        if S[RM + 7] > math.pi or S[RM + 7] < -math.pi:
+            S[RM + 7] = _wrap_pi(S[RM + 7])
     # integrators
     if n_int > 0:
         frozen = hold != 0 or S[SAT] != 0.0
@@ -526,7 +652,7 @@ def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target
 def work_size(kr: np.ndarray, sym: np.ndarray) -> int:
     """Scratch floats `step_scheme1` needs for the gain tables `kr`, `sym`."""
     n_g, n_r = int(sym[0]), int(sym[1])
-    return 48 + 2 * 32 + n_g * n_r + n_g * kr.shape[1]
+    return 112 + 2 * 32 + n_g * n_r + n_g * kr.shape[1]
 
 
 def identity_tables(vertex_gains: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -541,7 +667,7 @@ def warm_up() -> None:
     """Load (or compile) the kernels, so that the first flight step is not slow."""
     S = np.zeros(S_LEN)
     C = np.zeros(C_LEN)
-    C[C_N_P], C[C_N_A], C[C_N_U], C[C_N_AUG], C[C_PF_B], C[C_ITERS] = 2, 1, 4, 12, 1.0, 1
+    C[C_N_P], C[C_N_A], C[C_N_U], C[C_N_AUG], C[C_PF_B], C[C_ITERS], C[C_SCHEME] = 2, 1, 4, 12, 1.0, 1, 1
     kr, sym = identity_tables(np.zeros((4, 4, 12)))
     v = np.array([1.0, 0.0, 0.0, 0.0])
     measure(S, v, v[:3], v[:3], v[:3])

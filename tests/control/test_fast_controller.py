@@ -9,8 +9,8 @@ import pytest
 
 from autopilot.control import fast_kernel
 from autopilot.control.factory import make_controller
-from autopilot.control.fast_controller import FastFeedbackFeedforward
-from autopilot.control.feedback_feedforward import FeedbackFeedforward
+from autopilot.control.factory import SCHEMES
+from autopilot.control.fast_controller import COMPILED
 from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.control.limits import ReferenceLimits
 from autopilot.control.reference import ReferenceGenerator
@@ -25,10 +25,10 @@ FIELDS = ("rotor_omega_cmd_rad_s", "prefilter_input_rad_s", "rho", "x_ref", "int
 REL = 1e-9
 
 
-def _pair(design, **kw):
-    fast = make_controller(1, design, BRESCIANI, ReferenceLimits(), 250.0, **kw)
-    slow = make_controller(1, design, BRESCIANI, ReferenceLimits(), 250.0, fast=False, **kw)
-    assert type(fast) is FastFeedbackFeedforward and type(slow) is FeedbackFeedforward
+def _pair(design, scheme=1, **kw):
+    fast = make_controller(scheme, design, BRESCIANI, ReferenceLimits(), 250.0, **kw)
+    slow = make_controller(scheme, design, BRESCIANI, ReferenceLimits(), 250.0, fast=False, **kw)
+    assert type(fast) is COMPILED[scheme] and type(slow) is SCHEMES[scheme] and isinstance(fast, SCHEMES[scheme])
     return fast, slow
 
 
@@ -76,12 +76,16 @@ def _assert_same_state(fast, slow):
     assert fast.polytope.clip_count == slow.polytope.clip_count
     assert fast.setpoint_target.altitude_m == pytest.approx(slow.setpoint_target.altitude_m, rel=REL, abs=REL)
     assert fast._saturated == slow._saturated and fast.inverse.saturated == slow.inverse.saturated
+    for name in ("reference_model_state", "reference_input"):
+        if hasattr(slow, name):
+            assert getattr(fast, name) == pytest.approx(getattr(slow, name), rel=REL, abs=REL), name
 
 
 @pytest.mark.parametrize("name", sorted(DESIGNS))
-@pytest.mark.parametrize("feedforward", ["rigid", "design"])
-def test_the_compiled_step_equals_the_plain_step_on_random_states_and_setpoints(name, feedforward):
-    fast, slow = _pair(DESIGNS[name], feedforward=feedforward)
+@pytest.mark.parametrize("scheme, feedforward", [(1, "rigid"), (1, "design"), (2, "rigid"), (3, "rigid"),
+                                                 (3, "design")])
+def test_the_compiled_step_equals_the_plain_step_on_random_states_and_setpoints(name, scheme, feedforward):
+    fast, slow = _pair(DESIGNS[name], scheme, feedforward=feedforward)
     rng = np.random.default_rng(7)
     s0, sp0 = _state(0, rng), _setpoint(0, rng)
     fast.reset(s0, sp0)
@@ -113,9 +117,15 @@ def test_the_compiled_step_equals_the_plain_step_on_random_states_and_setpoints(
         assert 50 < frozen < 1499
 
 
-def test_the_compiled_step_equals_the_plain_step_on_a_trajectory():
+def test_scheme_2_with_the_design_model_reference_stays_plain():
+    c = make_controller(2, DESIGNS["default"], BRESCIANI, ReferenceLimits(), 250.0, feedforward="design")
+    assert type(c) is SCHEMES[2]
+
+
+@pytest.mark.parametrize("scheme", [1, 2, 3])
+def test_the_compiled_step_equals_the_plain_step_on_a_trajectory(scheme):
     design = DESIGNS["default"]
-    fast, slow = _pair(design, trajectory=thesis_scenario(1).trajectory())
+    fast, slow = _pair(design, scheme, trajectory=thesis_scenario(1).trajectory())
     rng = np.random.default_rng(11)
     s0 = _state(0, rng)
     fast.reset(s0, AttitudeAltitudeSetpoint())

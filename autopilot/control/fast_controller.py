@@ -132,7 +132,8 @@ class _Compiled:
         if not _WARM:
             fk.warm_up()
             _WARM = True
-        self._S = S = np.zeros(fk.S_LEN)
+        self._B = B = np.zeros(fk.B_WORK + 4096)  # work <= 112 + 64 + 4 (512 + 64) floats for any box
+        self._S = S = B[fk.B_S:fk.B_C]
         super().__init__(schedule, polytope, model, vehicle, limits, loop_hz, trajectory=trajectory, t0_us=t0_us,
                          feedforward=feedforward, integrator_limits=integrator_limits)
         channels = self.integral.channels
@@ -150,12 +151,20 @@ class _Compiled:
         self._target = S[fk.TGT:fk.TGT + 20].reshape(4, 5)
         self._kr, self._sym = gain_tables(schedule, polytope.box.parameterisation, channels)
         self._n_out = fk.N_OUT_FIXED + len(channels)
-        self._out = np.zeros(self._n_out)
-        self._work = np.zeros(fk.work_size(self._kr, self._sym))
-        self._sp = np.zeros(fk.SP_LEN)
-        self._tgt = np.zeros(20)
+        self._use_tables(self._kr, self._sym)
         self._none3 = np.zeros(3)
         self._none4 = np.zeros(4)
+
+    def _use_tables(self, kr: np.ndarray, sym: np.ndarray) -> None:
+        """Step with the gain tables (kr, sym): the buffer sized for them, the state kept."""
+        self._kr, self._sym = kr, sym
+        size = fk.buffer_size(kr, sym)
+        if self._B.size < size:
+            raise ValueError("the gain tables need a larger work buffer")
+        self._B[fk.B_C:fk.B_SP] = self._C
+        self._out = self._B[fk.B_OUT:fk.B_OUT + self._n_out]
+        self._sp = self._B[fk.B_SP:fk.B_TGT]
+        self._tgt = self._B[fk.B_TGT:fk.B_OUT]
 
     def reset(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> None:
         super().reset(state, setpoint)
@@ -165,7 +174,6 @@ class _Compiled:
         self._S[fk.FROZEN] = 0.0
 
     def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
-        S = self._S
         hold = 1 if self._hold_integrators else 0
         arrays = (state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m, state.vel_ned_m_s)
         if self.trajectory is None:
@@ -175,15 +183,14 @@ class _Compiled:
             measured, status = 1, fk.TARGET_GIVEN
             t_s = (int(state.time_us) - int(self.t0_us or 0)) * 1e-6 if self.last_input_valid else self.steps * self.dt_s
             self._tgt.reshape(4, 5)[:] = self.trajectory.derivatives(t_s)
+        flags = measured | status << fk.F_STATUS_SHIFT | hold << 3
         try:
-            code = fk.step_scheme1(S, self._C, self._kr, self._sym, *arrays, measured, self._sp, status, self._tgt, hold,
-                                   self._out, self._work)
+            code = fk.step(self._B, self._kr, self._sym, *arrays, flags)
         except TypeError:  # not float64 arrays: the plain-float measurement, then the kernel
             if not measured:
                 LpvController_measure(self, state)
-            n3, n4 = self._none3, self._none4
-            code = fk.step_scheme1(S, self._C, self._kr, self._sym, n4, n3, n3, n3, 1, self._sp, status, self._tgt, hold,
-                                   self._out, self._work)
+            n3 = self._none3
+            code = fk.step(self._B, self._kr, self._sym, self._none4, n3, n3, n3, flags | fk.F_MEASURED)
         if code & fk.CODE_SP_ACCEPTED:
             self._setpoint = setpoint
         if code & fk.CODE_OUTSIDE:

@@ -292,6 +292,21 @@ def _inverse(C, x, acc, out, or_guess):
 
 
 @njit(cache=True)
+def _kbar_plain(KR, wts, n_g, n_r, size, kbar):
+    """`kbar[g] = sum_r wts[g n_r + r] KR[r]`, any number of maps (zero weights skipped)."""
+    for k in range(n_g * size):
+        kbar[k] = 0.0
+    for r in range(n_r):
+        row = KR[r]
+        for g in range(n_g):
+            w = wts[g * n_r + r]
+            if w != 0.0:
+                base = g * size
+                for k in range(size):
+                    kbar[base + k] += w * row[k]
+
+
+@njit(cache=True)
 def _feedback(C, KR, SYM, p_c, e, fb, work):
     """K(p) e (n_u,) into fb (`GainSchedule.feedback`); returns whether the schedule's own
     coordinates left [0, 1] (`GainSchedule.last_outside`).
@@ -338,16 +353,7 @@ def _feedback(C, KR, SYM, p_c, e, fb, work):
         wbb = wb[b]
         for a in range(n_a):
             wts[SYM[2 + a + n_a * b]] = wa[a] * wbb
-    for k in range(n_g * size):
-        kbar[k] = 0.0
-    for r in range(n_r):
-        row = KR[r]
-        for g in range(n_g):
-            w = wts[g * n_r + r]
-            if w != 0.0:
-                base = g * size
-                for k in range(size):
-                    kbar[base + k] += w * row[k]
+    _kbar_plain(KR, wts, n_g, n_r, size, kbar)
     t_off = 2 + n_v
     s_off = t_off + n_g * n_aug
     p_off = s_off + n_g * n_aug
@@ -649,6 +655,30 @@ def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target
     return code
 
 
+# one buffer for everything float of a controller (fewer arguments: each costs ~80 ns per call)
+B_S = 0
+B_C = B_S + S_LEN
+B_SP = B_C + C_LEN
+B_TGT = B_SP + SP_LEN
+B_OUT = B_TGT + 20
+B_WORK = B_OUT + N_OUT_FIXED + 4
+F_MEASURED, F_STATUS_SHIFT, F_HOLD = 1, 1, 8  # bits of `step`'s flags
+
+
+@njit("i8(f8[::1], f8[:, ::1], i8[::1], f8[:], f8[:], f8[:], f8[:], i8)", cache=True)
+def step(B, KR, SYM, q, om, pos, vel, flags):
+    """`step_scheme1` on one buffer B = [S | C | sp | target | out | work] (offsets B_*), with
+    flags = measured | sp_status << 1 | hold << 3."""
+    return step_scheme1(B[B_S:B_C], B[B_C:B_SP], KR, SYM, q, om, pos, vel, flags & F_MEASURED, B[B_SP:B_TGT],
+                        (flags >> F_STATUS_SHIFT) & 3, B[B_TGT:B_OUT], (flags >> 3) & 1, B[B_OUT:B_WORK],
+                        B[B_WORK:])
+
+
+def buffer_size(kr: np.ndarray, sym: np.ndarray) -> int:
+    """Floats of `step`'s buffer for the gain tables `kr`, `sym`."""
+    return B_WORK + work_size(kr, sym)
+
+
 def work_size(kr: np.ndarray, sym: np.ndarray) -> int:
     """Scratch floats `step_scheme1` needs for the gain tables `kr`, `sym`."""
     n_g, n_r = int(sym[0]), int(sym[1])
@@ -672,5 +702,6 @@ def warm_up() -> None:
     v = np.array([1.0, 0.0, 0.0, 0.0])
     measure(S, v, v[:3], v[:3], v[:3])
     generator_step(S, C, np.zeros((4, 5)))
-    step_scheme1(S, C, kr, sym, v, v[:3], v[:3], v[:3], 0, np.zeros(SP_LEN), SP_PACKED, np.zeros(20), 0,
-                 np.zeros(N_OUT_FIXED + 4), np.zeros(work_size(kr, sym)))
+    B = np.zeros(buffer_size(kr, sym))
+    B[B_C:B_SP] = C
+    step(B, kr, sym, v, v[:3], v[:3], v[:3], 0)

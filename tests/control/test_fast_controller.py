@@ -168,7 +168,7 @@ def test_the_state_backed_attributes_read_and_write_the_kernel_state():
     assert fast._S[fast_kernel.XI:fast_kernel.XI + 2].tolist() == [0.25, -0.125]
     e = fast.aug_error([0.0] * 8, [0.0] * 4, [0.0] * 8, [0.0] * 4)
     assert e[-2:].tolist() == [0.25, -0.125]
-    assert fast.x.base is fast._S and fast.prefilter.xu.base is fast._S
+    assert np.shares_memory(fast.x, fast._S) and np.shares_memory(fast.prefilter.xu, fast._S)
     # the state-backed generator steps like the plain one
     gen, ref = fast.generator, ReferenceGenerator(ReferenceLimits(), fast.dt_s)
     ref.reset(np.array(gen.p), np.array(gen.v))
@@ -241,8 +241,7 @@ def test_the_gain_tables_give_back_every_vertex_gain(name):
 
 def test_the_compiled_step_without_symmetry_tables_equals_the_plain_step_too():
     fast, slow = _pair(DESIGNS["default"])
-    fast._kr, fast._sym = fast_kernel.identity_tables(fast.schedule.vertex_gains)
-    fast._work = np.zeros(fast_kernel.work_size(fast._kr, fast._sym))
+    fast._use_tables(*fast_kernel.identity_tables(fast.schedule.vertex_gains))
     rng = np.random.default_rng(9)
     s0, sp0 = _state(0, rng), _setpoint(0, rng)
     fast.reset(s0, sp0)

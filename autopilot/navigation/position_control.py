@@ -27,7 +27,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from autopilot.control import fast_position as fp
 from autopilot.navigation.types import HorizontalTarget, PositionGains, PositionLimits, Vec2
+
+_NAN2 = (math.nan, math.nan)
+
+
+class _ListSlot:
+    """A 2-list attribute stored at `_B[index:index + 2]`."""
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+
+    def __get__(self, obj, cls=None):
+        return self if obj is None else obj._B[self.index:self.index + 2].tolist()
+
+    def __set__(self, obj, value) -> None:
+        obj._B[self.index:self.index + 2] = value
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,11 +102,39 @@ class PositionController:
     gravity_m_s2 : g of the vehicle model
     """
 
+    integral_ne_m_s2 = _ListSlot(fp.S_I0)
+    _dv_f = _ListSlot(fp.S_DV0)
+
     def __init__(self, gravity_m_s2: float = 9.81) -> None:
         if not (math.isfinite(gravity_m_s2) and gravity_m_s2 > 0):
             raise ValueError(f"gravity_m_s2 must be positive, got {gravity_m_s2!r}")
+        self._B = np.zeros(fp.B_LEN)  # the compiled step's buffer: input, gains, state, output
+        self._out = self._B[fp.O_OK:fp.B_LEN]
+        self._gains: PositionGains | None = None
+        self._limits: PositionLimits | None = None
         self.gravity_m_s2 = float(gravity_m_s2)
         self.reset()
+
+    @property
+    def gravity_m_s2(self) -> float:
+        return float(self._B[fp.G_GRAVITY])
+
+    @gravity_m_s2.setter
+    def gravity_m_s2(self, value: float) -> None:
+        self._B[fp.G_GRAVITY] = value
+
+    @property
+    def _vel_prev(self) -> tuple[float, float] | None:
+        B = self._B
+        return (float(B[fp.S_PREV0]), float(B[fp.S_PREV1])) if B[fp.S_HAS_PREV] else None
+
+    @_vel_prev.setter
+    def _vel_prev(self, value: tuple[float, float] | None) -> None:
+        B = self._B
+        if value is None:
+            B[fp.S_HAS_PREV] = 0.0
+        else:
+            B[fp.S_HAS_PREV], B[fp.S_PREV0], B[fp.S_PREV1] = 1.0, value[0], value[1]
 
     def reset(self) -> None:
         """Forget the integrator and the derivative filter (on arming, landing, loss of position)."""
@@ -106,64 +152,32 @@ class PositionController:
         target : what to follow;  dt_s : control period [s];  acc_up_m_s2 : the vertical
         acceleration the altitude channel is asked for (enters G)
 
-        The control step's form of `update_readable` (same arithmetic in the same order; the input
-        check is one sum, with the element-wise check when the sum is not finite, and the filter
-        loop is unrolled); `tests/navigation/test_position_control.py` holds them equal.
+        Compiled (`autopilot.control.fast_position.horizontal_step`, the arithmetic of
+        `update_readable`); input it does not take (vectors not of two numbers) goes the readable way.
         """
-        if len(pos_ne_m) == 2 and len(vel_ne_m_s) == 2:
+        B = self._B
+        p, v, a = target.pos_ne_m, target.vel_ne_m_s, target.acc_ne_m_s2
+        try:
+            if ((p is not None and (type(p) is not tuple or len(p) != 2))
+                    or (v is not None and (type(v) is not tuple or len(v) != 2))
+                    or (a is not None and (type(a) is not tuple or len(a) != 2))):
+                raise TypeError
             pn, pe = pos_ne_m
             vn, ve = vel_ne_m_s
-            total = pn + pe + vn + ve + psi_rad + dt_s + acc_up_m_s2
-            finite = math.isfinite(total) or all(math.isfinite(v) for v in (pn, pe, vn, ve, psi_rad, dt_s,
-                                                                             acc_up_m_s2))
-        else:
-            finite = all(math.isfinite(v) for v in (*pos_ne_m, *vel_ne_m_s, psi_rad, dt_s, acc_up_m_s2))
-        if not (finite and dt_s > 0 and target.finite()):
+            B[:fp.N_INPUT] = (pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2,
+                              0.0 if p is None else 1.0, *(p or _NAN2), 0.0 if v is None else 1.0, *(v or _NAN2),
+                              0.0 if a is None else 1.0, *(a or _NAN2))
+        except (TypeError, ValueError):  # e.g. lists, 3-vectors, None: the readable way (and its errors)
+            return self.update_readable(pos_ne_m, vel_ne_m_s, psi_rad, target, gains, limits, dt_s, acc_up_m_s2)
+        if gains is not self._gains or limits is not self._limits:
+            B[fp.G_XY_P:fp.G_GRAVITY] = (gains.xy_p_1_s, gains.vel_p_1_s, gains.vel_i_1_s2, gains.vel_d_s,
+                                         gains.veld_lp_hz, limits.tilt_max_rad, limits.vel_max_m_s)
+            self._gains, self._limits = gains, limits
+        fp.horizontal_step(B)
+        ok, phi, theta, ax, ay, has_vsp, vsx, vsy, sat = self._out.tolist()
+        if not ok:
             return None
-        g = self.gravity_m_s2
-        g_eff = max(g + acc_up_m_s2, 0.5 * g)
-        a_max = g_eff * math.tan(limits.tilt_max_rad)
-        vn, ve = float(vel_ne_m_s[0]), float(vel_ne_m_s[1])
-        # velocity derivative through the first-order low-pass (H3)
-        prev = self._vel_prev
-        if prev is None:
-            prev = (vn, ve)
-        alpha = 1.0 - math.exp(-2.0 * math.pi * gains.veld_lp_hz * dt_s)
-        dv = self._dv_f
-        dv[0] += alpha * ((vn - prev[0]) / dt_s - dv[0])
-        dv[1] += alpha * ((ve - prev[1]) / dt_s - dv[1])
-        self._vel_prev = (vn, ve)
-
-        a_ff = target.acc_ne_m_s2 or (0.0, 0.0)
-        vel_sp: Vec2 | None = None
-        pos_sp, vel_tgt = target.pos_ne_m, target.vel_ne_m_s
-        if pos_sp is not None:  # (H1)
-            v_ff = vel_tgt or (0.0, 0.0)
-            kp = gains.xy_p_1_s
-            vx = v_ff[0] + kp * (pos_sp[0] - float(pos_ne_m[0]))
-            vy = v_ff[1] + kp * (pos_sp[1] - float(pos_ne_m[1]))
-            vx, vy, _ = _clip_norm(vx, vy, limits.vel_max_m_s)
-            vel_sp = (vx, vy)
-        elif vel_tgt is not None:
-            vx, vy, _ = _clip_norm(vel_tgt[0], vel_tgt[1], limits.vel_max_m_s)
-            vel_sp = (vx, vy)
-
-        if vel_sp is None:  # acceleration only: open loop
-            ax, ay, sat = _clip_norm(a_ff[0], a_ff[1], a_max)
-        else:
-            ex, ey = vel_sp[0] - vn, vel_sp[1] - ve  # (H2)
-            I = self.integral_ne_m_s2
-            kv, kd = gains.vel_p_1_s, gains.vel_d_s
-            ux = a_ff[0] + kv * ex + I[0] - kd * dv[0]  # (H3)
-            uy = a_ff[1] + kv * ey + I[1] - kd * dv[1]
-            ax, ay, sat = _clip_norm(ux, uy, a_max)  # (H4)
-            if not (sat and ex * ux + ey * uy > 0.0):  # (H5)
-                ki = gains.vel_i_1_s2
-                I[0] += ki * ex * dt_s
-                I[1] += ki * ey * dt_s
-                I[0], I[1], _ = _clip_norm(I[0], I[1], a_max)
-        phi, theta = tilt_from_acceleration(ax, ay, psi_rad, g_eff)  # (H6)-(H7)
-        return HorizontalCommand(phi, theta, (ax, ay), vel_sp, sat)
+        return HorizontalCommand(phi, theta, (ax, ay), (vsx, vsy) if has_vsp else None, bool(sat))
 
     def update_readable(self, pos_ne_m: Vec2, vel_ne_m_s: Vec2, psi_rad: float, target: HorizontalTarget,
                         gains: PositionGains, limits: PositionLimits, dt_s: float,
@@ -179,9 +193,10 @@ class PositionController:
         if self._vel_prev is None:
             self._vel_prev = (vn, ve)
         alpha = 1.0 - math.exp(-2.0 * math.pi * gains.veld_lp_hz * dt_s)
+        dv_f, vel_prev = self._dv_f, self._vel_prev  # copies of the stored state: written back below
         for i, v in enumerate((vn, ve)):
-            self._dv_f[i] += alpha * ((v - self._vel_prev[i]) / dt_s - self._dv_f[i])
-        self._vel_prev = (vn, ve)
+            dv_f[i] += alpha * ((v - vel_prev[i]) / dt_s - dv_f[i])
+        self._dv_f, self._vel_prev = dv_f, (vn, ve)
 
         a_ff = target.acc_ne_m_s2 or (0.0, 0.0)
         vel_sp: Vec2 | None = None
@@ -200,12 +215,13 @@ class PositionController:
         else:
             ex, ey = vel_sp[0] - vn, vel_sp[1] - ve  # (H2)
             I = self.integral_ne_m_s2
-            ux = a_ff[0] + gains.vel_p_1_s * ex + I[0] - gains.vel_d_s * self._dv_f[0]  # (H3)
-            uy = a_ff[1] + gains.vel_p_1_s * ey + I[1] - gains.vel_d_s * self._dv_f[1]
+            ux = a_ff[0] + gains.vel_p_1_s * ex + I[0] - gains.vel_d_s * dv_f[0]  # (H3)
+            uy = a_ff[1] + gains.vel_p_1_s * ey + I[1] - gains.vel_d_s * dv_f[1]
             ax, ay, sat = _clip_norm(ux, uy, a_max)  # (H4)
             if not (sat and ex * ux + ey * uy > 0.0):  # (H5)
                 I[0] += gains.vel_i_1_s2 * ex * dt_s
                 I[1] += gains.vel_i_1_s2 * ey * dt_s
                 I[0], I[1], _ = _clip_norm(I[0], I[1], a_max)
+                self.integral_ne_m_s2 = I
         phi, theta = tilt_from_acceleration(ax, ay, psi_rad, g_eff)  # (H6)-(H7)
         return HorizontalCommand(phi, theta, (ax, ay), vel_sp, sat)

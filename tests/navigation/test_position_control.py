@@ -105,9 +105,20 @@ def test_gains_and_limits_are_checked_on_construction():
     assert PositionGains(vel_i_1_s2=0.0, vel_d_s=0.0).vel_i_1_s2 == 0.0
 
 
-def test_the_control_step_form_equals_the_readable_update_on_random_input():
-    """`update` (one-sum input check, unrolled filter) against `update_readable`, bit for bit, on
-    random estimates and targets of every kind, with non-finite values now and then."""
+def _same_command(a, b):
+    if a is None or b is None:
+        return a is b
+    va, vb = a.vel_sp_ne_m_s, b.vel_sp_ne_m_s
+    close = lambda x, y: x == pytest.approx(y, rel=1e-12, abs=1e-12)
+    return (close(a.phi_rad, b.phi_rad) and close(a.theta_rad, b.theta_rad) and close(a.acc_ne_m_s2, b.acc_ne_m_s2)
+            and (va is vb is None or (va is not None and vb is not None and close(va, vb)))
+            and a.saturated == b.saturated)
+
+
+def test_the_compiled_update_equals_the_readable_update_on_random_input():
+    """`update` (compiled, `autopilot.control.fast_position`) against `update_readable` on random
+    estimates and targets of every kind, with non-finite values now and then (1e-12: libm's
+    hypot against Python's)."""
     rng = np.random.default_rng(17)
     fast, slow = PositionController(G), PositionController(G)
     specials = (math.nan, math.inf, -math.inf, 1e308)
@@ -121,11 +132,14 @@ def test_the_control_step_form_equals_the_readable_update_on_random_input():
             groups[0] = (groups[0][0], specials[k % 4])
         target = HorizontalTarget(*groups)
         psi, up = float(rng.uniform(-4, 4)), float(rng.normal())
+        if k % 29 == 0:  # lists and numpy scalars take the readable way inside `update`
+            pos, vel = [np.float64(pos[0]), pos[1]], list(vel)
         a = fast.update(pos, vel, psi, target, GAINS, limits, 0.004, up)
         b = slow.update_readable(pos, vel, psi, target, GAINS, limits, 0.004, up)
-        assert a == b, k
+        assert _same_command(a, b), k
         assert target.finite() == target.finite_readable()
-        assert fast.integral_ne_m_s2 == slow.integral_ne_m_s2 and fast._dv_f == slow._dv_f
+        assert fast.integral_ne_m_s2 == pytest.approx(slow.integral_ne_m_s2, rel=1e-12, abs=1e-12)
+        assert fast._dv_f == pytest.approx(slow._dv_f, rel=1e-12, abs=1e-12) and fast._vel_prev == slow._vel_prev
         if k % 500 == 0:
             fast.reset()
             slow.reset()

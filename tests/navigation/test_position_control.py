@@ -103,3 +103,44 @@ def test_gains_and_limits_are_checked_on_construction():
     with pytest.raises(ValueError):
         PositionLimits(tilt_max_rad=math.pi / 2)
     assert PositionGains(vel_i_1_s2=0.0, vel_d_s=0.0).vel_i_1_s2 == 0.0
+
+
+def _same_command(a, b):
+    if a is None or b is None:
+        return a is b
+    va, vb = a.vel_sp_ne_m_s, b.vel_sp_ne_m_s
+    close = lambda x, y: x == pytest.approx(y, rel=1e-12, abs=1e-12)
+    return (close(a.phi_rad, b.phi_rad) and close(a.theta_rad, b.theta_rad) and close(a.acc_ne_m_s2, b.acc_ne_m_s2)
+            and (va is vb is None or (va is not None and vb is not None and close(va, vb)))
+            and a.saturated == b.saturated)
+
+
+def test_the_compiled_update_equals_the_readable_update_on_random_input():
+    """`update` (compiled, `autopilot.control.fast_position`) against `update_readable` on random
+    estimates and targets of every kind, with non-finite values now and then (1e-12: libm's
+    hypot against Python's)."""
+    rng = np.random.default_rng(17)
+    fast, slow = PositionController(G), PositionController(G)
+    specials = (math.nan, math.inf, -math.inf, 1e308)
+    limits = PositionLimits(math.radians(25.0), 4.0)
+    for k in range(3000):
+        pos, vel = tuple(rng.normal(scale=20.0, size=2)), tuple(rng.normal(scale=3.0, size=2))
+        groups = [tuple(rng.normal(scale=s, size=2)) if rng.random() < 0.6 else None for s in (30.0, 3.0, 2.0)]
+        if k % 17 == 0:
+            pos = (specials[k % 4], pos[1])
+        if k % 23 == 0 and groups[0] is not None:
+            groups[0] = (groups[0][0], specials[k % 4])
+        target = HorizontalTarget(*groups)
+        psi, up = float(rng.uniform(-4, 4)), float(rng.normal())
+        if k % 29 == 0:  # lists and numpy scalars take the readable way inside `update`
+            pos, vel = [np.float64(pos[0]), pos[1]], list(vel)
+        a = fast.update(pos, vel, psi, target, GAINS, limits, 0.004, up)
+        b = slow.update_readable(pos, vel, psi, target, GAINS, limits, 0.004, up)
+        assert _same_command(a, b), k
+        assert target.finite() == target.finite_readable()
+        assert fast.integral_ne_m_s2 == pytest.approx(slow.integral_ne_m_s2, rel=1e-12, abs=1e-12)
+        assert fast._dv_f == pytest.approx(slow._dv_f, rel=1e-12, abs=1e-12) and fast._vel_prev == slow._vel_prev
+        if k % 500 == 0:
+            fast.reset()
+            slow.reset()
+    assert HorizontalTarget().finite() is False and HorizontalTarget((1e308, 1e308)).finite()

@@ -13,6 +13,7 @@ The open-circuit curve is a typical LiPo discharge at low rate (3.27 V empty, 4.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,29 @@ OCV_V = (3.27, 3.61, 3.69, 3.71, 3.73, 3.77, 3.79, 3.82, 3.87, 3.92, 3.97, 4.06,
 
 def open_circuit_cell_v(soc: float) -> float:
     return float(np.interp(soc, OCV_SOC, OCV_V))
+
+
+_OCV_SLOPES = tuple((OCV_V[j + 1] - OCV_V[j]) / (OCV_SOC[j + 1] - OCV_SOC[j]) for j in range(len(OCV_SOC) - 1))
+
+
+def open_circuit_cell_v_fast(soc: float) -> float:
+    """`open_circuit_cell_v` without numpy (about 0.3 µs instead of 2): `np.interp`'s arithmetic,
+    slope (v[j+1] - v[j]) / (s[j+1] - s[j]) times (soc - s[j]) plus v[j], the ends held, NaN
+    passed through; equal to the last bit (tests/sitl/test_battery.py)."""
+    if soc != soc:
+        return soc
+    j = bisect_right(OCV_SOC, soc) - 1
+    if j < 0:
+        return OCV_V[0]
+    if j >= len(OCV_SOC) - 1 or OCV_SOC[j] == soc:
+        return OCV_V[j]
+    slope = _OCV_SLOPES[j]
+    v = slope * (soc - OCV_SOC[j]) + OCV_V[j]
+    if v != v:  # np.interp: a NaN from one side is tried from the other
+        v = slope * (soc - OCV_SOC[j + 1]) + OCV_V[j + 1]
+        if v != v and OCV_V[j] == OCV_V[j + 1]:
+            v = OCV_V[j]
+    return v
 
 
 @dataclass(frozen=True)
@@ -94,6 +118,19 @@ class Battery:
         self._consumed_c += i * dt_s
         self._current_a = i
         self._voltage_v = max(c.cells * (open_circuit_cell_v(self.soc) - c.r_cell_ohm * i), 0.0)
+
+    def step4(self, dt_s: float, o1: float, o2: float, o3: float, o4: float) -> None:
+        """`step` for four rotor speeds given as floats, without numpy (`open_circuit_cell_v_fast`):
+        the same state to the last bit (tests/sitl/test_battery.py), in about a fifth of the time."""
+        c = self.config
+        p_mech = self._d * (abs(o1) ** 3 + abs(o2) ** 3 + abs(o3) ** 3 + abs(o4) ** 3)
+        v = max(self._voltage_v, 0.5 * c.cells * OCV_V[0])
+        i = p_mech / (c.efficiency * v) + c.avionics_a
+        self._charge_c -= i * dt_s
+        self._consumed_c += i * dt_s
+        self._current_a = i
+        soc = max(self._charge_c / (c.capacity_mah * 3.6), 0.0)
+        self._voltage_v = max(c.cells * (open_circuit_cell_v_fast(soc) - c.r_cell_ohm * i), 0.0)
 
     def reading(self, time_us: int) -> BatteryReading:
         return BatteryReading(time_us, self._voltage_v, self._current_a, self._consumed_c / 3.6, self.soc,

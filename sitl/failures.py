@@ -31,6 +31,7 @@ BARO_GARBAGE_M = 200.0
 GPS_WRONG_OFFSET_M = 50.0
 GPS_GARBAGE_DEG = 0.01
 EARTH_RADIUS_M = 6_371_000.0
+_FULL_THRUST = [1.0] * MOTOR_COUNT
 
 
 class FailureInjector:
@@ -86,9 +87,30 @@ class FailureInjector:
     # ---- what the plant flies -----------------------------------------------------------------
     def rotor_command(self, omega_cmd_rad_s) -> tuple[float, ...]:
         """The speeds the motors reach: a motor keeping a thrust fraction k turns at √k of its command."""
+        if self._thrust_fraction == _FULL_THRUST:  # every k = 1: the command itself
+            return tuple(omega_cmd_rad_s)[:MOTOR_COUNT]
         return tuple(c if k == 1.0 else c * math.sqrt(k) for c, k in zip(omega_cmd_rad_s, self._thrust_fraction))
 
     # ---- what the plant sends -----------------------------------------------------------------
+    @property
+    def sensors_nominal(self) -> bool:
+        """No sensor or battery failure active (motor failures act on the command only): `imu`,
+        `mag`, `baro` and `gps` then pass their samples through and only remember them, which
+        `remember` does without the samples' round trip (the sampler's fast path)."""
+        return not self._active
+
+    def remember(self, accel, gyro, mag: MagSample | None, baro: BaroSample | None, gps: GpsSample | None) -> None:
+        """While `sensors_nominal`: what `imu((accel, gyro))`, `mag`, `baro` and `gps` keep of their
+        samples (accel/gyro None: no IMU sample)."""
+        if accel is not None:
+            self._last_accel, self._last_gyro = accel, gyro
+        if mag is not None:
+            self._last_mag = mag
+        if baro is not None:
+            self._last_baro = baro
+        if gps is not None:
+            self._last_gps = gps
+
     def imu(self, sample: ImuSample) -> tuple[ImuSample, bool, bool]:
         """(sample as sent, accel present, gyro present)."""
         accel_kind, gyro_kind = self.active(FailureUnit.SENSOR_ACCEL), self.active(FailureUnit.SENSOR_GYRO)

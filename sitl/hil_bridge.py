@@ -143,6 +143,39 @@ class HilCodec:
         return self._packed(self.mav.hil_sensor_encode(
             imu.time_us, a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2], b[0], 0.0, b[1], b[2], fields, 0))
 
+    def hil_sensor_values(self, time_us: int, accel, gyro, mag_field, baro: BaroSample | None) -> bytes:
+        """`hil_sensor` (fast codec) from the accel and gyro tuples, the new mag field (or None)
+        and the new baro sample (or None), both groups present: the sampler's fast path."""
+        fields = FIELDS_ACCEL | FIELDS_GYRO
+        if mag_field is not None:
+            self._last_mag = mag_field
+            fields |= FIELDS_MAG
+        if baro is not None:
+            self._last_baro = (baro.abs_pressure_hpa, baro.pressure_alt_m, baro.temperature_degc)
+            fields |= FIELDS_BARO
+        m, b = self._last_mag, self._last_baro
+        seq = self.mav.seq
+        self.mav.seq = (seq + 1) % 256
+        return hil_frames.HIL_SENSOR.pack(seq, self.system_id, self.component_id, time_us, accel[0], accel[1],
+                                          accel[2], gyro[0], gyro[1], gyro[2], m[0], m[1], m[2], b[0], 0.0, b[1],
+                                          b[2], fields, 0)
+
+    def hil_state_quaternion_values(self, time_us: int, v) -> bytes:
+        """`hil_state_quaternion` (fast codec) from the truth values `v` (floats in
+        `sitl.fast_physics.TRUTH_LAYOUT`): the same arithmetic, the sampler's fast path."""
+        h = self.home
+        n, e, d, vn, ve, vd = v[0], v[1], v[2], v[3], v[4], v[5]
+        lat, lon, alt = frames.geodetic_from_ned(n, e, d, h.lat_deg, h.lon_deg, h.alt_msl_m)
+        k = 1000.0 / G0_M_S2
+        speed_cm_s = _u16(100.0 * math.sqrt(vn * vn + ve * ve + vd * vd))
+        seq = self.mav.seq
+        self.mav.seq = (seq + 1) % 256
+        return hil_frames.HIL_STATE_QUATERNION.pack(
+            seq, self.system_id, self.component_id, time_us, v[9], v[10], v[11], v[12], v[13], v[14], v[15],
+            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)), _i16(vn * 100.0),
+            _i16(ve * 100.0), _i16(vd * 100.0), speed_cm_s, speed_cm_s, _i16(v[16] * k), _i16(v[17] * k),
+            _i16(v[18] * k))
+
     def hil_gps(self, gps: GpsSample) -> bytes:
         vn, ve, vd = gps.vel_ned_m_s
         speed = math.hypot(vn, ve)

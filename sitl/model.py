@@ -23,6 +23,7 @@ class PlantModel:
     kinematics: Callable  # state list -> (pos, vel, q, omega, rotor)
     fast_steps: Callable | None = None  # compiled `Plant.step` (sitl.fast_physics), None: Python only
     fast_truth: Callable | None = None  # compiled `Plant.truth` values
+    fast_steps_truth: Callable | None = None  # both in one call (`Plant.step_truth`)
 
 
 RIGID = PlantModel(
@@ -35,6 +36,7 @@ RIGID = PlantModel(
     rigid_body.kinematics,
     fast_physics.rigid_steps,
     fast_physics.rigid_truth,
+    fast_physics.rigid_steps_truth,
 )
 THESIS = PlantModel(
     "thesis",
@@ -46,6 +48,7 @@ THESIS = PlantModel(
     thesis_model.kinematics,
     fast_physics.thesis_steps,
     fast_physics.thesis_truth,
+    fast_physics.thesis_steps_truth,
 )
 MODELS = {m.name: m for m in (RIGID, THESIS)}
 

@@ -151,6 +151,28 @@ class Plant:
         self.steps += n_steps
         self.x = x.tolist()
 
+    def step_truth(self, n_steps: int) -> np.ndarray:
+        """`step(n_steps)`, then `truth_values()` of the new state: one lockstep period and the
+        truth of the sample that closes it (compiled: one kernel call, the same numbers)."""
+        fused = self.model.fast_steps_truth
+        if not self.fast or fused is None:
+            self.step(n_steps)
+            t = self.truth()
+            return np.concatenate([getattr(t, name) for name, _, _ in fast_physics.TRUTH_LAYOUT])
+        x = np.array(self.x, dtype=np.float64)
+        out = np.empty(fast_physics.N_TRUTH)
+        ground = math.inf if self._ground is None else self._ground
+        status = fused(x, self._u, self._c, self._windy, self._steady, self._gusts, self.steps, self.dt_s, n_steps,
+                       self.coefficients.rotor_lag, self._omega_max, ground, self._impact,
+                       (self.steps + n_steps) / self.physics_hz, self.vehicle.gravity_m_s2, out)
+        if status != fast_physics.STEP_OK:  # x is the last good state
+            self.steps += status
+            self.x = x.tolist()
+            raise FloatingPointError(f"{self.model.name} plant: attitude degenerated at step {self.steps}")
+        self.steps += n_steps
+        self.x = x.tolist()
+        return out
+
     def take_impact_dv_down(self) -> float:
         """The downward speed [m/s] ground contacts removed since the last call (then zeroed)."""
         dv = float(self._impact[0])

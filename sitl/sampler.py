@@ -119,8 +119,9 @@ class Sampler:
 
     def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, rates: SampleRates, imu_every_sample: bool,
                  *, ground_truth: bool = True, gps_outages: tuple[tuple[float, float], ...] = (),
-                 failures: FailureInjector | None = None, battery: Battery | None = None) -> None:
+                 failures: FailureInjector | None = None, battery: Battery | None = None, fast: bool = True) -> None:
         self.plant, self.sensors, self.codec, self.rates = plant, sensors, codec, rates
+        self.fast = bool(fast and plant.fast and codec.fast)
         self.failures, self.battery = failures, battery
         self.battery_gate = RateGate(rates.battery_hz)
         self._battery_t_us = 0
@@ -160,15 +161,16 @@ class Sampler:
                             out.fix_type, out.satellites_visible)
         return out
 
-    def samples(self) -> SampleBundle | None:
-        """The samples due now (None when nothing is due)."""
+    def samples(self, truth: PlantTruth | None = None) -> SampleBundle | None:
+        """The samples due now (None when nothing is due); `truth`: the plant's, if already read."""
         t_us = self.plant.time_us
         state_due, gps_due, imu_due = self.state.due(t_us), self.gps.due(t_us), self.imu.due(t_us)
         battery_due = self.battery is not None and self.battery_gate.due(t_us)
         release_due = bool(self._gps_pending) and self._gps_pending[0][0] <= t_us
         if not (state_due or gps_due or imu_due or release_due or battery_due):
             return None
-        truth = self.plant.truth()
+        if truth is None:
+            truth = self.plant.truth()
         gps = self._gps_delivered(t_us, truth, gps_due) if (gps_due or release_due) else None
         imu = mag = baro = None
         accel_ok = gyro_ok = True
@@ -190,8 +192,80 @@ class Sampler:
         return SampleBundle(truth, state_due and self.ground_truth, gps, imu, mag, baro, accel_ok, gyro_ok, battery)
 
     def messages(self) -> list[bytes]:
-        """Datagrams due now (state, gps, sensor order); empty when nothing is due."""
-        b = self.samples()
+        """Datagrams due now (state, gps, battery, sensor order); empty when nothing is due."""
+        if self.fast:
+            return self._messages_fast(None)
+        return self._pack(self.samples())
+
+    def advance(self, n_steps: int) -> list[bytes]:
+        """`plant.step(n_steps)`, then `messages()`: one lockstep period and the sample that closes
+        it (fast: the steps and the truth in one compiled call, `Plant.step_truth`)."""
+        if self.fast:
+            return self._messages_fast(self.plant.step_truth(n_steps))
+        self.plant.step(n_steps)
+        return self._pack(self.samples())
+
+    def _truth(self, v) -> PlantTruth:
+        """The `PlantTruth` of truth values `v` (`Plant.truth`'s own construction)."""
+        return PlantTruth(self.plant.time_us, v[0:3], v[3:6], v[6:9], v[9:13], v[13:16], v[16:19], v[19:23])
+
+    def _messages_fast(self, v) -> list[bytes]:
+        """`_pack(samples())` for truth values `v` (None: read when needed), the same datagrams and
+        the same state changes, for the common case: no sensor failure active (else the reference
+        for this sample). Skips the bundle and sample objects of the IMU, works on floats, and packs
+        through the codec's value methods. Held equal to the reference by
+        tests/sitl/test_lockstep_fast.py."""
+        f = self.failures
+        if f is not None and not f.sensors_nominal:
+            return self._pack(self.samples(None if v is None else self._truth(v)))
+        plant = self.plant
+        t_us = plant.time_us
+        state_due, gps_due, imu_due = self.state.due(t_us), self.gps.due(t_us), self.imu.due(t_us)
+        battery = self.battery
+        battery_due = battery is not None and self.battery_gate.due(t_us)
+        pending = self._gps_pending
+        release_due = bool(pending) and pending[0][0] <= t_us
+        if not (state_due or gps_due or imu_due or release_due or battery_due):
+            return []
+        if v is None:
+            v = plant.truth_values()
+        vals = v.tolist()
+        gps = None
+        if gps_due:
+            gps = self._gps_delivered(t_us, self._truth(v), True)
+        elif release_due:
+            gps = self._gps_delivered(t_us, None, False)
+        accel = gyro = mag = baro = None
+        if imu_due:
+            sensors = self.sensors
+            q = vals[9:13]
+            mag = sensors.mag_at(t_us, q) if self.mag.due(t_us) else None
+            baro = sensors.baro_at(t_us, vals[2]) if self.baro.due(t_us) else None
+            accel, gyro = sensors.imu_values(t_us, vals[16:19], vals[13:16], q, plant.take_impact_dv_down())
+        if f is not None:
+            f.remember(accel, gyro, mag, baro, gps)
+        reading = None
+        if battery is not None:
+            battery.step4((t_us - self._battery_t_us) * 1e-6, vals[19], vals[20], vals[21], vals[22])
+            self._battery_t_us = t_us
+            if battery_due:
+                reading = battery.reading(t_us)
+        codec, counts, out = self.codec, self.counts, []
+        if state_due and self.ground_truth:
+            out.append(codec.hil_state_quaternion_values(t_us, vals))
+            counts["state"] += 1
+        if gps is not None:
+            out.append(codec.hil_gps(gps))
+            counts["gps"] += 1
+        if reading is not None:
+            out.append(codec.battery_status(reading))
+        if accel is not None:
+            out.append(codec.hil_sensor_values(t_us, accel, gyro, None if mag is None else mag.field_frd_gauss, baro))
+            counts["sensor"] += 1
+        return out
+
+    def _pack(self, b: SampleBundle | None) -> list[bytes]:
+        """The datagrams of a bundle (state, gps, battery, sensor order)."""
         if b is None:
             return []
         out = []

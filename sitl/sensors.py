@@ -298,6 +298,52 @@ class SensorSuite:
         gyro = self._add(truth.omega_frd_rad_s, self._gyro_bias, self._draw(n.gyro_std_rad_s, 3))
         return ImuSample(truth.time_us, _saturate(accel, n.accel_range_m_s2), _saturate(gyro, n.gyro_range_rad_s))
 
+    def imu_values(self, time_us: int, sf, omega, q, impact_dv_down_m_s: float = 0.0):
+        """`imu` on plain floats (the sampler's fast path): the specific force, body rates and
+        attitude as sequences of floats in, `(accel, gyro)` tuples out; the same arithmetic, draws
+        and state changes as `imu`, so the same numbers to the last bit (tests/sitl/test_lockstep_fast.py)."""
+        n = self.config.imu
+        last_us, self._imu_t_us = self._imu_t_us, time_us
+        f0, f1, f2 = sf
+        if impact_dv_down_m_s > 0.0 and last_us is not None and time_us > last_us:
+            up = -impact_dv_down_m_s / ((time_us - last_us) * 1e-6)
+            r0, r1, r2 = _rotate_to_body(q, (0.0, 0.0, up))
+            f0, f1, f2 = f0 + r0, f1 + r1, f2 + r2
+        if n.accel_bias_rw_m_s2_rt_s > 0.0 or n.gyro_bias_rw_rad_s_rt_s > 0.0:
+            dt = self._elapsed_s("imu", time_us)
+            self._accel_bias = self._walk(self._accel_bias, n.accel_bias_rw_m_s2_rt_s, dt)
+            self._gyro_bias = self._walk(self._gyro_bias, n.gyro_bias_rw_rad_s_rt_s, dt)
+        ba, bg = self._accel_bias, self._gyro_bias
+        na = self._draw(n.accel_std_m_s2, 3)
+        ng = self._draw(n.gyro_std_rad_s, 3)
+        w0, w1, w2 = omega
+        lim_a, lim_g = n.accel_range_m_s2, n.gyro_range_rad_s
+        # _saturate's max(-limit, min(limit, v)) spelt out (same result, NaN and -0.0 included)
+        a0, a1, a2 = f0 + ba[0] + na[0], f1 + ba[1] + na[1], f2 + ba[2] + na[2]
+        a0 = a0 if a0 < lim_a else lim_a
+        a1 = a1 if a1 < lim_a else lim_a
+        a2 = a2 if a2 < lim_a else lim_a
+        g0, g1, g2 = w0 + bg[0] + ng[0], w1 + bg[1] + ng[1], w2 + bg[2] + ng[2]
+        g0 = g0 if g0 < lim_g else lim_g
+        g1 = g1 if g1 < lim_g else lim_g
+        g2 = g2 if g2 < lim_g else lim_g
+        return ((a0 if a0 > -lim_a else -lim_a, a1 if a1 > -lim_a else -lim_a, a2 if a2 > -lim_a else -lim_a),
+                (g0 if g0 > -lim_g else -lim_g, g1 if g1 > -lim_g else -lim_g, g2 if g2 > -lim_g else -lim_g))
+
+    def mag_at(self, time_us: int, q) -> MagSample:
+        """`mag` from the attitude `q` (floats) alone (the sampler's fast path)."""
+        ideal = _rotate_to_body(q, self.config.mag_field_ned_gauss)
+        return MagSample(time_us, self._add(ideal, self._mag_bias, self._draw(self.config.mag.std_gauss, 3)))
+
+    def baro_at(self, time_us: int, down_m: float) -> BaroSample:
+        """`baro` from the NED down coordinate alone (the sampler's fast path)."""
+        n = self.config.baro
+        if n.drift_rw_m_rt_s > 0.0:
+            self._baro_bias = self._walk((self._baro_bias,), n.drift_rw_m_rt_s, self._elapsed_s("baro", time_us))[0]
+        alt = self.config.home.alt_msl_m - down_m + self._baro_bias
+        alt += self._draw(n.alt_std_m, 1)[0]
+        return BaroSample(time_us, isa_pressure_pa(alt) / 100.0, alt, isa_temperature_degc(alt))
+
     def mag(self, truth: PlantTruth) -> MagSample:
         ideal = _rotate_to_body(truth.q_ned_frd, self.config.mag_field_ned_gauss)
         return MagSample(truth.time_us, self._add(ideal, self._mag_bias, self._draw(self.config.mag.std_gauss, 3)))

@@ -227,11 +227,11 @@ class SitlServer:
         self.plant.set_command(cmd.rotor_omega_cmd_rad_s if failures is None
                                else failures.rotor_command(cmd.rotor_omega_cmd_rad_s))
         if self.options.mode == "lockstep":
-            self.plant.step(self.substeps)
+            datagrams = self.sampler.advance(self.substeps)  # the steps, then the sample they end on
             self.stats.steps_total += self.substeps
             self.stats.track(self.plant)
             self._pace()
-            self._send(self.sampler.messages())
+            self._send(datagrams)
 
     def _on_command_long(self, msg, addr) -> None:
         if addr != self.peer:

@@ -50,3 +50,33 @@ def test_open_circuit_curve_and_bad_configs():
                 dict(efficiency=1.5), dict(r_cell_ohm=-1.0), dict(capacity_mah=math.nan)):
         with pytest.raises(ValueError):
             BatteryConfig(**bad)
+
+
+def test_fast_open_circuit_voltage_equals_np_interp_to_the_bit():
+    import numpy as np
+    from sitl.battery import OCV_SOC, open_circuit_cell_v_fast
+    rng = np.random.default_rng(5)
+    socs = list(OCV_SOC) + [-0.5, -0.0, 0.0, 1.0, 1.5, 1e-300, math.nextafter(1.0, 0.0), math.nextafter(0.05, 1.0),
+                            math.nextafter(0.05, 0.0), math.inf, -math.inf] + rng.uniform(-0.1, 1.1, 3000).tolist()
+    for soc in socs:
+        assert open_circuit_cell_v_fast(soc) == open_circuit_cell_v(soc), soc
+    assert math.isnan(open_circuit_cell_v_fast(math.nan)) and math.isnan(open_circuit_cell_v(math.nan))
+
+
+def test_step4_drains_the_pack_like_step_to_the_bit():
+    """The sampler's fast path (`Battery.step4`, floats) against `Battery.step` fed as the reference
+    sampler feeds it (the truth's numpy slice), down to an empty pack."""
+    import numpy as np
+    rng = np.random.default_rng(6)
+    for case in range(6):
+        cfg = BatteryConfig(cells=int(rng.integers(1, 7)), capacity_mah=float(rng.uniform(20.0, 3000.0)),
+                            start_soc=float(rng.uniform(0.05, 1.0)), r_cell_ohm=float(rng.uniform(0.0, 0.05)))
+        ref, fast = Battery(cfg, BRESCIANI.drag_coeff_n_m_s2), Battery(cfg, BRESCIANI.drag_coeff_n_m_s2)
+        for k in range(3000):
+            rotors = np.concatenate([np.zeros(19), rng.uniform(0.0, BRESCIANI.omega_max_rad_s, 4)])[19:23]
+            dt = float(rng.choice([0.0, 0.004, 0.005, 0.1]))
+            ref.step(dt, rotors)
+            fast.step4(dt, *rotors.tolist())
+            assert (fast._charge_c, fast._consumed_c, fast._current_a, fast._voltage_v) == \
+                (ref._charge_c, ref._consumed_c, ref._current_a, ref._voltage_v), (case, k)
+        assert fast.reading(1) == ref.reading(1)

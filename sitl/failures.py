@@ -32,6 +32,7 @@ GPS_WRONG_OFFSET_M = 50.0
 GPS_GARBAGE_DEG = 0.01
 EARTH_RADIUS_M = 6_371_000.0
 _FULL_THRUST = [1.0] * MOTOR_COUNT
+_FULL_THRUST_ARRAY = np.ones(MOTOR_COUNT)
 
 
 class FailureInjector:
@@ -79,6 +80,13 @@ class FailureInjector:
     @property
     def thrust_fraction(self) -> tuple[float, ...]:
         return tuple(self._thrust_fraction)
+
+    @property
+    def thrust_array(self) -> np.ndarray:
+        """`thrust_fraction` as a float64 array (the compiled lockstep period's input)."""
+        if self._thrust_fraction == _FULL_THRUST:
+            return _FULL_THRUST_ARRAY
+        return np.array(self._thrust_fraction, dtype=np.float64)
 
     @property
     def any_active(self) -> bool:

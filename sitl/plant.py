@@ -24,7 +24,7 @@ import numpy as np
 
 from quadrotor import frames
 from quadrotor.airframe import BRESCIANI, VehicleParams
-from sitl import fast_physics
+from sitl import fast_lockstep, fast_physics
 from sitl.coefficients import PlantCoefficients
 from sitl.environment import CALM, Environment
 from sitl.initial import InitialCondition
@@ -68,8 +68,13 @@ class Plant:
         self._omega_max = vehicle.omega_max_rad_s
         self._ground = environment.ground_down_m
         self.fast = bool(fast and self.model.fast_steps is not None and self.model.fast_truth is not None)
+        # the compiled lockstep period (`step_truth_frame`) knows the two built-in models
+        truth_kernel = self.model.fast_truth
+        self.frame_lane = self.fast and truth_kernel in (fast_physics.rigid_truth, fast_physics.thesis_truth)
+        self._rigid = truth_kernel is fast_physics.rigid_truth
         if self.fast:
             fast_physics.warm_up()
+            fast_lockstep.warm_up()
             self._c, self._windy, self._steady, self._gusts = fast_physics.coefficient_arrays(self.coefficients)
         self.reset()
 
@@ -172,6 +177,40 @@ class Plant:
         self.steps += n_steps
         self.x = x.tolist()
         return out
+
+    def step_truth_frame(self, frame: bytes, omega_per_control: float, thrust_fraction, n_steps: int):
+        """A lockstep period from a datagram (compiled plant only, `sitl.fast_lockstep`): if `frame`
+        is exactly one valid HIL_ACTUATOR_CONTROLS frame, its rotor command (controls clipped to
+        [0, 1] times `omega_per_control`, times sqrt(k) of each motor's `thrust_fraction` k) is held
+        as `set_command` holds it and `step_truth(n_steps)` runs; returns (controls clipped, truth
+        values). None: not such a frame, nothing changed. The same numbers as
+        `HilCodec.rotor_command_from_frame` + `FailureInjector.rotor_command` + `set_command` +
+        `step_truth`."""
+        x = np.array(self.x, dtype=np.float64)
+        u = np.empty(4)
+        out = np.empty(fast_physics.N_TRUTH)
+        ground = math.inf if self._ground is None else self._ground
+        if not self.frame_lane:
+            raise RuntimeError(f"no compiled lockstep period for the {self.model.name} model")
+        r = fast_lockstep.period(self._rigid, frame, omega_per_control, thrust_fraction,
+                                 self._omega_max, x, u, self._c, self._windy, self._steady, self._gusts, self.steps,
+                                 self.dt_s, n_steps, self.coefficients.rotor_lag, ground, self._impact,
+                                 (self.steps + n_steps) / self.physics_hz, self.vehicle.gravity_m_s2, out)
+        if r >= 0:
+            self._u = u
+            self.command = u.tolist()
+            self.steps += n_steps
+            self.x = x.tolist()
+            return r, out
+        if r == fast_lockstep.NOT_A_FRAME:
+            return None
+        if r == fast_lockstep.NOT_FINITE:  # as set_command: raise, nothing held
+            raise ValueError("rotor command must be finite")
+        self._u = u
+        self.command = u.tolist()
+        self.steps += fast_lockstep.DEGENERATE - r
+        self.x = x.tolist()
+        raise FloatingPointError(f"{self.model.name} plant: attitude degenerated at step {self.steps}")
 
     def take_impact_dv_down(self) -> float:
         """The downward speed [m/s] ground contacts removed since the last call (then zeroed)."""

@@ -21,12 +21,16 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
+
 from sitl.battery import Battery, BatteryReading
 from sitl.failures import FailureInjector
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant
 from sitl.sensors import BaroSample, GpsSample, ImuSample, MagSample, SensorSuite
 from sitl.truth import PlantTruth
+
+_FULL_THRUST = np.ones(4)  # every motor at its full thrust (no failure injector)
 
 
 @dataclass(frozen=True)
@@ -205,6 +209,26 @@ class Sampler:
         self.plant.step(n_steps)
         return self._pack(self.samples())
 
+    def advance_frame(self, frame: bytes, n_steps: int) -> tuple[int, list[bytes]] | None:
+        """The lockstep period of one datagram: if `frame` is exactly one valid HIL_ACTUATOR_CONTROLS
+        frame, its rotor command (`HilCodec.rotor_command_from_frame`, the failures' thrust
+        fractions, `Plant.set_command`) held for `n_steps` physics steps and the sample that closes
+        it; returns (controls clipped, datagrams). None: not such a frame, nothing done. Fast: the
+        decoding, the command, the steps and the truth in one compiled call
+        (`Plant.step_truth_frame`)."""
+        plant, codec, f = self.plant, self.codec, self.failures
+        if not (self.fast and plant.frame_lane):
+            cmd = codec.rotor_command_from_frame(frame)
+            if cmd is None:
+                return None
+            plant.set_command(cmd.rotor_omega_cmd_rad_s if f is None else f.rotor_command(cmd.rotor_omega_cmd_rad_s))
+            return cmd.n_clipped, self.advance(n_steps)
+        r = plant.step_truth_frame(frame, codec.omega_max_rad_s, _FULL_THRUST if f is None else f.thrust_array,
+                                   n_steps)
+        if r is None:
+            return None
+        return r[0], self._messages_fast(r[1])
+
     def _truth(self, v) -> PlantTruth:
         """The `PlantTruth` of truth values `v` (`Plant.truth`'s own construction)."""
         return PlantTruth(self.plant.time_us, v[0:3], v[3:6], v[6:9], v[9:13], v[13:16], v[16:19], v[19:23])
@@ -220,9 +244,16 @@ class Sampler:
             return self._pack(self.samples(None if v is None else self._truth(v)))
         plant = self.plant
         t_us = plant.time_us
-        state_due, gps_due, imu_due = self.state.due(t_us), self.gps.due(t_us), self.imu.due(t_us)
+        # g.due(t_us), called only when it can fire (a None period always does, without a state)
+        g = self.state
+        state_due = g.period_us is None or (t_us >= g.next_us and g.due(t_us))
+        g = self.gps
+        gps_due = g.period_us is None or (t_us >= g.next_us and g.due(t_us))
+        g = self.imu
+        imu_due = g.period_us is None or (t_us >= g.next_us and g.due(t_us))
         battery = self.battery
-        battery_due = battery is not None and self.battery_gate.due(t_us)
+        g = self.battery_gate
+        battery_due = battery is not None and (g.period_us is None or (t_us >= g.next_us and g.due(t_us)))
         pending = self._gps_pending
         release_due = bool(pending) and pending[0][0] <= t_us
         if not (state_due or gps_due or imu_due or release_due or battery_due):
@@ -239,8 +270,11 @@ class Sampler:
         if imu_due:
             sensors = self.sensors
             q = vals[9:13]
-            mag = sensors.mag_at(t_us, q) if self.mag.due(t_us) else None
-            baro = sensors.baro_at(t_us, vals[2]) if self.baro.due(t_us) else None
+            g = self.mag
+            mag = sensors.mag_at(t_us, q) if g.period_us is None or (t_us >= g.next_us and g.due(t_us)) else None
+            g = self.baro
+            baro = sensors.baro_at(t_us, vals[2]) if g.period_us is None or (t_us >= g.next_us and g.due(t_us)) \
+                else None
             accel, gyro = sensors.imu_values(t_us, vals[16:19], vals[13:16], q, plant.take_impact_dv_down())
         if f is not None:
             f.remember(accel, gyro, mag, baro, gps)

@@ -24,7 +24,8 @@ loop within ~0.1 s.
 Every wait is bounded by POLL_S, so SIGINT/SIGTERM (which set `stop`) end the loop within ~0.1 s:
 in lockstep a blocking `recvfrom` with a kernel receive timeout (SO_RCVTIMEO; one system call per
 datagram, no select), in real time a `select` with a timeout. A datagram that is exactly one valid
-HIL_ACTUATOR_CONTROLS frame is decoded by `HilCodec.rotor_command_from_frame`; anything else goes
+HIL_ACTUATOR_CONTROLS frame is decoded by `HilCodec.rotor_command_from_frame` (in lockstep, from the
+peer, decoded, held and stepped in one compiled call: `Sampler.advance_frame`); anything else goes
 through pymavlink and the dispatch table.
 """
 from __future__ import annotations
@@ -117,6 +118,7 @@ class SitlServer:
     def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, sampler: Sampler, options: ServerOptions) -> None:
         self.plant, self.sensors, self.codec, self.sampler, self.options = plant, sensors, codec, sampler, options
         self.substeps = substeps_per_period(plant.physics_hz, options.control_hz)
+        self._lockstep = options.mode == "lockstep"
         self.stats = ServerStats()
         self.report_s = 10.0  # real time: period of the real-time-factor report on stderr
         self.stop = False
@@ -170,8 +172,27 @@ class SitlServer:
             self._handle(data, addr)
 
     def _handle(self, data: bytes, addr) -> None:
-        """One datagram: the actuator fast path, else pymavlink and the dispatch table."""
+        """One datagram: in lockstep, the peer's actuator frame as one period (`Sampler.advance_frame`);
+        else the actuator fast path, else pymavlink and the dispatch table."""
         self.stats.rx_datagrams += 1
+        if self._lockstep and addr == self.peer:
+            try:
+                done = self.sampler.advance_frame(data, self.substeps)
+            except (ValueError, FloatingPointError):  # counted as the reference counts it, then fatal
+                self.stats.rx_messages += 1
+                self.stats.actuator_msgs += 1
+                raise
+            if done is not None:
+                stats = self.stats
+                stats.rx_messages += 1
+                self._last_rx = time.monotonic()
+                stats.actuator_msgs += 1
+                stats.clipped_controls += done[0]
+                stats.steps_total += self.substeps
+                stats.track(self.plant)
+                self._pace()
+                self._send(done[1])
+                return
         cmd = self.codec.rotor_command_from_frame(data)
         if cmd is not None:
             self.stats.rx_messages += 1

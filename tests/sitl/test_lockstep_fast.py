@@ -185,3 +185,78 @@ def test_remember_keeps_what_the_pass_through_keeps():
         assert vars(fast).keys() == vars(ref).keys()
         for name in ("_last_accel", "_last_gyro", "_last_mag", "_last_baro", "_last_gps"):
             assert getattr(fast, name) == getattr(ref, name), (k, name)
+
+
+def _actuator_frames(rng, n):
+    """Random HIL_ACTUATOR_CONTROLS frames (specials, truncated payloads) and some that are not one."""
+    from pymavlink.dialects.v20 import common as mavlink
+    mav = mavlink.MAVLink(None, 1, 1)
+    specials = [math.nan, math.inf, -math.inf, -1.0, 2.0, 0.0, -0.0, 1.0, 1e-40]
+    for k in range(n):
+        controls = rng.uniform(-0.2, 1.2, 16).tolist()
+        for i in rng.integers(0, 4, int(rng.integers(0, 3))):
+            controls[i] = specials[int(rng.integers(len(specials)))]
+        if rng.random() < 0.15:  # trailing zeros: MAVLink 2 truncates the payload into the controls
+            controls = controls[:int(rng.integers(0, 4))] + [0.0] * (16 - 0)
+            controls = controls[:16]
+        mode = int(rng.choice([0, 1]))
+        flags = int(rng.integers(0, 2**40)) if rng.random() < 0.8 else 0
+        frame = mav.hil_actuator_controls_encode(int(rng.integers(0, 2**50)) if mode else 0, controls, mode,
+                                                 flags).pack(mav)
+        r = rng.random()
+        if r < 0.05:
+            frame = frame[:-1]
+        elif r < 0.1:
+            b = bytearray(frame)
+            b[int(rng.integers(len(b)))] ^= 1 << int(rng.integers(8))
+            frame = bytes(b)
+        elif r < 0.12:
+            frame = mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav)
+        elif r < 0.14:
+            frame = frame + frame
+        yield frame
+
+
+@pytest.mark.parametrize("model", ["rigid", "thesis"])
+def test_compiled_period_decodes_holds_and_steps_like_the_references(model):
+    rng = np.random.default_rng(8)
+    codec = HilCodec(Home(), 0.9 * BRESCIANI.omega_max_rad_s)  # the codec's scale need not be the plant's limit
+    ref = Plant(model, initial=InitialCondition(d_m=-20.0))
+    fast = Plant(model, initial=InitialCondition(d_m=-20.0))
+    assert fast.frame_lane
+    failures = FailureInjector(30.0, 200.0)
+    taken = 0
+    for k, frame in enumerate(_actuator_frames(rng, 600)):
+        if k % 100 == 50:  # a motor keeps a thrust fraction, then all are repaired
+            from px4.failure import FailureRequest, FailureType, FailureUnit
+            failures.apply(FailureRequest(FailureUnit.SYSTEM_MOTOR, FailureType.WRONG, int(rng.integers(0, 5)),
+                                          float(rng.uniform(0.1, 0.9))))
+        elif k % 100 == 90:
+            failures.reset()
+        n = int(rng.integers(1, 5))
+        cmd = codec.rotor_command_from_frame(frame)
+        got = fast.step_truth_frame(frame, codec.omega_max_rad_s, failures.thrust_array, n)
+        if cmd is None:
+            assert got is None
+            assert fast.x == ref.x and fast.command == ref.command
+            continue
+        taken += 1
+        ref.set_command(failures.rotor_command(cmd.rotor_omega_cmd_rad_s))
+        want = ref.step_truth(n)
+        assert got[0] == cmd.n_clipped
+        assert fast.command == ref.command and fast.x == ref.x and fast.steps == ref.steps, k
+        assert np.array_equal(got[1], want), k
+        assert fast.take_impact_dv_down() == ref.take_impact_dv_down()
+    assert 400 < taken < 600
+
+
+def test_compiled_crc_is_mavlinks():
+    from fastcrc.crc16 import mcrf4xx
+    from sitl.fast_lockstep import crc_accumulate
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        data = bytes(rng.integers(0, 256, int(rng.integers(0, 300))).astype(np.uint8))
+        crc = 0xFFFF
+        for b in data:
+            crc = crc_accumulate(crc, b)
+        assert crc == mcrf4xx(data)

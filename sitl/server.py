@@ -119,6 +119,7 @@ class SitlServer:
         self.plant, self.sensors, self.codec, self.sampler, self.options = plant, sensors, codec, sampler, options
         self.substeps = substeps_per_period(plant.physics_hz, options.control_hz)
         self._lockstep = options.mode == "lockstep"
+        self._paced = not math.isinf(options.speed)
         self.stats = ServerStats()
         self.report_s = 10.0  # real time: period of the real-time-factor report on stderr
         self.stop = False
@@ -190,7 +191,8 @@ class SitlServer:
                 stats.clipped_controls += done[0]
                 stats.steps_total += self.substeps
                 stats.track(self.plant)
-                self._pace()
+                if self._paced:
+                    self._pace()
                 self._send(done[1])
                 return
         cmd = self.codec.rotor_command_from_frame(data)

@@ -21,6 +21,7 @@ from quadrotor.airframe import BRESCIANI
 from sitl.cli import build_parser, build_server
 
 PEER = ("127.0.0.1", 45678)
+FOREIGN = ("127.0.0.1", 45679)
 # (unit, type) pairs the plant carries out (px4.failure.PLANT_FAILURES), OK (0) repairs
 FAILURES = [(u, t) for u in (0, 1, 2, 3, 4) for t in (1, 2, 3, 4)] + [(101, 1), (101, 4), (100, 1)]
 
@@ -77,6 +78,8 @@ def drive(argv: list[str], steps: int, seed: int = 0, events: bool = True, fast:
         if events and k == steps // 2:
             server._handle(mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav), PEER)  # same peer: no new session
         frame = mav.hil_actuator_controls_encode(k * 4000, _controls(rng, hover), 0, 1).pack(mav)
+        if events and rng.random() < 0.005:
+            server._handle(frame, FOREIGN)  # not the peer: counted, ignored
         server._handle(frame, PEER)
         if digest_every and k % digest_every == 0:
             checkpoints.append(digest(server))
@@ -92,7 +95,9 @@ def digest(server) -> str:
                    sens._imu_t_us, sorted(sens._last_us.items()))),
              repr(sens._rng.bit_generator.state), repr(s.counts), repr(list(s._gps_pending)),
              repr(server.codec.mav.seq), repr((server.codec._last_mag, server.codec._last_baro)),
-             repr(server.stats.actuator_msgs), repr(server.stats.clipped_controls), repr(server.stats.bad_data)]
+             repr(server.stats.actuator_msgs), repr(server.stats.clipped_controls), repr(server.stats.bad_data),
+             repr((server.stats.foreign, server.stats.rx_messages, server.stats.rx_datagrams, server.stats.ignored_types,
+                   server.stats.steps_total, server.stats.max_height_m))]
     if s.battery is not None:
         b = s.battery
         # float(): the reference path's battery holds numpy scalars (it is fed the truth's numpy slice)

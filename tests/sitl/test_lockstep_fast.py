@@ -31,14 +31,14 @@ from sitl.truth import PlantTruth
 from tests.sitl.lockstep_drive import drive, stream_hash
 
 GOLDEN = [
-    (["--no-ground-truth"], 1500, 1, "84c7385659e970ea31d0387c75276ec65e3238dcb1fae39dc188b1ec66dd0278"),
+    (["--no-ground-truth"], 1500, 1, "09880a1aa708d3053ae399c96f3f9ca57243fdd181fcad61d39dc8452c876a30"),
     (["--init", "alt=20", "--noise", "realistic", "--seed", "3", "--wind", "1,2,0", "--gust-std", "0.5",
-      "--gps-outage", "1,1.5"], 1500, 2, "5eab00a72ed53d0b3daa38b862e20977a8f83fb181cd3a6681301a02dbd34145"),
+      "--gps-outage", "1,1.5"], 1500, 2, "b302cf97bb67b3df7a174425527b60e1e320c6ce20f7a8162a00a422bd088aa1"),
     (["--model", "thesis", "--noise", "realistic", "--seed", "5", "--physics-hz", "500", "--state-hz", "50",
-      "--no-battery"], 1000, 3, "ac4a3535d6e50fe1c5be01be7ebc8b1563fdb7b9df35e99852ece0b78169c592"),
+      "--no-battery"], 1000, 3, "751b6f856e754f8811ca3a9ce1b4e9942ef5b71d369ecc89408ec632ea1d4da2"),
     (["--init", "alt=5,phi=0.3", "--noise", "realistic", "--seed", "7", "--gps-hz", "25", "--mag-hz", "250",
       "--baro-hz", "100", "--control-hz", "200", "--battery-soc", "0.1"], 1500, 4,
-     "d23359c183b12a82990dae04040a9cd1eae8f9c0398392888ff917df1cd25fa9"),
+     "07edce066837bea0dc788b8b129e5eba136bdcee0950022ce2b48faede0459ee"),
 ]
 
 

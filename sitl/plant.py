@@ -178,30 +178,36 @@ class Plant:
         self.x = x.tolist()
         return out
 
-    def step_truth_frame(self, frame: bytes, omega_per_control: float, thrust_fraction, n_steps: int):
+    def step_truth_frame(self, frame: bytes, omega_per_control: float, thrust_fraction, n_steps: int,
+                         sensor_frame=None):
         """A lockstep period from a datagram (compiled plant only, `sitl.fast_lockstep`): if `frame`
         is exactly one valid HIL_ACTUATOR_CONTROLS frame, its rotor command (controls clipped to
         [0, 1] times `omega_per_control`, times sqrt(k) of each motor's `thrust_fraction` k) is held
         as `set_command` holds it and `step_truth(n_steps)` runs; returns (controls clipped, truth
         values). None: not such a frame, nothing changed. The same numbers as
         `HilCodec.rotor_command_from_frame` + `FailureInjector.rotor_command` + `set_command` +
-        `step_truth`."""
+        `step_truth`. `sensor_frame` = (sp, ip, io, buf): also the noiseless HIL_SENSOR frame of the
+        new sample (`fast_lockstep.sensor_period`); then returns (clipped, truth values, its length,
+        0 if not built)."""
         x = np.array(self.x, dtype=np.float64)
         u = np.empty(4)
         out = np.empty(fast_physics.N_TRUTH)
         ground = math.inf if self._ground is None else self._ground
         if not self.frame_lane:
             raise RuntimeError(f"no compiled lockstep period for the {self.model.name} model")
-        r = fast_lockstep.period(self._rigid, frame, omega_per_control, thrust_fraction,
-                                 self._omega_max, x, u, self._c, self._windy, self._steady, self._gusts, self.steps,
-                                 self.dt_s, n_steps, self.coefficients.rotor_lag, ground, self._impact,
-                                 (self.steps + n_steps) / self.physics_hz, self.vehicle.gravity_m_s2, out)
+        args = (self._rigid, frame, omega_per_control, thrust_fraction, self._omega_max, x, u, self._c, self._windy,
+                self._steady, self._gusts, self.steps, self.dt_s, n_steps, self.coefficients.rotor_lag, ground,
+                self._impact, (self.steps + n_steps) / self.physics_hz, self.vehicle.gravity_m_s2, out)
+        if sensor_frame is None:
+            r = fast_lockstep.period(*args)
+        else:
+            r = fast_lockstep.sensor_period(*args, *sensor_frame)
         if r >= 0:
             self._u = u
             self.command = u.tolist()
             self.steps += n_steps
             self.x = x.tolist()
-            return r, out
+            return (r, out) if sensor_frame is None else (r & 15, out, r >> 4)
         if r == fast_lockstep.NOT_A_FRAME:
             return None
         if r == fast_lockstep.NOT_FINITE:  # as set_command: raise, nothing held

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from px4 import hil_frames
+from sitl import fast_lockstep
 from sitl.battery import Battery, BatteryReading
 from sitl.failures import FailureInjector
 from sitl.hil_bridge import HilCodec
@@ -31,6 +33,7 @@ from sitl.sensors import BaroSample, GpsSample, ImuSample, MagSample, SensorSuit
 from sitl.truth import PlantTruth
 
 _FULL_THRUST = np.ones(4)  # every motor at its full thrust (no failure injector)
+_NO_LANE = object()
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,14 @@ class Sampler:
                  failures: FailureInjector | None = None, battery: Battery | None = None, fast: bool = True) -> None:
         self.plant, self.sensors, self.codec, self.rates = plant, sensors, codec, rates
         self.fast = bool(fast and plant.fast and codec.fast)
+        # the compiled sensor lane: noiseless sensors, an IMU sample every sample, byte-sized ids
+        self._lane = None
+        if (self.fast and plant.frame_lane and sensors.noiseless and imu_every_sample
+                and 0 <= codec.system_id <= 255 and 0 <= codec.component_id <= 255):
+            ip = np.zeros(7, np.int64)
+            ip[fast_lockstep.IP_SYSID], ip[fast_lockstep.IP_COMPID] = codec.system_id, codec.component_id
+            self._lane = (np.zeros(fast_lockstep.N_SP), ip, np.zeros(fast_lockstep.N_IO),
+                          np.zeros(16 + hil_frames.HIL_SENSOR.size, np.uint8), [None, None])
         self.failures, self.battery = failures, battery
         self.battery_gate = RateGate(rates.battery_hz)
         self._battery_t_us = 0
@@ -139,6 +150,8 @@ class Sampler:
         self.baro = RateGate(rates.baro_hz)
         self._gps_pending: deque = deque()  # (delivery time_us, solution)
         self.counts = {"state": 0, "gps": 0, "sensor": 0}
+        if self._lane is not None:
+            self._lane_constants()
 
     def reset(self) -> None:
         for g in (self.imu, self.state, self.gps, self.mag, self.baro, self.battery_gate):
@@ -149,6 +162,8 @@ class Sampler:
             self.failures.reset()
         if self.battery is not None:
             self.battery.reset()
+        if self._lane is not None:
+            self._lane_constants()  # the sensors drew their biases again
 
     def _gps_delivered(self, t_us: int, truth: PlantTruth, gps_due: bool) -> GpsSample | None:
         if gps_due:
@@ -223,11 +238,99 @@ class Sampler:
                 return None
             plant.set_command(cmd.rotor_omega_cmd_rad_s if f is None else f.rotor_command(cmd.rotor_omega_cmd_rad_s))
             return cmd.n_clipped, self.advance(n_steps)
-        r = plant.step_truth_frame(frame, codec.omega_max_rad_s, _FULL_THRUST if f is None else f.thrust_array,
-                                   n_steps)
+        thrust = _FULL_THRUST if f is None else f.thrust_array
+        if self._lane is not None:
+            done = self._sensor_lane(frame, n_steps, thrust)
+            if done is not _NO_LANE:
+                return done
+        r = plant.step_truth_frame(frame, codec.omega_max_rad_s, thrust, n_steps)
         if r is None:
             return None
         return r[0], self._messages_fast(r[1])
+
+    def _lane_constants(self) -> None:
+        """The compiled sensor lane's constants (`fast_lockstep.sensor_period`'s `sp`), from the sensors."""
+        sp, sensors = self._lane[0], self.sensors
+        imu = sensors.config.imu
+        sp[fast_lockstep.SP_ACCEL_RANGE], sp[fast_lockstep.SP_GYRO_RANGE] = imu.accel_range_m_s2, imu.gyro_range_rad_s
+        sp[fast_lockstep.SP_MAG_FIELD:fast_lockstep.SP_MAG_FIELD + 3] = sensors.config.mag_field_ned_gauss
+        sp[fast_lockstep.SP_HOME_ALT] = sensors.config.home.alt_msl_m
+        sp[fast_lockstep.SP_ACCEL_BIAS:fast_lockstep.SP_ACCEL_BIAS + 3] = sensors._accel_bias
+        sp[fast_lockstep.SP_GYRO_BIAS:fast_lockstep.SP_GYRO_BIAS + 3] = sensors._gyro_bias
+        sp[fast_lockstep.SP_MAG_BIAS:fast_lockstep.SP_MAG_BIAS + 3] = sensors._mag_bias
+        sp[fast_lockstep.SP_BARO_BIAS] = sensors._baro_bias
+
+    def _sensor_lane(self, frame: bytes, n_steps: int, thrust):
+        """`advance_frame` with the noiseless sensors' HIL_SENSOR built in the same compiled call, for
+        the samples that send nothing else but HIL_STATE_QUATERNION (no GPS solution or battery
+        reading due, no sensor failure): the same datagrams and state changes as `_messages_fast`.
+        `_NO_LANE` when the sample is not such a one (nothing done)."""
+        plant, codec, f = self.plant, self.codec, self.failures
+        if f is not None and not f.sensors_nominal:
+            return _NO_LANE
+        t_us = int((plant.steps + n_steps) * 1_000_000 // plant.physics_hz)  # the sample's `plant.time_us`
+        g = self.gps  # peek at the gates: nothing is consumed unless the lane runs
+        if g.period_us is None or t_us >= g.next_us:
+            return _NO_LANE
+        pending = self._gps_pending
+        if pending and pending[0][0] <= t_us:
+            return _NO_LANE
+        battery = self.battery
+        g = self.battery_gate
+        if battery is not None and (g.period_us is None or t_us >= g.next_us):
+            return _NO_LANE
+        state, mag_gate, baro_gate = self.state, self.mag, self.baro
+        state_due = state.period_us is None or t_us >= state.next_us
+        mag_due = mag_gate.period_us is None or t_us >= mag_gate.next_us
+        baro_due = baro_gate.period_us is None or t_us >= baro_gate.next_us
+        hqs = state_due and self.ground_truth
+        sp, ip, io, buf, refs = self._lane
+        if codec._last_mag is not refs[0]:  # changed outside the lane: copy it in
+            io[fast_lockstep.IO_MAG:fast_lockstep.IO_MAG + 3] = refs[0] = codec._last_mag
+        if codec._last_baro is not refs[1]:
+            io[fast_lockstep.IO_BARO:fast_lockstep.IO_BARO + 3] = refs[1] = codec._last_baro
+        last_imu = self.sensors._imu_t_us
+        seq = codec.mav.seq
+        sensor_seq = (seq + 1) % 256 if hqs else seq
+        ip[0], ip[1], ip[2], ip[3], ip[4] = t_us, -1 if last_imu is None else last_imu, mag_due, baro_due, sensor_seq
+        r = plant.step_truth_frame(frame, codec.omega_max_rad_s, thrust, n_steps, (sp, ip, io, buf))
+        if r is None:
+            return None
+        clipped, v, length = r
+        if length == 0:  # the sensor part was left to Python (a value it could not pack)
+            return clipped, self._messages_fast(v)
+        # what samples() and _messages_fast change, in the lane's sample
+        if state.period_us is not None and state_due:
+            state.due(t_us)
+        if mag_due and mag_gate.period_us is not None:
+            mag_gate.due(t_us)
+        if baro_due and baro_gate.period_us is not None:
+            baro_gate.due(t_us)
+        plant._impact[0] = 0.0  # plant.take_impact_dv_down()
+        self.sensors._imu_t_us = t_us
+        a = io.tolist()
+        mag = baro = None
+        if mag_due:
+            field = (a[0], a[1], a[2])
+            mag = MagSample(t_us, field)
+            codec._last_mag = refs[0] = field
+        if baro_due:
+            baro = BaroSample(t_us, a[3], a[4], a[5])
+            codec._last_baro = refs[1] = (a[3], a[4], a[5])
+        if f is not None:
+            f.remember((a[6], a[7], a[8]), (a[9], a[10], a[11]), mag, baro, None)
+        vals = v.tolist()
+        if battery is not None:
+            battery.step4((t_us - self._battery_t_us) * 1e-6, vals[19], vals[20], vals[21], vals[22])
+            self._battery_t_us = t_us
+        counts, out = self.counts, []
+        if hqs:
+            out.append(codec.hil_state_quaternion_values(t_us, vals))
+            counts["state"] += 1
+        out.append(bytes(buf[:length]))
+        codec.mav.seq = (sensor_seq + 1) % 256
+        counts["sensor"] += 1
+        return clipped, out
 
     def _truth(self, v) -> PlantTruth:
         """The `PlantTruth` of truth values `v` (`Plant.truth`'s own construction)."""

@@ -244,6 +244,16 @@ class SensorSuite:
         self.seed = seed
         self.reset()
 
+    @property
+    def noiseless(self) -> bool:
+        """IMU, magnetometer and barometer draw nothing (no noise, bias or walk): their readings
+        are pure functions of the truth (the plant's compiled sensor lane, `sitl.fast_lockstep`)."""
+        c = self.config
+        return not any((c.imu.accel_std_m_s2, c.imu.accel_bias_std_m_s2, c.imu.gyro_std_rad_s,
+                        c.imu.gyro_bias_std_rad_s, c.imu.accel_bias_rw_m_s2_rt_s, c.imu.gyro_bias_rw_rad_s_rt_s,
+                        c.baro.alt_std_m, c.baro.alt_bias_std_m, c.baro.drift_rw_m_rt_s, c.mag.std_gauss,
+                        c.mag.bias_std_gauss))
+
     def reset(self) -> None:
         """Restart the generator from the seed (new biases drawn as at construction)."""
         c = self.config

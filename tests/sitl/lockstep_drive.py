@@ -52,9 +52,10 @@ def _controls(rng: np.random.Generator, hover: float) -> list[float]:
 
 
 def drive(argv: list[str], steps: int, seed: int = 0, events: bool = True, fast: bool = True,
-          digest_every: int = 0) -> tuple[list[bytes], str]:
+          digest_every: int = 0, drops: bool = False) -> tuple[list[bytes], str]:
     """(datagrams sent, digest of the final state) of a seeded flight of `steps` lockstep steps;
-    `digest_every` > 0: the digest of every so many steps too (doubles that the wire rounds)."""
+    `digest_every` > 0: the digest of every so many steps too (doubles that the wire rounds);
+    `drops`: level flight, climbing and falling by turns of 150 steps (ground impacts)."""
     server, sent = make_server(argv, fast)
     checkpoints: list[str] = []
     rng = np.random.default_rng(seed)
@@ -77,7 +78,11 @@ def drive(argv: list[str], steps: int, seed: int = 0, events: bool = True, fast:
             server._handle(bytes(rng.integers(0, 256, int(rng.integers(1, 60))).astype(np.uint8)), PEER)
         if events and k == steps // 2:
             server._handle(mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav), PEER)  # same peer: no new session
-        frame = mav.hil_actuator_controls_encode(k * 4000, _controls(rng, hover), 0, 1).pack(mav)
+        if drops:  # level: the same control on every rotor, climbing or falling
+            controls = [hover * (1.15 if (k // 150) % 2 == 0 else 0.1)] * 4 + [0.0] * 12
+        else:
+            controls = _controls(rng, hover)
+        frame = mav.hil_actuator_controls_encode(k * 4000, controls, 0, 1).pack(mav)
         if events and rng.random() < 0.005:
             server._handle(frame, FOREIGN)  # not the peer: counted, ignored
         server._handle(frame, PEER)

@@ -67,6 +67,52 @@ def test_fast_sampler_sends_what_the_reference_sends(argv):
         assert fast_state == ref_state
 
 
+NOISELESS_FLIGHTS = [
+    ["--no-ground-truth", "--init", "alt=1"],
+    ["--init", "alt=2,phi=0.2", "--wind", "2,0,0", "--gust-std", "0.7", "--seed", "4"],
+    ["--model", "thesis", "--init", "alt=1", "--state-hz", "100", "--param", "motor_tau_s=0.02", "--sysid", "200",
+     "--compid", "1"],
+    ["--no-ground", "--init", "alt=30", "--mag-hz", "250", "--baro-hz", "250", "--gps-hz", "3", "--no-battery"],
+]
+
+
+@pytest.mark.parametrize("argv", NOISELESS_FLIGHTS, ids=[f"noiseless{k}" for k in range(len(NOISELESS_FLIGHTS))])
+def test_compiled_sensor_lane_sends_what_the_reference_sends(argv):
+    """Noiseless sensors and no failure: most samples take `fast_lockstep.sensor_period`; falls to
+    the ground give impacts."""
+    for events in (False, True):
+        fast, fast_state = drive(argv, 900, 31, events=events, fast=True, digest_every=5, drops=True)
+        ref, ref_state = drive(argv, 900, 31, events=events, fast=False, digest_every=5, drops=True)
+        assert len(fast) > 900 and fast == ref
+        assert fast_state == ref_state
+
+
+def test_compiled_baro_power_and_float32_pack_equal_python():
+    """`sensor_period`'s two library-dependent pieces on random values: the ISA power and the
+    float32 packing (ties, subnormals, overflow detection)."""
+    import struct
+    from numba import njit
+    from sitl.fast_lockstep import _put_f32
+    from sitl.sensors import isa_pressure_pa
+
+    @njit
+    def isa(alt):
+        return 101325.0 * (1.0 - 0.0065 * alt / 288.15) ** 5.2559 / 100.0
+
+    rng = np.random.default_rng(10)
+    for alt in np.concatenate([rng.uniform(-500.0, 44000.0, 4000), rng.normal(488.0, 5.0, 4000)]).tolist():
+        assert isa(alt) == isa_pressure_pa(alt) / 100.0, alt
+    buf = np.zeros(4, np.uint8)
+    values = rng.normal(0.0, 1.0, 2000) * 10.0 ** rng.integers(-45, 39, 2000)
+    for v in values.tolist() + [math.nan, math.inf, -math.inf, -0.0, 3.4028235e38, 3.4028236e38, 1e39, 1.4e-45]:
+        try:
+            want = struct.pack("<f", v)
+        except OverflowError:
+            want = None
+        ok = _put_f32(buf, 0, v)
+        assert (bytes(buf) if ok else None) == want, v
+
+
 def _random_truths(rng, n):
     plant = Plant("rigid", initial=InitialCondition(d_m=-5.0))
     for k in range(n):

@@ -99,11 +99,16 @@ def _cpu_ns(pid: int) -> int:
     return total
 
 
+_JUNK = list(range(200_000))
+
+
 def _spin(us: float) -> None:
+    """Busy for `us` walking a list of 1.6 MB (as another process's work evicts the plant's caches)."""
     end = time.perf_counter() + us * 1e-6
-    junk = list(range(20000))
+    i = 0
     while time.perf_counter() < end:
-        sum(junk)
+        sum(_JUNK[i:i + 2000])
+        i = (i + 2000) % 198_000
 
 
 def lockstep_round_trips(n: int, *extra_args: str, spin_us: float = 0.0) -> tuple[float, float]:

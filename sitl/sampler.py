@@ -327,7 +327,7 @@ class Sampler:
         if hqs:
             out.append(codec.hil_state_quaternion_values(t_us, vals))
             counts["state"] += 1
-        out.append(bytes(buf[:length]))
+        out.append(buf[:length].tobytes())
         codec.mav.seq = (sensor_seq + 1) % 256
         counts["sensor"] += 1
         return clipped, out

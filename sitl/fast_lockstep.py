@@ -16,7 +16,13 @@ references:
   the codec's `omega_max`; times sqrt(k) where a motor keeps a thrust fraction k != 1; saturated to
   [0, OMEGA_MAX] of the plant (NOT_FINITE, nothing changed, if a value is not finite: the caller
   raises as `set_command` does);
-- `fast_physics._steps` and the model's truth kernel.
+- `fast_physics._steps` and the model's truth kernel;
+- with `ip[IP_BUILD]` (noiseless sensors, `Sampler._sensor_lane`): the IMU, magnetometer and
+  barometer readings and the HIL_SENSOR frame (`_sensor_frame`: `SensorSuite.imu_values`, `mag_at`,
+  `baro_at`, `HilCodec.hil_sensor_values`).
+
+One compiled entry point (`period`) for both: each entry costs start-up time (numba compiles or
+loads it when the plant starts).
 
 `tests/sitl/test_lockstep_fast.py` holds it equal to the references on random frames (NaN, infinities,
 out-of-range controls, truncated payloads, corrupt bytes) and through whole flights.
@@ -84,14 +90,6 @@ def frame_controls(frame, out):
 
 
 @njit(cache=True)
-def period(rigid, frame, omega_per_control, thrust, omax, x, u, c, windy, steady, gusts, steps0, dt, n, lag, ground,
-           impact, t_end, g, truth_out):
-    """See `_period`."""
-    return _period(rigid, frame, omega_per_control, thrust, omax, x, u, c, windy, steady, gusts, steps0, dt, n, lag,
-                   ground, impact, t_end, g, truth_out)
-
-
-@njit(cache=True)
 def _period(rigid, frame, omega_per_control, thrust, omax, x, u, c, windy, steady, gusts, steps0, dt, n, lag, ground,
             impact, t_end, g, truth_out):
     """One lockstep period from a datagram. Returns the number of controls clipped (>= 0) after
@@ -136,8 +134,9 @@ SENSOR = hil_frames.HIL_SENSOR
 assert SENSOR.payload.format == "<Q" + "f" * 13 + "IB", SENSOR.payload.format
 SENSOR_ID, SENSOR_CRC_EXTRA, SENSOR_SIZE = SENSOR.msg_id, SENSOR.crc_extra, SENSOR.size
 FIELDS_IMU, FIELDS_MAG, FIELDS_BARO = 0x3F, 0x1C0, 0x1A00  # sitl.hil_bridge.FIELDS_*
-# sensor_period's integer inputs `ip` and float constants `sp`
-IP_TIME_US, IP_LAST_IMU_US, IP_MAG_DUE, IP_BARO_DUE, IP_SEQ, IP_SYSID, IP_COMPID = range(7)
+# `period`'s integer inputs `ip` and float constants `sp`
+IP_TIME_US, IP_LAST_IMU_US, IP_MAG_DUE, IP_BARO_DUE, IP_SEQ, IP_SYSID, IP_COMPID, IP_BUILD = range(8)
+N_IP = 8
 SP_ACCEL_RANGE, SP_GYRO_RANGE, SP_MAG_FIELD, SP_HOME_ALT, SP_ACCEL_BIAS, SP_GYRO_BIAS, SP_MAG_BIAS, SP_BARO_BIAS = (
     0, 1, 2, 5, 6, 9, 12, 15)
 N_SP = 16
@@ -244,15 +243,21 @@ def _sensor_frame(truth, impact, sp, ip, io, buf):
 
 
 @njit(cache=True)
-def sensor_period(rigid, frame, omega_per_control, thrust, omax, x, u, c, windy, steady, gusts, steps0, dt, n, lag,
-                  ground, impact, t_end, g, truth_out, sp, ip, io, buf):
-    """`period`, then (when it succeeded) the noiseless HIL_SENSOR frame of the new sample
-    (`_sensor_frame`). Returns `period`'s result r; when r >= 0, r + 16 * (frame length, 0: not built)."""
+def period(rigid, frame, omega_per_control, thrust, omax, x, u, c, windy, steady, gusts, steps0, dt, n, lag, ground,
+           impact, t_end, g, truth_out, sp, ip, io, buf):
+    """`_period`, then (when it succeeded and ip[IP_BUILD]) the noiseless HIL_SENSOR frame of the new
+    sample (`_sensor_frame`). Returns `_period`'s result r; when r >= 0, r + 16 * (frame length,
+    0: not built). One entry point for both uses: every compiled entry costs start-up time."""
     r = _period(rigid, frame, omega_per_control, thrust, omax, x, u, c, windy, steady, gusts, steps0, dt, n, lag,
                 ground, impact, t_end, g, truth_out)
-    if r < 0:
+    if r < 0 or ip[IP_BUILD] == 0:
         return r
     return r + 16 * _sensor_frame(truth_out, impact, sp, ip, io, buf)
+
+
+def no_sensor_frame() -> tuple:
+    """(sp, ip, io, buf) for `period` without the sensor frame (ip[IP_BUILD] = 0)."""
+    return np.zeros(N_SP), np.zeros(N_IP, np.int64), np.zeros(N_IO), np.zeros(96, np.uint8)
 
 
 def warm_up() -> None:
@@ -265,7 +270,4 @@ def warm_up() -> None:
         if rigid:
             x[6] = 1.0
         period(rigid, b"\x00" * 13, 1.0, np.ones(4), 1.0, x, np.zeros(4), cfl, False, steady, gusts, 0, 0.001, 1,
-               False, math.inf, np.zeros(1), 0.001, 9.8, np.empty(fast_physics.N_TRUTH))
-        sensor_period(rigid, b"\x00" * 13, 1.0, np.ones(4), 1.0, x, np.zeros(4), cfl, False, steady, gusts, 0, 0.001,
-                      1, False, math.inf, np.zeros(1), 0.001, 9.8, np.empty(fast_physics.N_TRUTH), np.zeros(N_SP),
-                      np.zeros(7, np.int64), np.zeros(N_IO), np.zeros(96, np.uint8))
+               False, math.inf, np.zeros(1), 0.001, 9.8, np.empty(fast_physics.N_TRUTH), *no_sensor_frame())

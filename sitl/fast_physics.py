@@ -9,9 +9,7 @@ Python's):
   `sitl.thesis_model.thesis_f`, the attitude normalisation of the model, rotor speeds clipped to
   [0, OMEGA_MAX], the ground projection;
 - `rigid_truth` / `thesis_truth`: the values of `Plant.truth()` (kinematics, the acceleration of
-  the current command, the specific force R^T (a - g e3)) in one flat array, `TRUTH_LAYOUT`;
-- `rigid_steps_truth` / `thesis_steps_truth`: both in one call (`Plant.step_truth`, a lockstep
-  period and its sample: one dispatch instead of two).
+  the current command, the specific force R^T (a - g e3)) in one flat array, `TRUTH_LAYOUT`.
 
 Coefficients come as one float64 array in the order of `PlantCoefficients.hot` (without the wind,
 which is passed as its steady part and its gust components `(axis, amplitude, omega, phase)`).
@@ -312,37 +310,16 @@ def thesis_truth(x, u, t, c, windy, steady, gusts, lag, g, out):
         out[19 + i] = x[12 + i]
 
 
-@njit(cache=True)
-def rigid_steps_truth(x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact, t_end, g, out):
-    """`rigid_steps` then, if every step succeeded, `rigid_truth` at `t_end` into `out`: one call
-    (one dispatch) for a lockstep period and the sample that closes it. Returns what the steps return."""
-    status = _steps(True, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact)
-    if status == STEP_OK:
-        rigid_truth(x, u, t_end, c, windy, steady, gusts, lag, g, out)
-    return status
-
-
-@njit(cache=True)
-def thesis_steps_truth(x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact, t_end, g, out):
-    """`thesis_steps` then `thesis_truth` (see `rigid_steps_truth`)."""
-    status = _steps(False, x, u, c, windy, steady, gusts, steps0, dt, n, lag, omax, ground, impact)
-    if status == STEP_OK:
-        thesis_truth(x, u, t_end, c, windy, steady, gusts, lag, g, out)
-    return status
-
-
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel once."""
     c = np.zeros(16)
     c[14] = math.inf
     steady, gusts = np.zeros(3), np.zeros((1, 4))
     out = np.empty(N_TRUTH)
-    for steps, truth, fused, m in ((rigid_steps, rigid_truth, rigid_steps_truth, 17),
-                                   (thesis_steps, thesis_truth, thesis_steps_truth, 16)):
+    for steps, truth, m in ((rigid_steps, rigid_truth, 17), (thesis_steps, thesis_truth, 16)):
         x = np.zeros(m)
         if m == 17:
             x[6] = 1.0
         u = np.zeros(4)
         steps(x, u, c, False, steady, gusts, 0, 0.001, 1, False, 1.0, math.inf, np.zeros(1))
         truth(x, u, 0.0, c, False, steady, gusts, False, 9.8, out)
-        fused(x, u, c, False, steady, gusts, 0, 0.001, 1, False, 1.0, math.inf, np.zeros(1), 0.001, 9.8, out)

@@ -23,7 +23,6 @@ class PlantModel:
     kinematics: Callable  # state list -> (pos, vel, q, omega, rotor)
     fast_steps: Callable | None = None  # compiled `Plant.step` (sitl.fast_physics), None: Python only
     fast_truth: Callable | None = None  # compiled `Plant.truth` values
-    fast_steps_truth: Callable | None = None  # both in one call (`Plant.step_truth`)
 
 
 RIGID = PlantModel(
@@ -36,7 +35,6 @@ RIGID = PlantModel(
     rigid_body.kinematics,
     fast_physics.rigid_steps,
     fast_physics.rigid_truth,
-    fast_physics.rigid_steps_truth,
 )
 THESIS = PlantModel(
     "thesis",
@@ -48,7 +46,6 @@ THESIS = PlantModel(
     thesis_model.kinematics,
     fast_physics.thesis_steps,
     fast_physics.thesis_truth,
-    fast_physics.thesis_steps_truth,
 )
 MODELS = {m.name: m for m in (RIGID, THESIS)}
 

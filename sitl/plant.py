@@ -72,9 +72,9 @@ class Plant:
         truth_kernel = self.model.fast_truth
         self.frame_lane = self.fast and truth_kernel in (fast_physics.rigid_truth, fast_physics.thesis_truth)
         self._rigid = truth_kernel is fast_physics.rigid_truth
+        self._no_sensor_frame = fast_lockstep.no_sensor_frame()
         if self.fast:
-            fast_physics.warm_up()
-            fast_lockstep.warm_up()
+            fast_physics.warm_up()  # (fast_lockstep's kernel: compiled on first use, or by the lockstep server)
             self._c, self._windy, self._steady, self._gusts = fast_physics.coefficient_arrays(self.coefficients)
         self.reset()
 
@@ -157,26 +157,13 @@ class Plant:
         self.x = x.tolist()
 
     def step_truth(self, n_steps: int) -> np.ndarray:
-        """`step(n_steps)`, then `truth_values()` of the new state: one lockstep period and the
-        truth of the sample that closes it (compiled: one kernel call, the same numbers)."""
-        fused = self.model.fast_steps_truth
-        if not self.fast or fused is None:
-            self.step(n_steps)
-            t = self.truth()
-            return np.concatenate([getattr(t, name) for name, _, _ in fast_physics.TRUTH_LAYOUT])
-        x = np.array(self.x, dtype=np.float64)
-        out = np.empty(fast_physics.N_TRUTH)
-        ground = math.inf if self._ground is None else self._ground
-        status = fused(x, self._u, self._c, self._windy, self._steady, self._gusts, self.steps, self.dt_s, n_steps,
-                       self.coefficients.rotor_lag, self._omega_max, ground, self._impact,
-                       (self.steps + n_steps) / self.physics_hz, self.vehicle.gravity_m_s2, out)
-        if status != fast_physics.STEP_OK:  # x is the last good state
-            self.steps += status
-            self.x = x.tolist()
-            raise FloatingPointError(f"{self.model.name} plant: attitude degenerated at step {self.steps}")
-        self.steps += n_steps
-        self.x = x.tolist()
-        return out
+        """`step(n_steps)`, then the truth of the new state as one array (`fast_physics.TRUTH_LAYOUT`):
+        one lockstep period and the truth of the sample that closes it."""
+        self.step(n_steps)
+        if self.fast:
+            return self.truth_values()
+        t = self.truth()
+        return np.concatenate([getattr(t, name) for name, _, _ in fast_physics.TRUTH_LAYOUT])
 
     def step_truth_frame(self, frame: bytes, omega_per_control: float, thrust_fraction, n_steps: int,
                          sensor_frame=None):
@@ -186,9 +173,9 @@ class Plant:
         as `set_command` holds it and `step_truth(n_steps)` runs; returns (controls clipped, truth
         values). None: not such a frame, nothing changed. The same numbers as
         `HilCodec.rotor_command_from_frame` + `FailureInjector.rotor_command` + `set_command` +
-        `step_truth`. `sensor_frame` = (sp, ip, io, buf): also the noiseless HIL_SENSOR frame of the
-        new sample (`fast_lockstep.sensor_period`); then returns (clipped, truth values, its length,
-        0 if not built)."""
+        `step_truth`. `sensor_frame` = (sp, ip, io, buf) with ip[IP_BUILD] = 1: also the noiseless
+        HIL_SENSOR frame of the new sample (`fast_lockstep.period`); then returns (clipped, truth
+        values, its length, 0 if not built)."""
         x = np.array(self.x, dtype=np.float64)
         u = np.empty(4)
         out = np.empty(fast_physics.N_TRUTH)
@@ -198,16 +185,13 @@ class Plant:
         args = (self._rigid, frame, omega_per_control, thrust_fraction, self._omega_max, x, u, self._c, self._windy,
                 self._steady, self._gusts, self.steps, self.dt_s, n_steps, self.coefficients.rotor_lag, ground,
                 self._impact, (self.steps + n_steps) / self.physics_hz, self.vehicle.gravity_m_s2, out)
-        if sensor_frame is None:
-            r = fast_lockstep.period(*args)
-        else:
-            r = fast_lockstep.sensor_period(*args, *sensor_frame)
+        r = fast_lockstep.period(*args, *(self._no_sensor_frame if sensor_frame is None else sensor_frame))
         if r >= 0:
             self._u = u
             self.command = u.tolist()
             self.steps += n_steps
             self.x = x.tolist()
-            return (r, out) if sensor_frame is None else (r & 15, out, r >> 4)
+            return (r & 15, out) if sensor_frame is None else (r & 15, out, r >> 4)
         if r == fast_lockstep.NOT_A_FRAME:
             return None
         if r == fast_lockstep.NOT_FINITE:  # as set_command: raise, nothing held

@@ -133,8 +133,9 @@ class Sampler:
         self._lane = None
         if (self.fast and plant.frame_lane and sensors.noiseless and imu_every_sample
                 and 0 <= codec.system_id <= 255 and 0 <= codec.component_id <= 255):
-            ip = np.zeros(7, np.int64)
+            ip = np.zeros(fast_lockstep.N_IP, np.int64)
             ip[fast_lockstep.IP_SYSID], ip[fast_lockstep.IP_COMPID] = codec.system_id, codec.component_id
+            ip[fast_lockstep.IP_BUILD] = 1
             self._lane = (np.zeros(fast_lockstep.N_SP), ip, np.zeros(fast_lockstep.N_IO),
                           np.zeros(16 + hil_frames.HIL_SENSOR.size, np.uint8), [None, None])
         self.failures, self.battery = failures, battery
@@ -218,7 +219,7 @@ class Sampler:
 
     def advance(self, n_steps: int) -> list[bytes]:
         """`plant.step(n_steps)`, then `messages()`: one lockstep period and the sample that closes
-        it (fast: the steps and the truth in one compiled call, `Plant.step_truth`)."""
+        it (fast: `Plant.step_truth` and `_messages_fast`)."""
         if self.fast:
             return self._messages_fast(self.plant.step_truth(n_steps))
         self.plant.step(n_steps)
@@ -249,7 +250,7 @@ class Sampler:
         return r[0], self._messages_fast(r[1])
 
     def _lane_constants(self) -> None:
-        """The compiled sensor lane's constants (`fast_lockstep.sensor_period`'s `sp`), from the sensors."""
+        """The compiled sensor lane's constants (`fast_lockstep.period`'s `sp`), from the sensors."""
         sp, sensors = self._lane[0], self.sensors
         imu = sensors.config.imu
         sp[fast_lockstep.SP_ACCEL_RANGE], sp[fast_lockstep.SP_GYRO_RANGE] = imu.accel_range_m_s2, imu.gyro_range_rad_s

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4.failure import InvalidFailure, decode_failure
+from sitl import fast_lockstep
 from sitl.hil_bridge import MSG_COMMAND_LONG, MSG_HEARTBEAT, MSG_HIL_ACTUATOR_CONTROLS, HilCodec
 from sitl.plant import Plant, substeps_per_period
 from sitl.sampler import Sampler
@@ -119,6 +120,8 @@ class SitlServer:
         self.plant, self.sensors, self.codec, self.sampler, self.options = plant, sensors, codec, sampler, options
         self.substeps = substeps_per_period(plant.physics_hz, options.control_hz)
         self._lockstep = options.mode == "lockstep"
+        if self._lockstep and sampler.fast and plant.frame_lane:
+            fast_lockstep.warm_up()  # compile (or load) the period's kernel now, not in the first step
         self._paced = not math.isinf(options.speed)
         self.stats = ServerStats()
         self.report_s = 10.0  # real time: period of the real-time-factor report on stderr

@@ -78,7 +78,7 @@ NOISELESS_FLIGHTS = [
 
 @pytest.mark.parametrize("argv", NOISELESS_FLIGHTS, ids=[f"noiseless{k}" for k in range(len(NOISELESS_FLIGHTS))])
 def test_compiled_sensor_lane_sends_what_the_reference_sends(argv):
-    """Noiseless sensors and no failure: most samples take `fast_lockstep.sensor_period`; falls to
+    """Noiseless sensors and no failure: most samples take `fast_lockstep.period`'s sensor frame; falls to
     the ground give impacts."""
     for events in (False, True):
         fast, fast_state = drive(argv, 900, 31, events=events, fast=True, digest_every=5, drops=True)
@@ -88,7 +88,7 @@ def test_compiled_sensor_lane_sends_what_the_reference_sends(argv):
 
 
 def test_compiled_baro_power_and_float32_pack_equal_python():
-    """`sensor_period`'s two library-dependent pieces on random values: the ISA power and the
+    """`fast_lockstep._sensor_frame`'s two library-dependent pieces on random values: the ISA power and the
     float32 packing (ties, subnormals, overflow detection)."""
     import struct
     from numba import njit

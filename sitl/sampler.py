@@ -128,7 +128,8 @@ class Sampler:
                  *, ground_truth: bool = True, gps_outages: tuple[tuple[float, float], ...] = (),
                  failures: FailureInjector | None = None, battery: Battery | None = None, fast: bool = True) -> None:
         self.plant, self.sensors, self.codec, self.rates = plant, sensors, codec, rates
-        self.fast = bool(fast and plant.fast and codec.fast)
+        # fast needs the compiled plant (a stand-in plant, e.g. a replayed clock, takes the reference)
+        self.fast = bool(fast and getattr(plant, "fast", False) and codec.fast)
         # the compiled sensor lane: noiseless sensors, an IMU sample every sample, byte-sized ids
         self._lane = None
         if (self.fast and plant.frame_lane and sensors.noiseless and imu_every_sample

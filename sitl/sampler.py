@@ -21,12 +21,19 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
+
+from px4 import hil_frames
+from sitl import fast_lockstep
 from sitl.battery import Battery, BatteryReading
 from sitl.failures import FailureInjector
 from sitl.hil_bridge import HilCodec
 from sitl.plant import Plant
 from sitl.sensors import BaroSample, GpsSample, ImuSample, MagSample, SensorSuite
 from sitl.truth import PlantTruth
+
+_FULL_THRUST = np.ones(4)  # every motor at its full thrust (no failure injector)
+_NO_LANE = object()
 
 
 @dataclass(frozen=True)
@@ -119,8 +126,19 @@ class Sampler:
 
     def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, rates: SampleRates, imu_every_sample: bool,
                  *, ground_truth: bool = True, gps_outages: tuple[tuple[float, float], ...] = (),
-                 failures: FailureInjector | None = None, battery: Battery | None = None) -> None:
+                 failures: FailureInjector | None = None, battery: Battery | None = None, fast: bool = True) -> None:
         self.plant, self.sensors, self.codec, self.rates = plant, sensors, codec, rates
+        # fast needs the compiled plant (a stand-in plant, e.g. a replayed clock, takes the reference)
+        self.fast = bool(fast and getattr(plant, "fast", False) and codec.fast)
+        # the compiled sensor lane: noiseless sensors, an IMU sample every sample, byte-sized ids
+        self._lane = None
+        if (self.fast and plant.frame_lane and sensors.noiseless and imu_every_sample
+                and 0 <= codec.system_id <= 255 and 0 <= codec.component_id <= 255):
+            ip = np.zeros(fast_lockstep.N_IP, np.int64)
+            ip[fast_lockstep.IP_SYSID], ip[fast_lockstep.IP_COMPID] = codec.system_id, codec.component_id
+            ip[fast_lockstep.IP_BUILD] = 1
+            self._lane = (np.zeros(fast_lockstep.N_SP), ip, np.zeros(fast_lockstep.N_IO),
+                          np.zeros(16 + hil_frames.HIL_SENSOR.size, np.uint8), [None, None])
         self.failures, self.battery = failures, battery
         self.battery_gate = RateGate(rates.battery_hz)
         self._battery_t_us = 0
@@ -134,6 +152,8 @@ class Sampler:
         self.baro = RateGate(rates.baro_hz)
         self._gps_pending: deque = deque()  # (delivery time_us, solution)
         self.counts = {"state": 0, "gps": 0, "sensor": 0}
+        if self._lane is not None:
+            self._lane_constants()
 
     def reset(self) -> None:
         for g in (self.imu, self.state, self.gps, self.mag, self.baro, self.battery_gate):
@@ -144,6 +164,8 @@ class Sampler:
             self.failures.reset()
         if self.battery is not None:
             self.battery.reset()
+        if self._lane is not None:
+            self._lane_constants()  # the sensors drew their biases again
 
     def _gps_delivered(self, t_us: int, truth: PlantTruth, gps_due: bool) -> GpsSample | None:
         if gps_due:
@@ -160,15 +182,16 @@ class Sampler:
                             out.fix_type, out.satellites_visible)
         return out
 
-    def samples(self) -> SampleBundle | None:
-        """The samples due now (None when nothing is due)."""
+    def samples(self, truth: PlantTruth | None = None) -> SampleBundle | None:
+        """The samples due now (None when nothing is due); `truth`: the plant's, if already read."""
         t_us = self.plant.time_us
         state_due, gps_due, imu_due = self.state.due(t_us), self.gps.due(t_us), self.imu.due(t_us)
         battery_due = self.battery is not None and self.battery_gate.due(t_us)
         release_due = bool(self._gps_pending) and self._gps_pending[0][0] <= t_us
         if not (state_due or gps_due or imu_due or release_due or battery_due):
             return None
-        truth = self.plant.truth()
+        if truth is None:
+            truth = self.plant.truth()
         gps = self._gps_delivered(t_us, truth, gps_due) if (gps_due or release_due) else None
         imu = mag = baro = None
         accel_ok = gyro_ok = True
@@ -190,8 +213,198 @@ class Sampler:
         return SampleBundle(truth, state_due and self.ground_truth, gps, imu, mag, baro, accel_ok, gyro_ok, battery)
 
     def messages(self) -> list[bytes]:
-        """Datagrams due now (state, gps, sensor order); empty when nothing is due."""
-        b = self.samples()
+        """Datagrams due now (state, gps, battery, sensor order); empty when nothing is due."""
+        if self.fast:
+            return self._messages_fast(None)
+        return self._pack(self.samples())
+
+    def advance(self, n_steps: int) -> list[bytes]:
+        """`plant.step(n_steps)`, then `messages()`: one lockstep period and the sample that closes
+        it (fast: `Plant.step_truth` and `_messages_fast`)."""
+        if self.fast:
+            return self._messages_fast(self.plant.step_truth(n_steps))
+        self.plant.step(n_steps)
+        return self._pack(self.samples())
+
+    def advance_frame(self, frame: bytes, n_steps: int) -> tuple[int, list[bytes]] | None:
+        """The lockstep period of one datagram: if `frame` is exactly one valid HIL_ACTUATOR_CONTROLS
+        frame, its rotor command (`HilCodec.rotor_command_from_frame`, the failures' thrust
+        fractions, `Plant.set_command`) held for `n_steps` physics steps and the sample that closes
+        it; returns (controls clipped, datagrams). None: not such a frame, nothing done. Fast: the
+        decoding, the command, the steps and the truth in one compiled call
+        (`Plant.step_truth_frame`)."""
+        plant, codec, f = self.plant, self.codec, self.failures
+        if not (self.fast and plant.frame_lane):
+            cmd = codec.rotor_command_from_frame(frame)
+            if cmd is None:
+                return None
+            plant.set_command(cmd.rotor_omega_cmd_rad_s if f is None else f.rotor_command(cmd.rotor_omega_cmd_rad_s))
+            return cmd.n_clipped, self.advance(n_steps)
+        thrust = _FULL_THRUST if f is None else f.thrust_array
+        if self._lane is not None:
+            done = self._sensor_lane(frame, n_steps, thrust)
+            if done is not _NO_LANE:
+                return done
+        r = plant.step_truth_frame(frame, codec.omega_max_rad_s, thrust, n_steps)
+        if r is None:
+            return None
+        return r[0], self._messages_fast(r[1])
+
+    def _lane_constants(self) -> None:
+        """The compiled sensor lane's constants (`fast_lockstep.period`'s `sp`), from the sensors."""
+        sp, sensors = self._lane[0], self.sensors
+        imu = sensors.config.imu
+        sp[fast_lockstep.SP_ACCEL_RANGE], sp[fast_lockstep.SP_GYRO_RANGE] = imu.accel_range_m_s2, imu.gyro_range_rad_s
+        sp[fast_lockstep.SP_MAG_FIELD:fast_lockstep.SP_MAG_FIELD + 3] = sensors.config.mag_field_ned_gauss
+        sp[fast_lockstep.SP_HOME_ALT] = sensors.config.home.alt_msl_m
+        sp[fast_lockstep.SP_ACCEL_BIAS:fast_lockstep.SP_ACCEL_BIAS + 3] = sensors._accel_bias
+        sp[fast_lockstep.SP_GYRO_BIAS:fast_lockstep.SP_GYRO_BIAS + 3] = sensors._gyro_bias
+        sp[fast_lockstep.SP_MAG_BIAS:fast_lockstep.SP_MAG_BIAS + 3] = sensors._mag_bias
+        sp[fast_lockstep.SP_BARO_BIAS] = sensors._baro_bias
+
+    def _sensor_lane(self, frame: bytes, n_steps: int, thrust):
+        """`advance_frame` with the noiseless sensors' HIL_SENSOR built in the same compiled call, for
+        the samples that send nothing else but HIL_STATE_QUATERNION (no GPS solution or battery
+        reading due, no sensor failure): the same datagrams and state changes as `_messages_fast`.
+        `_NO_LANE` when the sample is not such a one (nothing done)."""
+        plant, codec, f = self.plant, self.codec, self.failures
+        if f is not None and not f.sensors_nominal:
+            return _NO_LANE
+        t_us = int((plant.steps + n_steps) * 1_000_000 // plant.physics_hz)  # the sample's `plant.time_us`
+        g = self.gps  # peek at the gates: nothing is consumed unless the lane runs
+        if g.period_us is None or t_us >= g.next_us:
+            return _NO_LANE
+        pending = self._gps_pending
+        if pending and pending[0][0] <= t_us:
+            return _NO_LANE
+        battery = self.battery
+        g = self.battery_gate
+        if battery is not None and (g.period_us is None or t_us >= g.next_us):
+            return _NO_LANE
+        state, mag_gate, baro_gate = self.state, self.mag, self.baro
+        state_due = state.period_us is None or t_us >= state.next_us
+        mag_due = mag_gate.period_us is None or t_us >= mag_gate.next_us
+        baro_due = baro_gate.period_us is None or t_us >= baro_gate.next_us
+        hqs = state_due and self.ground_truth
+        sp, ip, io, buf, refs = self._lane
+        if codec._last_mag is not refs[0]:  # changed outside the lane: copy it in
+            io[fast_lockstep.IO_MAG:fast_lockstep.IO_MAG + 3] = refs[0] = codec._last_mag
+        if codec._last_baro is not refs[1]:
+            io[fast_lockstep.IO_BARO:fast_lockstep.IO_BARO + 3] = refs[1] = codec._last_baro
+        last_imu = self.sensors._imu_t_us
+        seq = codec.mav.seq
+        sensor_seq = (seq + 1) % 256 if hqs else seq
+        ip[0], ip[1], ip[2], ip[3], ip[4] = t_us, -1 if last_imu is None else last_imu, mag_due, baro_due, sensor_seq
+        r = plant.step_truth_frame(frame, codec.omega_max_rad_s, thrust, n_steps, (sp, ip, io, buf))
+        if r is None:
+            return None
+        clipped, v, length = r
+        if length == 0:  # the sensor part was left to Python (a value it could not pack)
+            return clipped, self._messages_fast(v)
+        # what samples() and _messages_fast change, in the lane's sample
+        if state.period_us is not None and state_due:
+            state.due(t_us)
+        if mag_due and mag_gate.period_us is not None:
+            mag_gate.due(t_us)
+        if baro_due and baro_gate.period_us is not None:
+            baro_gate.due(t_us)
+        plant._impact[0] = 0.0  # plant.take_impact_dv_down()
+        self.sensors._imu_t_us = t_us
+        a = io.tolist()
+        mag = baro = None
+        if mag_due:
+            field = (a[0], a[1], a[2])
+            mag = MagSample(t_us, field)
+            codec._last_mag = refs[0] = field
+        if baro_due:
+            baro = BaroSample(t_us, a[3], a[4], a[5])
+            codec._last_baro = refs[1] = (a[3], a[4], a[5])
+        if f is not None:
+            f.remember((a[6], a[7], a[8]), (a[9], a[10], a[11]), mag, baro, None)
+        vals = v.tolist()
+        if battery is not None:
+            battery.step4((t_us - self._battery_t_us) * 1e-6, vals[19], vals[20], vals[21], vals[22])
+            self._battery_t_us = t_us
+        counts, out = self.counts, []
+        if hqs:
+            out.append(codec.hil_state_quaternion_values(t_us, vals))
+            counts["state"] += 1
+        out.append(buf[:length].tobytes())
+        codec.mav.seq = (sensor_seq + 1) % 256
+        counts["sensor"] += 1
+        return clipped, out
+
+    def _truth(self, v) -> PlantTruth:
+        """The `PlantTruth` of truth values `v` (`Plant.truth`'s own construction)."""
+        return PlantTruth(self.plant.time_us, v[0:3], v[3:6], v[6:9], v[9:13], v[13:16], v[16:19], v[19:23])
+
+    def _messages_fast(self, v) -> list[bytes]:
+        """`_pack(samples())` for truth values `v` (None: read when needed), the same datagrams and
+        the same state changes, for the common case: no sensor failure active (else the reference
+        for this sample). Skips the bundle and sample objects of the IMU, works on floats, and packs
+        through the codec's value methods. Held equal to the reference by
+        tests/sitl/test_lockstep_fast.py."""
+        f = self.failures
+        if f is not None and not f.sensors_nominal:
+            return self._pack(self.samples(None if v is None else self._truth(v)))
+        plant = self.plant
+        t_us = plant.time_us
+        # g.due(t_us), called only when it can fire (a None period always does, without a state)
+        g = self.state
+        state_due = g.period_us is None or (t_us >= g.next_us and g.due(t_us))
+        g = self.gps
+        gps_due = g.period_us is None or (t_us >= g.next_us and g.due(t_us))
+        g = self.imu
+        imu_due = g.period_us is None or (t_us >= g.next_us and g.due(t_us))
+        battery = self.battery
+        g = self.battery_gate
+        battery_due = battery is not None and (g.period_us is None or (t_us >= g.next_us and g.due(t_us)))
+        pending = self._gps_pending
+        release_due = bool(pending) and pending[0][0] <= t_us
+        if not (state_due or gps_due or imu_due or release_due or battery_due):
+            return []
+        if v is None:
+            v = plant.truth_values()
+        vals = v.tolist()
+        gps = None
+        if gps_due:
+            gps = self._gps_delivered(t_us, self._truth(v), True)
+        elif release_due:
+            gps = self._gps_delivered(t_us, None, False)
+        accel = gyro = mag = baro = None
+        if imu_due:
+            sensors = self.sensors
+            q = vals[9:13]
+            g = self.mag
+            mag = sensors.mag_at(t_us, q) if g.period_us is None or (t_us >= g.next_us and g.due(t_us)) else None
+            g = self.baro
+            baro = sensors.baro_at(t_us, vals[2]) if g.period_us is None or (t_us >= g.next_us and g.due(t_us)) \
+                else None
+            accel, gyro = sensors.imu_values(t_us, vals[16:19], vals[13:16], q, plant.take_impact_dv_down())
+        if f is not None:
+            f.remember(accel, gyro, mag, baro, gps)
+        reading = None
+        if battery is not None:
+            battery.step4((t_us - self._battery_t_us) * 1e-6, vals[19], vals[20], vals[21], vals[22])
+            self._battery_t_us = t_us
+            if battery_due:
+                reading = battery.reading(t_us)
+        codec, counts, out = self.codec, self.counts, []
+        if state_due and self.ground_truth:
+            out.append(codec.hil_state_quaternion_values(t_us, vals))
+            counts["state"] += 1
+        if gps is not None:
+            out.append(codec.hil_gps(gps))
+            counts["gps"] += 1
+        if reading is not None:
+            out.append(codec.battery_status(reading))
+        if accel is not None:
+            out.append(codec.hil_sensor_values(t_us, accel, gyro, None if mag is None else mag.field_frd_gauss, baro))
+            counts["sensor"] += 1
+        return out
+
+    def _pack(self, b: SampleBundle | None) -> list[bytes]:
+        """The datagrams of a bundle (state, gps, battery, sensor order)."""
         if b is None:
             return []
         out = []

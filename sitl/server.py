@@ -24,7 +24,8 @@ loop within ~0.1 s.
 Every wait is bounded by POLL_S, so SIGINT/SIGTERM (which set `stop`) end the loop within ~0.1 s:
 in lockstep a blocking `recvfrom` with a kernel receive timeout (SO_RCVTIMEO; one system call per
 datagram, no select), in real time a `select` with a timeout. A datagram that is exactly one valid
-HIL_ACTUATOR_CONTROLS frame is decoded by `HilCodec.rotor_command_from_frame`; anything else goes
+HIL_ACTUATOR_CONTROLS frame is decoded by `HilCodec.rotor_command_from_frame` (in lockstep, from the
+peer, decoded, held and stepped in one compiled call: `Sampler.advance_frame`); anything else goes
 through pymavlink and the dispatch table.
 """
 from __future__ import annotations
@@ -41,6 +42,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4.failure import InvalidFailure, decode_failure
+from sitl import fast_lockstep
 from sitl.hil_bridge import MSG_COMMAND_LONG, MSG_HEARTBEAT, MSG_HIL_ACTUATOR_CONTROLS, HilCodec
 from sitl.plant import Plant, substeps_per_period
 from sitl.sampler import Sampler
@@ -117,6 +119,10 @@ class SitlServer:
     def __init__(self, plant: Plant, sensors: SensorSuite, codec: HilCodec, sampler: Sampler, options: ServerOptions) -> None:
         self.plant, self.sensors, self.codec, self.sampler, self.options = plant, sensors, codec, sampler, options
         self.substeps = substeps_per_period(plant.physics_hz, options.control_hz)
+        self._lockstep = options.mode == "lockstep"
+        if self._lockstep and sampler.fast and plant.frame_lane:
+            fast_lockstep.warm_up()  # compile (or load) the period's kernel now, not in the first step
+        self._paced = not math.isinf(options.speed)
         self.stats = ServerStats()
         self.report_s = 10.0  # real time: period of the real-time-factor report on stderr
         self.stop = False
@@ -170,8 +176,28 @@ class SitlServer:
             self._handle(data, addr)
 
     def _handle(self, data: bytes, addr) -> None:
-        """One datagram: the actuator fast path, else pymavlink and the dispatch table."""
+        """One datagram: in lockstep, the peer's actuator frame as one period (`Sampler.advance_frame`);
+        else the actuator fast path, else pymavlink and the dispatch table."""
         self.stats.rx_datagrams += 1
+        if self._lockstep and addr == self.peer:
+            try:
+                done = self.sampler.advance_frame(data, self.substeps)
+            except (ValueError, FloatingPointError):  # counted as the reference counts it, then fatal
+                self.stats.rx_messages += 1
+                self.stats.actuator_msgs += 1
+                raise
+            if done is not None:
+                stats = self.stats
+                stats.rx_messages += 1
+                self._last_rx = time.monotonic()
+                stats.actuator_msgs += 1
+                stats.clipped_controls += done[0]
+                stats.steps_total += self.substeps
+                stats.track(self.plant)
+                if self._paced:
+                    self._pace()
+                self._send(done[1])
+                return
         cmd = self.codec.rotor_command_from_frame(data)
         if cmd is not None:
             self.stats.rx_messages += 1
@@ -227,11 +253,11 @@ class SitlServer:
         self.plant.set_command(cmd.rotor_omega_cmd_rad_s if failures is None
                                else failures.rotor_command(cmd.rotor_omega_cmd_rad_s))
         if self.options.mode == "lockstep":
-            self.plant.step(self.substeps)
+            datagrams = self.sampler.advance(self.substeps)  # the steps, then the sample they end on
             self.stats.steps_total += self.substeps
             self.stats.track(self.plant)
             self._pace()
-            self._send(self.sampler.messages())
+            self._send(datagrams)
 
     def _on_command_long(self, msg, addr) -> None:
         if addr != self.peer:

@@ -22,6 +22,7 @@ from autopilot.estimation.truth import TruthEstimator
 from autopilot.gains import DesignKey, DesignManager, region_problem
 from autopilot.params.store import ParamStore
 from autopilot.params.table import ParamGroup, ParamSpec
+from autopilot.params.derived import DerivedParams
 from px4.wire import Severity
 from quadrotor.airframe import VehicleParams
 
@@ -83,6 +84,7 @@ class FlightConfiguration:
                  armed: Callable[[], bool], controller_factory: ControllerFactory = default_controller_factory,
                  estimator_factory: EstimatorFactory = default_estimator_factory) -> None:
         self.params = params
+        self._design_key = DerivedParams(params, DesignKey.from_params)  # the design the parameters ask for
         self.vehicle = vehicle
         self.designs = designs
         self._armed = armed
@@ -128,7 +130,7 @@ class FlightConfiguration:
         return err or (self.controller_error or None)
 
     def gains_verified(self) -> bool:
-        return self.designs.verified_for(DesignKey.from_params(self.params))
+        return self.designs.verified_for(self._design_key())
 
     def poll_designs(self) -> None:
         """A background design finished: swap it in (if it is still the one asked for) and say so."""

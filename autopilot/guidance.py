@@ -17,6 +17,7 @@ from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.mavlink.setpoints import OffboardSetpoint
 from autopilot.navigation.position_control import HorizontalCommand, PositionController
 from autopilot.navigation.types import HorizontalTarget, PositionGains, PositionLimits
+from autopilot.params.derived import DerivedParams
 from autopilot.offboard_trajectory import OffboardTrajectory, finite_rows
 from quadrotor.state import VehicleState
 
@@ -45,38 +46,19 @@ class HorizontalLoop:
         return None if cmd is None else (cmd.phi_rad, cmd.theta_rad)
 
 
-POSITION_LOOP_PARAMS = frozenset({"MPC_XY_P", "MPC_XY_VEL_P_ACC", "MPC_XY_VEL_I_ACC", "MPC_XY_VEL_D_ACC", "MPC_VELD_LP",
-                                  "MPC_TILTMAX_AIR", "LPV_TILT_MAX", "MPC_XY_VEL_MAX", "LPV_RATE_HZ"})
-
-
 class HorizontalLoopParams:
     """The horizontal loop's gains, limits and period from the parameters
     (`PositionGains.from_params`, `PositionLimits.from_params`, 1 / LPV_RATE_HZ), built again only
-    after one of `POSITION_LOOP_PARAMS` changed: a `ParamStore` tells through its change listener;
-    a plain mapping (no `add_listener`) is read on every call. A value the gains or limits refuse
-    raises on every call, as building them each step did."""
+    after a parameter changed (`autopilot.params.derived`; a plain mapping is read on every call).
+    A value the gains or limits refuse raises on every call, as building them each step did."""
 
     def __init__(self, params: Mapping[str, float]) -> None:
-        self._params = params
-        self._value: tuple[PositionGains, PositionLimits, float] | None = None
-        add_listener = getattr(params, "add_listener", None)
-        self._cached = add_listener is not None
-        if add_listener is not None:
-            add_listener(self._on_change)
-
-    def _on_change(self, spec, value: float) -> None:
-        if spec.name in POSITION_LOOP_PARAMS:
-            self._value = None
+        self._value = DerivedParams(params, lambda p: (PositionGains.from_params(p), PositionLimits.from_params(p),
+                                                       1.0 / p["LPV_RATE_HZ"]))
 
     def current(self) -> tuple[PositionGains, PositionLimits, float]:
         """(gains, limits, dt_s) of the parameters in force."""
-        value = self._value
-        if value is None:
-            p = self._params
-            value = (PositionGains.from_params(p), PositionLimits.from_params(p), 1.0 / p["LPV_RATE_HZ"])
-            if self._cached:
-                self._value = value
-        return value
+        return self._value()
 
     def loop(self, controller: PositionController, state: VehicleState | None) -> HorizontalLoop:
         """The `HorizontalLoop` of one control step with the parameters in force."""

@@ -29,7 +29,7 @@ from autopilot.flight_config import ControllerFactory, FlightConfiguration, defa
 from autopilot.flight_log import FlightLog
 from autopilot.gains import DesignManager
 from autopilot.gcs_services import GcsServices
-from autopilot.guidance import HorizontalLoop, compose_setpoint
+from autopilot.guidance import HorizontalLoopParams, compose_setpoint
 from autopilot.mavlink import router, telemetry
 from autopilot.mavlink.context import HandlerContext
 from autopilot.mavlink.faults import FaultCounter, InputFault
@@ -40,7 +40,6 @@ from autopilot.mavlink.mission_protocol import MissionService
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.navigation.mission import MissionStore
 from autopilot.navigation.position_control import PositionController
-from autopilot.navigation.types import PositionGains, PositionLimits
 from autopilot.offboard import OffboardIntake
 from autopilot.params.store import ParamStore
 from autopilot.plant_link import PlantLink
@@ -94,6 +93,7 @@ class Vehicle:
         self.missions = MissionStore()
         self.commander = Commander(self.now_us, params, missions=self.missions)
         self.position = PositionController(config.vehicle_params.gravity_m_s2)
+        self._loop_params = HorizontalLoopParams(params)
         self.faults = FaultCounter()
         self.meter = meter if meter is not None else LoopMeter(1e6 / params["LPV_RATE_HZ"])
         self.flight = FlightConfiguration(params, config.vehicle_params, designs, lambda: self.commander.armed,
@@ -266,9 +266,7 @@ class Vehicle:
         offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
         trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
         state, armed, mode = self.state(), self.commander.armed, self.commander.mode
-        p = self.params
-        loop = HorizontalLoop(self.position, state, PositionGains.from_params(p), PositionLimits.from_params(p),
-                              1.0 / p["LPV_RATE_HZ"])
+        loop = self._loop_params.loop(self.position, state)
         self.control.run(now, state, armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
                                                   offboard_timeout_us, trajectory, loop),

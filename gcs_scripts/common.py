@@ -161,7 +161,7 @@ class VehicleConnection:
         return bool(hb is not None and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
     # ---- commands -------------------------------------------------------------------------
-    def command(self, command: int, *params: float, retries: int = 4, retry_s: float = 0.5):
+    def command(self, command: int, *params: float, retries: int = 8, retry_s: float = 0.5):
         """COMMAND_LONG, resent every `retry_s` until a COMMAND_ACK; the ACK or `VehicleError`."""
         p = (list(params) + [0.0] * 7)[:7]
         for attempt in range(retries):
@@ -210,12 +210,18 @@ class VehicleConnection:
     def wait_disarmed(self, timeout_s: float = 60.0):
         return self.wait_heartbeat(lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, timeout_s)
 
-    def home_amsl_m(self, timeout_s: float = 5.0) -> float:
-        self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
-        msg = self.recv("HOME_POSITION", timeout_s)
-        if msg is None:
-            raise VehicleError("no HOME_POSITION")
-        return msg.altitude * 1e-3
+    def home_amsl_m(self, timeout_s: float = 20.0, ask_every_s: float = 1.0) -> float:
+        """Home's altitude AMSL [m], asked for every `ask_every_s` (a vehicle sends none before its
+        estimator has an origin, which a lockstep vehicle on a busy machine reaches late)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+            left = deadline - time.monotonic()
+            msg = self.recv("HOME_POSITION", max(0.0, min(ask_every_s, left)))
+            if msg is not None:
+                return msg.altitude * 1e-3
+            if time.monotonic() >= deadline:
+                raise VehicleError(f"no HOME_POSITION within {timeout_s:g} s")
 
     def takeoff(self, altitude_m: float | None = None, timeout_s: float = 120.0) -> None:
         """NAV_TAKEOFF to `altitude_m` above home (None: MIS_TAKEOFF_ALT); wait for AUTO LOITER."""

@@ -24,7 +24,7 @@ from typing import Mapping, NamedTuple
 
 from autopilot.battery import ChargeState
 from autopilot.commander.monitors import Persistence
-from autopilot.commander.param_cache import DerivedParams
+from autopilot.params.derived import DerivedParams
 from px4.wire import Severity
 
 
@@ -140,7 +140,7 @@ _CLEARED_ON_GROUND = frozenset({SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENC
 
 class SafetyMonitor:
     """Parameters read: COM_DL_LOSS_T, NAV_DLL_ACT, COM_LOW_BAT_ACT, COM_BAT_ACT_T, GF_ACTION,
-    GF_MAX_HOR_DIST, GF_MAX_VER_DIST, COM_ACT_FAIL_ACT (derived once per change, `param_cache`).
+    GF_MAX_HOR_DIST, GF_MAX_VER_DIST, COM_ACT_FAIL_ACT (derived once per change, `autopilot.params.derived`).
 
     Per observation only the conditions are evaluated; a failsafe's action and text are made when
     its condition starts or ends (the edge), not while it holds or stays clear."""

@@ -5,12 +5,12 @@ the ground is flat in SITL) or on low thrust (the collective thrust below LNDMC_
 hover's, as PX4 judges ground contact: the ground carries the vehicle), which finds the ground
 when the height estimate is off (a shifted or stuck barometer). Pure: altitude, climb rate,
 thrust and vehicle time in, state out (the thresholds derived from the parameters once per change,
-`param_cache`)."""
+`autopilot.params.derived`)."""
 from __future__ import annotations
 
 from typing import Mapping
 
-from autopilot.commander.param_cache import DerivedParams
+from autopilot.params.derived import DerivedParams
 
 
 class LandDetector:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 from autopilot.battery import ChargeState
-from autopilot.commander.param_cache import DerivedParams
+from autopilot.params.derived import DerivedParams
 from autopilot.commander.types import Observation, PrearmFailure
 
 
@@ -34,7 +34,7 @@ class FailureMonitors:
     FD_FAIL_R_TTRI / FD_FAIL_P_TTRI) and the estimator failsafe's trigger (the attitude or height
     estimate unusable for COM_EKF_FAIL_T), both only in the air. Pure: the caller passes the
     condition, whether the vehicle is flying and vehicle time. The limits and times are derived from
-    the parameters once per change (`param_cache`)."""
+    the parameters once per change (`autopilot.params.derived`)."""
 
     def __init__(self, params) -> None:
         self._p = params

@@ -26,12 +26,11 @@ from autopilot.commander.types import Guidance, GuidanceKind, Observation
 from autopilot.navigation.approach import ApproachLimits, stopping_point
 from autopilot.navigation.leg_flight import LegFlight, LegProgress, here_ned
 from autopilot.navigation.legs import Leg, LegKind, Ned, rtl_plan
+from autopilot.params.derived import DerivedParams
 from autopilot.navigation.mission import MissionStore, MissionType
 from autopilot.navigation.mission_runner import RETURN_TO_LAUNCH, MissionFrame, MissionRunner
 from px4.modes import FlightMode
 
-LIMIT_PARAMS = frozenset({"MPC_XY_CRUISE", "MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN", "MPC_ACC_HOR",
-                          "MPC_ACC_UP_MAX", "MPC_ACC_DOWN_MAX"})  # what `Navigator._limits` reads
 HOLD_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_LOITER})
 PLAN_MODES = frozenset({FlightMode.AUTO_RTL, FlightMode.AUTO_MISSION})  # need a position to go on
 
@@ -67,11 +66,7 @@ class Navigator:
         self._in_air = False
         self._obs: Observation | None = None
         store.on_change(self._on_store_change)  # after the runner's own listener
-        self._limits_cache: dict[float, ApproachLimits] = {}
-        add_listener = getattr(params, "add_listener", None)
-        self._cache_limits = add_listener is not None
-        if add_listener is not None:
-            add_listener(self._on_param_change)
+        self._limits_by_speed = DerivedParams(params, lambda _p: {})  # a new dict after every parameter change
 
     # ---- what the commander asks --------------------------------------------------------------
     @property
@@ -197,25 +192,19 @@ class Navigator:
         return self.flight.guidance(obs, self._in_air)
 
     # ---- internals ---------------------------------------------------------------------------------
-    def _on_param_change(self, spec, value: float) -> None:
-        if spec.name in LIMIT_PARAMS:
-            self._limits_cache.clear()
-
     def _limits(self, speed_xy_m_s: float | None) -> ApproachLimits:
         """The approach limits for a leg's speed (None: the mission's or MPC_XY_CRUISE), kept per
-        speed until a `LIMIT_PARAMS` parameter changes (a store without change listener: built
-        on every call)."""
+        speed until a parameter changes (`autopilot.params.derived`; a plain mapping: built on
+        every call)."""
         p = self._p
         speed = speed_xy_m_s if speed_xy_m_s is not None else (self.mission.speed_xy_m_s if self._from_mission
                                                                 and self.mission.speed_xy_m_s else p["MPC_XY_CRUISE"])
-        if not self._cache_limits:
-            return self._build_limits(speed)
-        limits = self._limits_cache.get(speed)
+        cache = self._limits_by_speed()
+        limits = cache.get(speed)
         if limits is None:
             limits = self._build_limits(speed)
-            if len(self._limits_cache) >= 64:  # commanded speeds are few; bound the memory anyway
-                self._limits_cache.clear()
-            self._limits_cache[speed] = limits
+            if len(cache) < 64:  # commanded speeds are few; bound the memory anyway
+                cache[speed] = limits
         return limits
 
     def _build_limits(self, speed: float) -> ApproachLimits:

@@ -1,4 +1,5 @@
-"""The horizontal loop's parameters are read once and again only after one of them changed."""
+"""The horizontal loop's parameters and the navigator's approach limits are read once and again only
+after a parameter changed (`autopilot.params.derived`)."""
 import math
 
 import pytest
@@ -9,15 +10,15 @@ from autopilot.navigation.types import PositionGains, PositionLimits
 from autopilot.params.store import ParamStore
 
 
-def test_a_store_is_read_again_only_after_a_loop_parameter_changed():
+def test_a_store_is_read_again_only_after_a_parameter_changed():
     store = ParamStore(None)
     source = HorizontalLoopParams(store)
     gains, limits, dt = source.current()
     assert gains == PositionGains.from_params(store) and limits == PositionLimits.from_params(store)
     assert dt == 1.0 / store["LPV_RATE_HZ"]
     assert source.current()[0] is gains  # cached
-    store.set("MIS_TAKEOFF_ALT", 3.0)  # not the loop's
-    assert source.current()[0] is gains
+    store.set("MIS_TAKEOFF_ALT", 3.0)  # not the loop's: built again, the same values
+    assert source.current()[0] is not gains and source.current()[0] == gains
     store.set("MPC_XY_P", 1.1)
     assert source.current()[0].xy_p_1_s == pytest.approx(1.1)
     store.set("LPV_TILT_MAX", 20.0)
@@ -38,7 +39,7 @@ def test_a_plain_mapping_is_read_every_time_and_a_refused_value_raises_every_tim
             source.current()
 
 
-def test_the_navigator_keeps_its_approach_limits_until_a_limit_parameter_changes():
+def test_the_navigator_keeps_its_approach_limits_until_a_parameter_changes():
     from autopilot.navigation.mission import MissionStore
     from autopilot.navigation.navigator import Navigator
 
@@ -47,8 +48,8 @@ def test_the_navigator_keeps_its_approach_limits_until_a_limit_parameter_changes
     first = nav._limits(None)
     assert first == nav._build_limits(store["MPC_XY_CRUISE"]) and nav._limits(None) is first
     assert nav._limits(2.0).speed_xy_m_s == 2.0 and nav._limits(None) is first
-    store.set("MIS_TAKEOFF_ALT", 4.0)  # not a limit
-    assert nav._limits(None) is first
+    store.set("MIS_TAKEOFF_ALT", 4.0)  # not a limit: built again, the same values
+    assert nav._limits(None) is not first and nav._limits(None) == first
     store.set("MPC_ACC_HOR", 2.0)
     assert nav._limits(None).acc_xy_m_s2 == 2.0 and nav._limits(2.0).acc_xy_m_s2 == 2.0
     plain = ParamStore(None).as_dict()

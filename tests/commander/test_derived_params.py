@@ -1,4 +1,4 @@
-"""Values derived from parameters once per change (`param_cache.DerivedParams`) are the values
+"""Values derived from parameters once per change (`autopilot.params.derived.DerivedParams`) are the values
 reading the parameters every time gives: directly, and through whole random commander sessions
 with parameter changes, flown on a `ParamStore` (cached) and on a plain dict (derived afresh at
 every call) — the same decisions, notices and states at every event."""
@@ -7,7 +7,7 @@ import gc
 import pytest
 
 from autopilot.commander.commander import Commander
-from autopilot.commander.param_cache import DerivedParams
+from autopilot.params.derived import DerivedParams
 from autopilot.params.store import ParamStore
 from tests.commander.random_flight import Clock, events, play
 

@@ -1,11 +1,11 @@
-"""Values the commander derives from parameters (a time in µs from one in seconds, an angle in
-radians, an action from its number), computed once and again only after a parameter changed,
-instead of on every observation.
+"""Values derived from parameters (a time in µs from one in seconds, an angle in radians, an
+action from its number, the horizontal loop's gains, the design key), computed once and again
+only after a parameter changed, instead of on every control step or observation.
 
 A `ParamStore` tells of every accepted change (`add_listener`, autopilot/params/store.py); any
 other mapping (a plain dict, as tests pass) has no such hook, so for it the values are derived
 afresh at every call: exactly what reading the parameters each time gives. The listener holds the
-cache weakly, so a long-lived store does not keep every commander it served alive.
+cache weakly, so a long-lived store does not keep every user it served alive.
 """
 from __future__ import annotations
 

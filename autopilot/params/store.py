@@ -103,9 +103,11 @@ class ParamStore:
             if reason:
                 return SetOutcome(SetResult.REFUSED, spec, current, reason)
         self._values[name] = float(value)
-        self.save()
-        for listener in self._listeners:
-            listener(spec, float(value))
+        try:
+            self.save()
+        finally:  # in force even when the file could not be written: whoever derives from it must know
+            for listener in self._listeners:
+                listener(spec, float(value))
         return SetOutcome(SetResult.ACCEPTED, spec, float(value))
 
     def save(self) -> None:

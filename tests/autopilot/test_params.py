@@ -78,3 +78,21 @@ def test_docs_parameter_table_matches_the_table():
 
     problems = check_doc()
     assert problems == [], "\n".join(problems) + "\nregenerate: python -m autopilot.params.doc --write"
+
+
+def test_a_value_in_force_reaches_derived_values_even_when_the_file_cannot_be_written(tmp_path):
+    import shutil
+
+    import pytest
+
+    from autopilot.params.derived import DerivedParams
+    path = tmp_path / "gone" / "p.json"
+    store = ParamStore(path)
+    store.set("MIS_TAKEOFF_ALT", 4.0)
+    derived = DerivedParams(store, lambda p: p["MIS_TAKEOFF_ALT"] * 2.0)
+    assert derived() == 8.0
+    shutil.rmtree(path.parent)
+    path.parent.write_text("a file where the folder was")  # the next write fails
+    with pytest.raises(OSError):
+        store.set("MIS_TAKEOFF_ALT", 5.0)
+    assert store["MIS_TAKEOFF_ALT"] == 5.0 and derived() == 10.0

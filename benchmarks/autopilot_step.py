@@ -1,7 +1,7 @@
 """The autopilot's lockstep step: the real `Vehicle` with in-memory transports, armed and hovering.
 
     .venv/bin/python benchmarks/autopilot_step.py [--steps 3000] [--blocks 4] [--noise none|realistic]
-                                                  [--no-log] [--onboard] [--json]
+                                                  [--no-log] [--no-ground-truth] [--onboard] [--json]
 
 One step is what `lpv-autopilot` does per lockstep sample: `poll_plant` (read and decode the
 sample's datagrams, estimator, commander, setpoint, controller, flight-log hand-off,
@@ -204,11 +204,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--blocks", type=int, default=4, help="alternating blocks per path")
     p.add_argument("--noise", choices=("none", "realistic"), default="none")
     p.add_argument("--no-log", action="store_true", help="no ULog flight log (SDLOG off)")
+    p.add_argument("--no-ground-truth", action="store_true",
+                   help="the plant sends no HIL_STATE_QUATERNION (as `make flight` and rate_loop_timing.py run it)")
     p.add_argument("--onboard", action="store_true", help="an 'onboard' link's streams instead of 'normal'")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        bench = Bench(["--noise", args.noise], None if args.no_log else Path(tmp), args.onboard)
+        sitl_args = ["--noise", args.noise] + (["--no-ground-truth"] if args.no_ground_truth else [])
+        bench = Bench(sitl_args, None if args.no_log else Path(tmp), args.onboard)
         bench.fly()
         plant = bench.vehicle.plant
         writer = getattr(bench.vehicle.log.logger, "_thread", None)
@@ -234,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
            "fast_critical": _q(critical[True]), "reference_critical": _q(critical[False]), "parts_median_us": parts,
            "log_writer_cpu_us_per_step": writer_cpu_ns / 1000 / max(fast_steps, 1) if writer is not None else None,
            "armed": armed, "altitude_m": altitude, "noise": args.noise, "log": not args.no_log,
+           "ground_truth": not args.no_ground_truth,
            "streams": "onboard" if args.onboard else "normal",
            "machine": f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared)"}
     out["ratio_reference_over_fast"] = out["reference"]["median_us"] / out["fast"]["median_us"]

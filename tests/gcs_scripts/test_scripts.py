@@ -124,13 +124,16 @@ def test_fly_scenario_as_a_trajectory_stream_is_as_accurate_as_the_in_process_ru
     LPV_OFB_TRAJ = 1): the vehicle reconstructs r(t) and its derivatives between samples, so over
     MAVLink it tracks within 2x of the in-process run with the analytic reference (docs/mavlink.md,
     "Offboard trajectories"). Both on the plant's ground truth (LPV_EST = 0), as the thesis study
-    flies. The PX4-style hold stream is ~10x worse on the same flight."""
+    flies. The PX4-style hold stream is ~10x worse on the same flight. At 4x real time: the
+    script's 0.1 s lookahead (vehicle time) is 25 ms of wall time there; at --speed max (~14x) it
+    is 7 ms, which a client stalled by a busy machine misses (0.107 deg seen in a loaded run,
+    against 0.054-0.065 quiet), and this test is of the reconstruction, not of the client."""
     from autopilot.lpv.design import load_or_synthesize
     from quadrotor.airframe import BRESCIANI
     from thesis.run import run_scenario
     from thesis.scenario import thesis_scenario
 
-    stack = LiveStack(tmp_path, "--set", "LPV_EST=0")
+    stack = LiveStack(tmp_path, "--set", "LPV_EST=0", speed="4")
     try:
         res = run_script("fly_scenario.py", "--url", stack.offboard_url, "--scenario", "1", "--json", timeout_s=600)
     finally:

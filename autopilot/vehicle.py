@@ -304,6 +304,7 @@ class Vehicle:
         if not self.config.lockstep or not self.plant_alive(now):
             self.observe(now)  # commander timeouts also run without control steps
         self.flight.poll_designs()
+        self.gcs.flush_notices()  # the commander's account of a change goes out before the HEARTBEAT showing it
         frame = self.gcs.send_streams(now)
         if self.plant is not None:
             if self._plant_heartbeat.due(now):

@@ -92,6 +92,17 @@ _TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
+def _hold_if_not_finite(v, S, held):
+    """v[0:4] <- S[held:held + 4] (the values kept) when any of v is not finite."""
+    total = 0.0
+    for i in range(4):
+        total += v[i]
+    if not math.isfinite(total):
+        for i in range(4):
+            v[i] = S[held + i]
+
+
+@njit(cache=True)
 def _wrap_pi(a):
     return (a + math.pi) % _TWO_PI - math.pi
 
@@ -534,12 +545,7 @@ def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target
         else:
             code &= ~CODE_INV_SAT
         S[OR_LAW] = v[1] + v[3] - v[0] - v[2]
-        total = 0.0
-        for i in range(4):
-            total += v[i]
-        if not math.isfinite(total):
-            for i in range(4):
-                v[i] = S[UR + i]
+        _hold_if_not_finite(v, S, UR)
         hi = C[C_OMAX]
         for i in range(4):
             c = v[i]
@@ -610,12 +616,7 @@ def step_scheme1(S, C, KR, SYM, q, om, pos, vel, measured, sp, sp_status, target
         for k in range(n_int):
             out[N_OUT_FIXED + k] = S[XI + k]
     # saturate w, advance the prefilter, the command
-    total = 0.0
-    for i in range(4):
-        total += w[i]
-    if not math.isfinite(total):
-        for i in range(4):
-            w[i] = S[WR + i]
+    _hold_if_not_finite(w, S, WR)
     lim = C[C_WMAX]
     for i in range(4):
         v = w[i]

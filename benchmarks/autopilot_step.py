@@ -160,14 +160,17 @@ def _thread_cpu_ns(thread: threading.Thread | None) -> int:
 
 
 def _parts(bench: Bench, steps: int) -> dict:
-    """Median of each part of the fast step (method wrappers add ~0.2 µs each)."""
+    """Each part of the fast step per step: its median call times its calls per step (method
+    wrappers add ~0.2 µs each; indented parts run inside the ones above them)."""
     v = bench.vehicle
     times: dict[str, list[int]] = collections.defaultdict(list)
     saved = []
+    order: list[str] = []
 
     def wrap(obj, name, label):
-        fn = getattr(obj, name)
-        saved.append((obj, name, fn))
+        fn = getattr(obj, name, None)
+        if obj is None or fn is None:  # a part this build does not have
+            return
 
         @functools.wraps(fn)
         def timed(*a, **k):
@@ -176,18 +179,34 @@ def _parts(bench: Bench, steps: int) -> dict:
                 return fn(*a, **k)
             finally:
                 times[label].append(time.perf_counter_ns() - t)
-        setattr(obj, name, timed)
+        try:
+            setattr(obj, name, timed)
+        except AttributeError:  # a slotted object: not timed
+            return
+        saved.append((obj, name, fn))
+        order.append(label)
 
+    # in the step's order; an indented part runs inside the one above it
     wrap(v.plant.estimator, "on_imu", "estimator (on_imu)")
-    wrap(v, "compute_step", "compute_step (rotor monitor, setpoint, controller)")
-    wrap(v, "after_step", "after_step (observe, meter, flight log hand-off)")
-    wrap(v.log, "service", "flight log encode + write (in service)")
-    wrap(v.control.controller, "step", "controller (step)")
-    wrap(v.log, "on_step", "flight log (on_step)")
+    wrap(v.plant.imu_monitor, "update", "IMU monitor")
+    wrap(v, "compute_step", "compute_step (setpoint, position loop, controller)")
+    wrap(v.control, "run", "  control step run (setpoint, position loop, controller)")
+    wrap(v.control.controller, "step", "    controller (step)")
     wrap(v.plant, "_send_actuator", "HIL_ACTUATOR_CONTROLS pack + send")
-    wrap(v, "observe", "observe (health, commander)")
+    wrap(v, "after_step", "after_step (rotor monitor, observe, meter, flight log hand-off)")
+    wrap(v, "watch_rotors", "  rotor monitor (watch_rotors)")
+    wrap(v, "observe", "  observe (health, commander)")
+    wrap(v.plant.estimator, "health", "    estimator health")
+    wrap(v.commander, "observe", "    commander observe")
+    wrap(v.commander.navigator, "update", "      navigator update")
+    wrap(v.log, "on_step", "  flight log (on_step)")
     wrap(v, "poll_gcs", "poll_gcs")
-    wrap(v, "service", "service (streams, notices)")
+    wrap(v, "service", "service (streams, notices, flight log)")
+    wrap(v.gcs, "flush_notices", "  notices flush (all calls)")
+    wrap(v.gcs, "send_streams", "  streams")
+    wrap(v.mission_service, "service", "  mission service")
+    wrap(v.log, "service", "  flight log encode + write")
+    wrap(v.signing, "service", "  signing service")
     for _ in range(steps):
         bench.step()
     for obj, name, fn in saved:
@@ -195,7 +214,9 @@ def _parts(bench: Bench, steps: int) -> dict:
             delattr(obj, name)
         else:
             setattr(obj, name, fn)
-    return {k: statistics.median(x) / 1000 for k, x in times.items()}
+    # per step: the median call times the calls per step (a part called several times per step, or
+    # not every step, is counted as it costs the step)
+    return {k: statistics.median(times[k]) / 1000 * len(times[k]) / steps for k in order if times[k]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -253,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  reference / fast (medians): {out['ratio_reference_over_fast']:.2f}")
     print("  parts of the fast step (medians, µs):")
     for k, v in parts.items():
-        print(f"    {k:36s} {v:6.1f}")
+        print(f"    {k:58s} {v:6.1f}")
     if out["log_writer_cpu_us_per_step"] is not None:
         print(f"  flight-log writer thread: {out['log_writer_cpu_us_per_step']:.1f} µs CPU per step (background)")
     return 0

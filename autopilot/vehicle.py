@@ -21,7 +21,7 @@ from typing import Callable
 from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
-from autopilot.commander.types import LandedState, Observation
+from autopilot.commander.types import Observation
 from autopilot.control_step import ControlStep
 from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
@@ -46,7 +46,7 @@ from autopilot.plant_link import PlantLink
 from autopilot.rotor_watch import RotorWatch
 from autopilot.timing.meter import LoopMeter
 from px4.wire import Severity
-from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat, quat_from_euler_zyx
+from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat_wxyz, quat_from_euler_zyx
 from quadrotor.state import VehicleState
 from quadrotor.airframe import VehicleParams
 
@@ -199,28 +199,33 @@ class Vehicle:
         return abs(self.plant.plant_step_us - 1e6 / self.params["LPV_RATE_HZ"]) <= 1.0
 
     def observe(self, now_us: int) -> None:
+        """The commander's observation of the period (docs/architecture.md): the estimate, its
+        health, the links, the monitors; the commander then runs its time-driven transitions."""
         s = self.state()
         h = self.estimator_health()
         alive = self.plant_alive(now_us, h)
-        alt = climb = phi = theta = psi = 0.0
-        if s is not None:
-            alt, climb = -float(s.pos_ned_m[2]), -float(s.vel_ned_m_s[2])
-            phi, theta, psi = euler_zyx_from_quat(s.q_ned_frd)
-        failing = s is not None and (not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok)
-                                     or h.pos_vert_ratio > 1.0)
-        pos_ne = vel_ne = (0.0, 0.0)
-        if s is not None:
-            pos_ne, vel_ne = (float(s.pos_ned_m[0]), float(s.pos_ned_m[1])), (float(s.vel_ned_m_s[0]), float(s.vel_ned_m_s[1]))
-        horizontal_ok = s is not None and alive and h.position_horiz_ok and h.velocity_horiz_ok
+        commander = self.commander
+        if s is None:
+            alt = climb = phi = theta = psi = 0.0
+            pos_ne = vel_ne = (0.0, 0.0)
+            failing = valid = horizontal_ok = False
+        else:
+            n, e, d = s.pos_ned_m.tolist()
+            vn, ve, vd = s.vel_ned_m_s.tolist()
+            alt, climb, pos_ne, vel_ne = -d, -vd, (n, e), (vn, ve)
+            phi, theta, psi = euler_zyx_from_quat_wxyz(*s.q_ned_frd.tolist())
+            failing = not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok) or h.pos_vert_ratio > 1.0
+            valid = alive and h.converged
+            horizontal_ok = alive and h.position_horiz_ok and h.velocity_horiz_ok
         imu = self.plant.imu_monitor.health if self.plant is not None else None
-        failed_motor, motor_loss = self.rotors.failure() if self.commander.armed else (None, 0.0)
-        self.commander.observe(Observation(alt, climb, psi, alive, s is not None and alive and h.converged,
-                                           self.flight.gains_verified(), self.control.controller is not None,
-                                           self.plant_rate_ok(), failing, phi, theta, pos_ne, vel_ne, horizontal_ok,
-                                           self.flight.estimator.origin, battery=self.battery.current(now_us).state,
-                                           failed_motor=failed_motor, motor_loss=motor_loss,
-                                           imu_fault=None if imu is None or imu.ok else imu.describe(),
-                                           thrust_of_hover=self.rotors.thrust_of_hover()))
+        failed_motor, motor_loss = self.rotors.failure() if commander.armed else (None, 0.0)
+        commander.observe(Observation(alt, climb, psi, alive, valid, self.flight.gains_verified(),
+                                      self.control.controller is not None, self.plant_rate_ok(), failing, phi, theta,
+                                      pos_ne, vel_ne, horizontal_ok, self.flight.estimator.origin,
+                                      battery=self.battery.current(now_us).state,
+                                      failed_motor=failed_motor, motor_loss=motor_loss,
+                                      imu_fault=None if imu is None or imu.ok else imu.describe(),
+                                      thrust_of_hover=self.rotors.thrust_of_hover()))
 
     def watch_rotors(self) -> None:
         """The rotor monitor's sample (docs/safety.md, "Motor failures"): once per new IMU sample
@@ -270,7 +275,7 @@ class Vehicle:
         self.control.run(now, state, armed,
                          lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
                                                   offboard_timeout_us, trajectory, loop),
-                         mode.name, landed=self.commander.landed_state is LandedState.ON_GROUND)
+                         mode.name, landed=not self.commander.in_air)  # landed_state ON_GROUND
         if loop.command is None:  # no horizontal control this step: the next one starts afresh
             self.position.reset()
         self._compute_us = (time.perf_counter_ns() - t0) / 1000.0

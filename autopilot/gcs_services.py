@@ -22,6 +22,9 @@ PARAM_BUDGET_PER_TICK = 10  # PARAM_VALUEs per service tick, over all links
 
 # A source of operator notices: drained on every flush, each (severity, text) goes out as STATUSTEXT.
 NoticeSource = Callable[[], Iterable[tuple[Severity, str]]]
+# A source's cheap "is there anything?" check: False means calling the source now would give no
+# notice and do nothing else, so a flush skips it (most flushes find every source empty).
+NoticePending = Callable[[], bool]
 
 
 class GcsServices:
@@ -32,17 +35,22 @@ class GcsServices:
         self._sysid = sysid
         self._frame_source = frame_source
         self._streams: dict[int, StreamScheduler] = {id(link): StreamScheduler(link.mode) for link in links}
+        self._link_streams = [(link, self._streams[id(link)]) for link in links]
         self._param_queues: dict[Link, list[int]] = {}
+        self._params_queued = False  # some queue in `_param_queues` is not empty
         self._after_ack: list[tuple[Link, Any]] = []
-        self._notice_sources: list[NoticeSource] = []
+        self._notice_sources: list[tuple[NoticeSource, NoticePending | None]] = []
         self._statustext_listeners: list[Callable[[Severity, str], None]] = []
 
     def on_statustext(self, listener: Callable[[Severity, str], None]) -> None:
         """Call `listener(severity, text)` for every STATUSTEXT sent (the flight log keeps them)."""
         self._statustext_listeners.append(listener)
 
-    def add_notice_source(self, source: NoticeSource) -> None:
-        self._notice_sources.append(source)
+    def add_notice_source(self, source: NoticeSource, pending: NoticePending | None = None) -> None:
+        """Drain `source` on every flush, in the order the sources were added. With `pending` it is
+        called only when `pending()` is true: `pending` must be true whenever `source()` would
+        return a notice or have any other effect (it is the source's own cheap check)."""
+        self._notice_sources.append((source, pending))
 
     # ---- GcsOutput --------------------------------------------------------------------------
     def statustext(self, severity: Severity, text: str) -> None:
@@ -59,6 +67,7 @@ class GcsServices:
 
     def queue_param_list(self, link: Link) -> None:
         self._param_queues[link] = list(range(len(self._params.specs)))
+        self._params_queued = True
 
     def send_after_ack(self, link: Link, msg) -> None:
         """`msg` goes out once the COMMAND_ACK being built has been sent (`flush_after_ack`)."""
@@ -81,7 +90,11 @@ class GcsServices:
         self.flush_notices()
 
     def flush_notices(self) -> None:
-        for source in self._notice_sources:
+        """Every source's notices as STATUSTEXT, source by source in the order they were added (a
+        source whose `pending()` is false is skipped: it has nothing)."""
+        for source, pending in self._notice_sources:
+            if pending is not None and not pending():
+                continue
             for severity, text in source():
                 self.statustext(severity, text)
 
@@ -90,8 +103,10 @@ class GcsServices:
         """Every stream due at `now_us` on every link (one frame built, if any is due). Returns
         the frame it built (for other users in the same tick) or None."""
         frame = None
-        for link in self.links:
-            due = self._streams[id(link)].due(now_us)
+        for link, streams in self._link_streams:
+            if now_us < streams.earliest_due_us:  # `due` would say nothing is
+                continue
+            due = streams.due(now_us)
             if not due:
                 continue
             if frame is None:
@@ -103,10 +118,13 @@ class GcsServices:
 
     def send_param_lists(self, budget: int = PARAM_BUDGET_PER_TICK) -> None:
         """Up to `budget` queued PARAM_VALUEs (bounded work per service tick)."""
+        if not self._params_queued:
+            return
         for link, queue in self._param_queues.items():
             while queue and budget > 0:
                 link.send(params_protocol.param_value_message(self._params, queue.pop(0)))
                 budget -= 1
+        self._params_queued = any(self._param_queues.values())
 
     def close(self) -> None:
         for link in self.links:

@@ -28,8 +28,10 @@ that each fast handler sits next to the reference it must equal.)
 """
 from __future__ import annotations
 
+import struct
 from typing import Callable
 
+from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.clock import VehicleClock
@@ -51,6 +53,30 @@ MAX_CHUNKS = 64
 MODE_ARMED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 MODE_DISARMED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 UNUSED_CONTROLS = (0.0,) * 12
+
+# HIL_ACTUATOR_CONTROLS as one struct: the MAVLink 2 header, the payload (time_usec, flags,
+# controls[0..3], controls[4..15] = 0.0 as 48 zero bytes, mode) and the message's crc_extra byte,
+# which the CRC covers last and the CRC then replaces (`actuator_frame`).
+_ACTUATORS = hil_frames.HIL_ACTUATOR_CONTROLS
+if _ACTUATORS.payload.format != "<QQ16fB":
+    raise ImportError(f"HIL_ACTUATOR_CONTROLS layout changed: {_ACTUATORS.payload.format}")
+_ACTUATOR_FRAME = struct.Struct("<BBBBBBBHB" + "QQ4f48xB" + "B")
+_STX, _LEN = hil_frames.STX_V2, _ACTUATORS.size  # the payload is never truncated (below)
+_ID_LO, _ID_HI, _CRC_EXTRA = _ACTUATORS.msg_id & 0xFFFF, _ACTUATORS.msg_id >> 16, _ACTUATORS.crc_extra
+
+
+def actuator_frame(seq: int, sysid: int, compid: int, time_us: int, flags: int, controls: tuple[float, ...],
+                   mode: int) -> bytes:
+    """The HIL_ACTUATOR_CONTROLS frame `hil_frames.HIL_ACTUATOR_CONTROLS.pack` builds for the four
+    `controls` (the other twelve 0.0), in one struct and one CRC pass. The payload's last byte is
+    `mode`: MAVLink 2 drops trailing zero bytes, so a mode of 0 (never sent here) takes the generic
+    packer (tests/autopilot/test_plant_link_fast.py compares the two)."""
+    if not mode:
+        return _ACTUATORS.pack(seq, sysid, compid, time_us, flags, *controls, *UNUSED_CONTROLS, mode)
+    c0, c1, c2, c3 = controls
+    body = _ACTUATOR_FRAME.pack(_STX, _LEN, 0, 0, seq & 0xFF, sysid, compid, _ID_LO, _ID_HI, time_us, flags,
+                                c0, c1, c2, c3, mode, _CRC_EXTRA)
+    return body[:-1] + mcrf4xx(body[1:]).to_bytes(2, "little")
 
 
 class PlantLink:
@@ -276,20 +302,23 @@ class PlantLink:
     def send_actuators(self, controls, armed: bool, now_us: int) -> None:
         """HIL_ACTUATOR_CONTROLS with `controls` (4 values in [0, 1]); in lockstep stamped with the
         last sensor's own time, else with vehicle time `now_us`."""
-        self._last_actuator = (int(self._sensor_time_raw_us if self.lockstep else now_us),
-                               tuple([float(c) for c in controls]), MODE_ARMED if armed else MODE_DISARMED,
-                               HIL_LOCKSTEP_FLAG if self.lockstep else 0)
-        self._send_actuator(*self._last_actuator)
+        lockstep = self.lockstep
+        c0, c1, c2, c3 = controls
+        time_us = int(self._sensor_time_raw_us if lockstep else now_us)
+        values = (float(c0), float(c1), float(c2), float(c3))
+        mode, flags = MODE_ARMED if armed else MODE_DISARMED, HIL_LOCKSTEP_FLAG if lockstep else 0
+        self._last_actuator = (time_us, values, mode, flags)
+        self._send_actuator(time_us, values, mode, flags)
 
     def _send_actuator(self, time_us: int, controls: tuple[float, ...], mode: int, flags: int) -> None:
         link = self.link
         if not self.fast:
             link.send(mavlink.MAVLink_hil_actuator_controls_message(time_us, list(controls) + [0.0] * 12, mode, flags))
             return
-        seq = link.encoder.seq  # the link's own counter, advanced as `Link.send` does
-        data = hil_frames.HIL_ACTUATOR_CONTROLS.pack(seq, link.sysid, link.compid, time_us, flags, *controls,
-                                                     *UNUSED_CONTROLS, mode)
-        link.encoder.seq = (seq + 1) % 256
+        encoder = link.encoder
+        seq = encoder.seq  # the link's own counter, advanced as `Link.send` does
+        data = actuator_frame(seq, link.sysid, link.compid, time_us, flags, controls, mode)
+        encoder.seq = (seq + 1) % 256
         try:
             link.transport.write(data)
             link.counters.frames_out += 1

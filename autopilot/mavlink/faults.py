@@ -42,6 +42,10 @@ class FaultCounter:
             self._announced.add(fault)
             self._pending.append(f"Input: {detail or fault.value}")
 
+    def has_reports(self) -> bool:
+        """A report is waiting for `drain_reports` (the notice flush's cheap check)."""
+        return bool(self._pending)
+
     def drain_reports(self) -> list[str]:
         out, self._pending = self._pending, []
         return out

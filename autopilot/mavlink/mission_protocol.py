@@ -100,6 +100,8 @@ class MissionService:
         self._upload: _Upload | None = None
         self._done: tuple[tuple[int, int], MissionType, int] | None = None  # the last completed upload
         self._current_sent: tuple[int, int, int, int] | None = None
+        self._key_inputs: tuple | None = None  # what `current_key` read when it gave `_key`
+        self._key: tuple[int, int, int, int] | None = None
         self._next_current_us = 0
         self._reached_repeats = 0
         self._last_reached: int | None = None
@@ -227,12 +229,22 @@ class MissionService:
         return (runner.current_seq, runner.count if runner.count else UINT16_MAX, int(runner.state(in_mission)),
                 1 if in_mission else 2)
 
+    def _key_inputs_now(self) -> tuple:
+        """Everything `current_key` reads (the runner's seq, plan, finished and started flags, and
+        the mode), cheaply: while these are the same objects and values, so is the key."""
+        runner = self._commander.navigator.mission
+        return (runner, runner.current_seq, runner.store.mission(), runner.finished, runner.started,
+                self._commander.mode)
+
     def service(self, now_us: int) -> None:
         """Progress messages (vehicle time `now_us`), request retries and the upload timeout."""
         for seq in self._commander.navigator.mission.drain_reached():
             self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
             self._last_reached, self._reached_repeats = seq, REACHED_REPEATS
-        key = self.current_key()
+        inputs = self._key_inputs_now()
+        if inputs != self._key_inputs:  # `current_key` only when what it reads changed
+            self._key_inputs, self._key = inputs, self.current_key()
+        key = self._key
         if key != self._current_sent or now_us >= self._next_current_us:
             self._broadcast(mavlink.MAVLink_mission_current_message(*key))
             if key == self._current_sent and self._reached_repeats > 0 and self._last_reached is not None:

@@ -161,9 +161,12 @@ class SigningControl:
 
     def timestamp(self) -> int:
         """The vehicle's signing timestamp now [10 µs ticks since 2015] (never decreases)."""
-        self._timestamp = max([self._timestamp, timestamp_from_unix(self._unix_time_s())]
-                              + [parser.signing.timestamp for parser in self._parsers])
-        return self._timestamp
+        timestamp = max(self._timestamp, timestamp_from_unix(self._unix_time_s()))
+        for parser in self._parsers:
+            if parser.signing.timestamp > timestamp:
+                timestamp = parser.signing.timestamp
+        self._timestamp = timestamp
+        return timestamp
 
     def attach(self, links: list["Link"], faults: "FaultCounter") -> None:
         """Check and sign on `links` (link id = position in the list); rejections go to `faults`."""
@@ -200,7 +203,17 @@ class SigningControl:
 
     def service(self, may_write: bool = True) -> None:
         """Keep the links' timestamps at the vehicle's; while signing is on and `may_write`
-        (disarmed), persist it every `CHECKPOINT_S`."""
+        (disarmed), persist it every `CHECKPOINT_S`.
+
+        With signing off the links neither sign nor check (pymavlink reads their timestamps only
+        with a key), and their timestamps stay where the last `_apply` put them, at or below the
+        vehicle's: only the vehicle's timestamp follows the wall clock, as `timestamp()` would
+        move it; the links get it when a key is set (`_set`)."""
+        if self._key is None:
+            now = timestamp_from_unix(self._unix_time_s())
+            if now > self._timestamp:
+                self._timestamp = now
+            return
         self._apply()
         if may_write and self.active and self._unix_time_s() - self._saved_at_s >= CHECKPOINT_S:
             self._checkpoint()

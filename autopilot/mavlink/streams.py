@@ -53,7 +53,7 @@ class StreamScheduler:
     mode: LinkMode
     intervals_us: dict[str, int] = field(default_factory=dict)  # 0 = off
     _next_due_us: dict[str, int] = field(default_factory=dict)
-    _next_any_us: int = 0  # no stream is due before this (a per-tick shortcut; 0: look)
+    earliest_due_us: int = 0  # no stream is due before this (a per-tick shortcut; 0: look)
 
     def __post_init__(self) -> None:
         for name in STREAMABLE:
@@ -76,7 +76,7 @@ class StreamScheduler:
             value = max(int(interval_us), int(1e6 / MAX_RATE_HZ))
         self.intervals_us[name] = value
         self._next_due_us.pop(name, None)
-        self._next_any_us = 0
+        self.earliest_due_us = 0
         return True
 
     def interval_us(self, msg_id: int) -> int | None:
@@ -86,7 +86,7 @@ class StreamScheduler:
 
     def due(self, now_us: int) -> list[str]:
         """Streams due at `now_us`; each is rescheduled on its own grid (no burst after a gap)."""
-        if now_us < self._next_any_us:  # nothing due yet (the earliest next due time is later)
+        if now_us < self.earliest_due_us:  # nothing due yet (the earliest next due time is later)
             return []
         out = []
         earliest = None
@@ -102,5 +102,5 @@ class StreamScheduler:
                 self._next_due_us[name] = nxt
             if earliest is None or nxt < earliest:
                 earliest = nxt
-        self._next_any_us = earliest if earliest is not None else 0
+        self.earliest_due_us = earliest if earliest is not None else 0
         return out

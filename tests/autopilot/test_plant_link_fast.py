@@ -14,7 +14,8 @@ from autopilot.estimation.samples import (SampleRejection, gps_sample_from_hil_g
                                           truth_sample_from_hil_state, truth_sample_from_hil_state_values)
 from autopilot.mavlink.faults import FaultCounter
 from autopilot.mavlink.link import Link, LinkMode
-from autopilot.plant_link import PlantLink
+from autopilot.plant_link import (HIL_LOCKSTEP_FLAG, LOCKSTEP_RESEND_US, MODE_ARMED, MODE_DISARMED, UNUSED_CONTROLS,
+                                  PlantLink, actuator_frame)
 from px4 import hil_frames
 from tests.autopilot.in_memory import MemoryTransport
 
@@ -128,3 +129,65 @@ def test_value_decoders_equal_the_message_decoders():
             assert repr(by_values(values, 77)) == repr(by_message(msg, 77))
             checked += 1
     assert checked > 400
+
+
+def _generic_actuator_frame(seq, sysid, compid, time_us, flags, controls, mode):
+    """HIL_ACTUATOR_CONTROLS as `px4.hil_frames` packs any frame (the fast path's packer before
+    `actuator_frame`)."""
+    return hil_frames.HIL_ACTUATOR_CONTROLS.pack(seq, sysid, compid, time_us, flags, *controls, *UNUSED_CONTROLS, mode)
+
+
+def test_actuator_frames_are_the_generic_packers_and_pymavlinks_bytes():
+    """`actuator_frame` against the generic packer and pymavlink, on random commands (in and out
+    of [0, 1], float32 rounding, tiny, NaN, infinities, -0.0, numpy scalars, ints), sequence
+    numbers, ids, times, flags and modes (0 included: the truncated payload)."""
+    rng = np.random.default_rng(8)
+    specials = [math.nan, math.inf, -math.inf, -0.0, 0.0, 1.0, 1e-45, 3.4e38, 0.1, 2.0 / 3.0]
+    for i in range(3000):
+        kind = i % 4
+        if kind == 0:
+            controls = tuple(rng.uniform(-0.1, 1.1, 4).tolist())
+        elif kind == 1:
+            controls = tuple(specials[int(j)] for j in rng.integers(0, len(specials), 4))
+        elif kind == 2:
+            controls = tuple(np.float32(v) if j % 2 else np.float64(v) for j, v in enumerate(rng.normal(0.5, 0.3, 4)))
+        else:
+            controls = tuple(int(v) for v in rng.integers(-2, 3, 4))
+        seq, sysid, compid = int(rng.integers(0, 256)), int(rng.integers(0, 256)), int(rng.integers(0, 256))
+        pick = lambda options: options[int(rng.integers(len(options)))]  # noqa: E731 (exact ints, not numpy's floats)
+        time_us = pick([0, 1, 2**63 - 1, 2**64 - 1, int(rng.integers(0, 2**62))])
+        flags = pick([0, HIL_LOCKSTEP_FLAG, 2**64 - 1])
+        mode = pick([MODE_ARMED, MODE_DISARMED, 0, 255, int(rng.integers(0, 256))])
+        frame = actuator_frame(seq, sysid, compid, time_us, flags, controls, mode)
+        assert frame == _generic_actuator_frame(seq, sysid, compid, time_us, flags, controls, mode)
+        enc = mavlink.MAVLink(None, sysid, compid)
+        enc.seq = seq
+        msg = mavlink.MAVLink_hil_actuator_controls_message(time_us, [float(c) for c in controls] + [0.0] * 12, mode,
+                                                            flags)
+        assert frame == msg.pack(enc)
+
+
+def test_the_link_sends_the_same_actuator_frames_as_before_and_resends_the_last():
+    """`send_actuators` (lockstep and real time) and the keep-alive resend: frame for frame what
+    the generic packer gives with the link's sequence counter, the last one sent again."""
+    rng = np.random.default_rng(9)
+    for lockstep in (True, False):
+        transport, wall = MemoryTransport(), [0]
+        link = Link("plant", LinkMode.PLANT, transport, 1, 1)
+        plant = PlantLink(link, lockstep, LockstepClock(0, 10**9), lambda: wall[0], RecordingEstimator(),
+                          FaultCounter())
+        plant._on_hil_sensor_values((123_456, *([0.0] * 13), 0x1FFF, 0))  # a sensor time to echo
+        expected = []
+        for i in range(600):
+            controls = rng.uniform(-0.1, 1.1, 4).tolist()
+            armed, now_us = bool(rng.random() < 0.5), int(rng.integers(0, 2**40))
+            plant.send_actuators(controls, armed, now_us)
+            expected.append(_generic_actuator_frame(i % 256, 1, 1, 123_456 if lockstep else now_us,
+                                                    HIL_LOCKSTEP_FLAG if lockstep else 0, controls,
+                                                    MODE_ARMED if armed else MODE_DISARMED))
+        wall[0] = LOCKSTEP_RESEND_US + 1
+        plant.keepalive()
+        if lockstep:
+            expected.append(_generic_actuator_frame(600 % 256, 1, 1, 123_456, HIL_LOCKSTEP_FLAG, controls,
+                                                    MODE_ARMED if armed else MODE_DISARMED))
+        assert transport.sent == expected

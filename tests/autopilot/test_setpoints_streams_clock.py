@@ -112,7 +112,7 @@ def test_the_nothing_due_shortcut_changes_no_answer():
             if rng.random() < 0.002:
                 msg_id, interval = int(rng.choice(list(STREAMABLE.values()))), float(rng.choice([-1, 0, 5000, 300_000]))
                 assert fast.set_interval(msg_id, interval) == plain.set_interval(msg_id, interval)
-            plain._next_any_us = 0
+            plain.earliest_due_us = 0
             assert fast.due(t) == plain.due(t)
 
 

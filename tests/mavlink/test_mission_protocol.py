@@ -1,12 +1,14 @@
 """The mission protocol (upload, download, clear, current, progress) on the real mission store and
 commander, with fake links: the exchanges MAVSDK, QGroundControl and MAVProxy make."""
 import math
+import random
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander.types import Observation
 from autopilot.mavlink import router
 from autopilot.mavlink.mission_protocol import RETRY_US, TIMEOUT_US
+from autopilot.mavlink.mission_protocol import item_from_message
 from autopilot.navigation.mission import MissionType
 from px4.modes import FlightMode
 from tests.mavlink.fakes import HOME, Env, wire
@@ -167,3 +169,42 @@ def test_progress_messages_current_and_reached():
     assert len(link.sent) == n  # unchanged and within the second: nothing
     env.missions.service(2000 + 1_000_000)
     assert [m.get_type() for m in link.sent[n:]] == ["MISSION_CURRENT", "MISSION_ITEM_REACHED"]  # repeated once
+
+
+def test_mission_current_follows_every_change_of_what_it_reports():
+    """`service` recomputes MISSION_CURRENT's fields only when what they are read from changed; on
+    a random life of the mission (uploads, set-current, items done, started, mode changes, time
+    passing) every tick sends MISSION_CURRENT exactly when the freshly computed fields differ
+    from the last ones sent or a second passed, with those fields."""
+    rng = random.Random(11)
+    env = Env(links=1)
+    link = env.links[0]
+    runner = env.commander.navigator.mission
+    modes = [FlightMode.AUTO_MISSION, FlightMode.AUTO_LOITER, FlightMode.POSCTL, FlightMode.AUTO_MISSION]
+    now, last_key, last_sent_us, changes = 0, None, None, 0
+    for _ in range(4000):
+        r = rng.random()
+        if r < 0.03:
+            n = rng.randrange(0, 5)
+            env.store.replace(MissionType.MISSION, [item_from_message(item(i, 1e-4 * i)) for i in range(n)])
+        elif r < 0.06:
+            runner.set_current(rng.randrange(0, 5))
+        elif r < 0.09 and runner.count:
+            runner.item_done()
+        elif r < 0.11:
+            runner.started = not runner.started
+        elif r < 0.14:
+            env.commander._mode = rng.choice(modes)  # white box: the mode the key reads
+        now += rng.choice([4000, 4000, 250_000])
+        n_sent = len(link.sent)
+        key = env.missions.current_key()
+        env.missions.service(now)
+        current = [m for m in link.sent[n_sent:] if m.get_type() == "MISSION_CURRENT"]
+        due = key != last_key or now - last_sent_us >= 1_000_000
+        assert len(current) == int(due)
+        if due:
+            m = current[0]
+            assert (m.seq, m.total, m.mission_state, m.mission_mode) == key
+            changes += key != last_key
+            last_key, last_sent_us = key, now
+    assert changes > 100

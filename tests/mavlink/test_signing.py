@@ -4,12 +4,14 @@ on real `Link`s with in-memory transports (what is refused, how it is counted, w
 import collections
 import hashlib
 import itertools
+import random
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.faults import FaultCounter, InputFault
 from autopilot.mavlink.link import Link, LinkMode, Transport
-from autopilot.mavlink.signing import ACCEPTED_UNSIGNED, SignatureCheck, SigningControl, SigningParser, accepts
+from autopilot.mavlink.signing import (ACCEPTED_UNSIGNED, CHECKPOINT_S, SignatureCheck, SigningControl, SigningParser,
+                                      accepts)
 from autopilot.mavlink.signing_store import SigningStore
 from px4.signing import EPOCH_UNIX_S, ONE_MINUTE_TICKS, timestamp_from_unix
 
@@ -272,3 +274,75 @@ def test_with_a_key_only_a_validly_signed_frame_picks_the_links_partner(tmp_path
     off = Rig(tmp_path / "off", key=None)
     assert off.deliver(heartbeat_frame(mavlink.MAVLink(None, 255, 190))) == ["HEARTBEAT"]
     assert off.links[0].transport.adopted == 1
+
+
+class EagerSigningControl(SigningControl):
+    """The service tick as it was before its signing-off shortcut: every tick applies the
+    vehicle's timestamp (and key) to every link, whether signing is on or off."""
+
+    def service(self, may_write: bool = True) -> None:
+        self._apply()
+        if may_write and self.active and self._unix_time_s() - self._saved_at_s >= CHECKPOINT_S:
+            self._checkpoint()
+
+
+def _signing_run(tmp_path, control_class, seed: int) -> list:
+    """A random life of one vehicle's signing (wall clock forward and back, ticks armed and not,
+    keys set and cleared, signed frames in, messages out); what it leaves on the wire, in the
+    store and in `timestamp()`."""
+    rng = random.Random(seed)
+    unix_s = [NOW_UNIX_S]
+    store = SigningStore(tmp_path / "params.signing")
+    control = control_class(store, lambda: unix_s[0])
+    links = [Link("gcs", LinkMode.NORMAL, MemoryTransport(), 1, 1),
+             Link("offboard", LinkMode.ONBOARD, MemoryTransport(), 1, 1)]
+    control.attach(links, FaultCounter())
+    gcs = signer(timestamp=NOW_TICKS + 3 * ONE_MINUTE_TICKS)
+    hb = mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3)
+    seen = []
+    for _ in range(3000):
+        r = rng.random()
+        if r < 0.5:
+            unix_s[0] += rng.choice([0.004, 0.004, 0.5, 31.0])
+            control.service(may_write=rng.random() < 0.7)
+        elif r < 0.55:
+            unix_s[0] += rng.choice([-3600.0, -1.0, 7200.0])  # the wall clock stepped
+        elif r < 0.58:
+            seen.append(("setup", control.setup(rng.choice([KEY, OTHER_KEY, bytes(32)]), rng.choice([0, NOW_TICKS])).result))
+        elif r < 0.65:
+            link = links[rng.randrange(2)]
+            link.transport.inbox.append(arm_frame(gcs))
+            seen.append(("in", [m.get_type() for m in link.poll()]))
+        elif r < 0.95:
+            links[rng.randrange(2)].send(hb)
+        else:
+            seen.append(("timestamp", control.timestamp()))
+    control.close()
+    seen.append(("timestamp", control.timestamp()))
+    seen.append(("store", store.load()))
+    return seen + [link.transport.sent for link in links]
+
+
+def test_the_service_tick_with_signing_off_leaves_everything_as_the_eager_tick_did(tmp_path):
+    """With signing off `service` only follows the wall clock; the links get the vehicle's
+    timestamp when a key is set. Same frames (signed timestamps included), same stored state,
+    same `timestamp()` as a tick that applies everything every time, through keys set and cleared
+    and wall-clock steps both ways."""
+    for seed in range(4):
+        fast = _signing_run(tmp_path / f"fast{seed}", SigningControl, seed)
+        eager = _signing_run(tmp_path / f"eager{seed}", EagerSigningControl, seed)
+        assert sum(1 for s in fast if s[0] == "setup") > 20
+        assert fast == eager
+
+
+def test_a_checkpoint_that_becomes_due_is_written_on_the_ground_not_in_the_air(tmp_path):
+    rig = Rig(tmp_path)
+    saved = rig.store.load().timestamp
+    rig.unix_s += CHECKPOINT_S - 1.0
+    rig.control.service()
+    assert rig.store.load().timestamp == saved  # not due yet
+    rig.unix_s += 2.0
+    rig.control.service(may_write=False)  # armed: never
+    assert rig.store.load().timestamp == saved
+    rig.control.service()
+    assert rig.store.load().timestamp == timestamp_from_unix(rig.unix_s) > saved

@@ -17,13 +17,14 @@ again (`keepalive`).
 Fast path (`fast=True`, default; docs/timing.md, "Lockstep speed"): on a datagram transport the
 link's datagrams are read here, and one that is exactly a valid unsigned HIL_SENSOR, HIL_GPS or
 HIL_STATE_QUATERNION frame is decoded by `px4.hil_frames` straight into the typed sample;
-HIL_ACTUATOR_CONTROLS is packed the same way, with the link's own sequence counter. Every other
+HIL_ACTUATOR_CONTROLS is packed by `actuator_frame` (one struct and one CRC pass, the bytes of
+`px4.hil_frames`), with the link's own sequence counter. Every other
 datagram is parsed by the link's pymavlink parser under the `Link.poll` rules (one datagram at a
 time, bad and truncated frames counted). `fast=False` is the readable reference: `Link.poll` and
 `Link.send` with pymavlink messages throughout; the two give the same samples and the same bytes
 (tests/autopilot/test_plant_link_fast.py). The plant link is never signed, so this stays apart from
 the GCS links' `Link` class.
-(A little over 300 lines: the readable pymavlink path and the fast frame path side by side, so
+(About 340 lines: the readable pymavlink path and the fast frame path side by side, so
 that each fast handler sits next to the reference it must equal.)
 """
 from __future__ import annotations

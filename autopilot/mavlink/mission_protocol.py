@@ -229,20 +229,17 @@ class MissionService:
         return (runner.current_seq, runner.count if runner.count else UINT16_MAX, int(runner.state(in_mission)),
                 1 if in_mission else 2)
 
-    def _key_inputs_now(self) -> tuple:
-        """Everything `current_key` reads (the runner's seq, plan, finished and started flags, and
-        the mode), cheaply: while these are the same objects and values, so is the key."""
-        runner = self._commander.navigator.mission
-        return (runner, runner.current_seq, runner.store.mission(), runner.finished, runner.started,
-                self._commander.mode)
-
     def service(self, now_us: int) -> None:
         """Progress messages (vehicle time `now_us`), request retries and the upload timeout."""
-        for seq in self._commander.navigator.mission.drain_reached():
+        commander = self._commander
+        runner = commander.navigator.mission
+        for seq in runner.drain_reached():
             self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
             self._last_reached, self._reached_repeats = seq, REACHED_REPEATS
-        inputs = self._key_inputs_now()
-        if inputs != self._key_inputs:  # `current_key` only when what it reads changed
+        # everything `current_key` reads (the runner's seq, plan, finished and started flags, the
+        # mode), read cheaply: while these are the same, so is the key, and it is not recomputed
+        inputs = (runner, runner.current_seq, runner.store.mission(), runner.finished, runner.started, commander.mode)
+        if inputs != self._key_inputs:
             self._key_inputs, self._key = inputs, self.current_key()
         key = self._key
         if key != self._current_sent or now_us >= self._next_current_us:

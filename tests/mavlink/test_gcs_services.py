@@ -62,31 +62,24 @@ def test_notices_go_out_source_by_source_in_order_and_an_empty_checked_source_is
     assert b.calls == flushes and a.calls == a_had < flushes * 0.8  # a checked one only when it had something
 
 
-def test_a_notice_queued_before_a_tick_goes_out_before_the_streams_of_that_tick():
+def test_a_notice_queued_before_a_tick_goes_out_before_the_streams_of_that_tick(monkeypatch):
+    builders = {name: (lambda frame, name=name: [name]) for name in STREAMABLE}  # each stream: its name
+    monkeypatch.setattr(gcs_services.telemetry, "BUILDERS", builders)
     link = FakeLink("gcs")
     gcs = _gcs([link], frame_source=lambda: "frame")
     source = QueueSource("commander")
     gcs.add_notice_source(source.drain, source.pending)
-    builders = {name: (lambda frame, name=name: [name]) for name in STREAMABLE}
-
-    def send_streams(now_us):
-        saved = gcs_services.telemetry.BUILDERS
-        gcs_services.telemetry.BUILDERS = builders
-        try:
-            return gcs.send_streams(now_us)
-        finally:
-            gcs_services.telemetry.BUILDERS = saved
-
     for now_us in range(0, 3_000_000, 4000):
         if now_us % 1_000_000 == 0:
             source.queue.append((Severity.INFO, f"at {now_us}"))
         n = len(link.sent)
-        gcs.flush_notices()
-        send_streams(now_us)
+        gcs.flush_notices()  # the service tick's order: notices, then streams
+        gcs.send_streams(now_us)
         out = link.sent[n:]
         if now_us % 1_000_000 == 0:  # a HEARTBEAT is due at every whole second
-            texts = [i for i, m in enumerate(out) if not isinstance(m, str)]
-            assert texts == [0] and out[0].text == f"at {now_us}" and "HEARTBEAT" in out
+            assert out[0].get_type() == "STATUSTEXT" and out[0].text == f"at {now_us}" and "HEARTBEAT" in out[1:]
+        else:
+            assert all(isinstance(m, str) for m in out)  # streams only
 
 
 def _plain_send_streams(gcs: GcsServices, now_us: int, frame_source):
@@ -102,7 +95,8 @@ def _plain_send_streams(gcs: GcsServices, now_us: int, frame_source):
 
 
 def test_streams_go_out_as_the_plain_loop_sends_them_through_interval_changes_and_gaps(monkeypatch):
-    monkeypatch.setattr(gcs_services.telemetry, "BUILDERS", {name: (lambda frame, name=name: [name]) for name in STREAMABLE})
+    builders = {name: (lambda frame, name=name: [name]) for name in STREAMABLE}  # each stream: its name
+    monkeypatch.setattr(gcs_services.telemetry, "BUILDERS", builders)
     modes = (LinkMode.NORMAL, LinkMode.ONBOARD)
     fast_links, plain_links = [FakeLink("a", m) for m in modes], [FakeLink("a", m) for m in modes]
     fast, plain = _gcs(fast_links, lambda: "frame"), _gcs(plain_links, lambda: "frame")

@@ -308,7 +308,8 @@ def _signing_run(tmp_path, control_class, seed: int) -> list:
         elif r < 0.55:
             unix_s[0] += rng.choice([-3600.0, -1.0, 7200.0])  # the wall clock stepped
         elif r < 0.58:
-            seen.append(("setup", control.setup(rng.choice([KEY, OTHER_KEY, bytes(32)]), rng.choice([0, NOW_TICKS])).result))
+            outcome = control.setup(rng.choice([KEY, OTHER_KEY, bytes(32)]), rng.choice([0, NOW_TICKS]))
+            seen.append(("setup", outcome.result))
         elif r < 0.65:
             link = links[rng.randrange(2)]
             link.transport.inbox.append(arm_frame(gcs))

@@ -100,6 +100,8 @@ class MissionService:
         self._upload: _Upload | None = None
         self._done: tuple[tuple[int, int], MissionType, int] | None = None  # the last completed upload
         self._current_sent: tuple[int, int, int, int] | None = None
+        self._key_inputs: tuple | None = None  # what `current_key` read when it gave `_key`
+        self._key: tuple[int, int, int, int] | None = None
         self._next_current_us = 0
         self._reached_repeats = 0
         self._last_reached: int | None = None
@@ -229,10 +231,17 @@ class MissionService:
 
     def service(self, now_us: int) -> None:
         """Progress messages (vehicle time `now_us`), request retries and the upload timeout."""
-        for seq in self._commander.navigator.mission.drain_reached():
+        commander = self._commander
+        runner = commander.navigator.mission
+        for seq in runner.drain_reached():
             self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
             self._last_reached, self._reached_repeats = seq, REACHED_REPEATS
-        key = self.current_key()
+        # everything `current_key` reads (the runner's seq, plan, finished and started flags, the
+        # mode), read cheaply: while these are the same, so is the key, and it is not recomputed
+        inputs = (runner, runner.current_seq, runner.store.mission(), runner.finished, runner.started, commander.mode)
+        if inputs != self._key_inputs:
+            self._key_inputs, self._key = inputs, self.current_key()
+        key = self._key
         if key != self._current_sent or now_us >= self._next_current_us:
             self._broadcast(mavlink.MAVLink_mission_current_message(*key))
             if key == self._current_sent and self._reached_repeats > 0 and self._last_reached is not None:

@@ -112,6 +112,10 @@ class FlightConfiguration:
         """Call `listener()` after any DESIGN parameter changed (e.g. the loop rate)."""
         self._design_listeners.append(listener)
 
+    def has_notices(self) -> bool:
+        """A notice is waiting for `drain_notices` (the service tick's cheap check)."""
+        return bool(self._notices)
+
     def drain_notices(self) -> list[tuple[Severity, str]]:
         out, self._notices = self._notices, []
         return out

@@ -72,6 +72,11 @@ class FlightLog:
         self._mode: FlightMode | None = None
 
     @property
+    def armed(self) -> bool:
+        """The arming state the log last acted on (`armed_changed`)."""
+        return self._armed
+
+    @property
     def enabled(self) -> bool:
         return self.logger.root is not None
 

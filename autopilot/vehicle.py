@@ -131,9 +131,10 @@ class Vehicle:
         self.handler_context = HandlerContext(config.sysid, config.compid, self.now_us, self.commander, params,
                                               self.faults, self.gcs, self.offboard, self.origin, self.log.downloads,
                                               self.signing, self.failures, self.mission_service)
-        self.gcs.add_notice_source(self._commander_notices)
-        self.gcs.add_notice_source(lambda: ((Severity.WARNING, t) for t in self.faults.drain_reports()))
-        self.gcs.add_notice_source(self.flight.drain_notices)
+        self.gcs.add_notice_source(self._commander_notices, self._commander_notices_pending)
+        self.gcs.add_notice_source(lambda: ((Severity.WARNING, t) for t in self.faults.drain_reports()),
+                                   self.faults.has_reports)
+        self.gcs.add_notice_source(self.flight.drain_notices, self.flight.has_notices)
         self.flight.on_controller(self._set_controller)
         if self.plant is not None:
             self.flight.on_estimator(self.plant.set_estimator)
@@ -166,6 +167,11 @@ class Vehicle:
         new file holds the "Armed" text."""
         self.log.armed_changed(self.commander.armed, self.now_us())
         return [(n.severity, n.text) for n in self.commander.drain_notices()]
+
+    def _commander_notices_pending(self) -> bool:
+        """`_commander_notices` has something to do: a notice, or an arming change the flight log
+        has not acted on yet."""
+        return self.commander.has_notices() or self.commander.armed != self.log.armed
 
     def _set_controller(self, controller) -> None:
         self.control.controller = controller

@@ -106,6 +106,10 @@ class Commander:
     def offboard_fresh(self) -> bool:
         return self._offboard.fresh()
 
+    def has_notices(self) -> bool:
+        """A notice is waiting for `drain_notices` (the service tick's cheap check)."""
+        return bool(self._notices)
+
     def drain_notices(self) -> list[Notice]:
         out, self._notices = self._notices, []
         return out

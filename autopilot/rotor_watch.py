@@ -46,10 +46,9 @@ class RotorWatch:
             return
         if imu is None:
             return
-        omega_max = self._omega_max
         u0, u1, u2, u3 = flown_controls
-        failed = self.monitor.step((u0 * omega_max, u1 * omega_max, u2 * omega_max, u3 * omega_max),
-                                   imu.gyro_frd_rad_s, imu.accel_frd_m_s2)
+        w0, w1, w2 = imu.gyro_frd_rad_s
+        failed = self.monitor.step_scaled(u0, u1, u2, u3, self._omega_max, w0, w1, w2, imu.accel_frd_m_s2[2])
         if self.degraded_motor is None and failed is not None:
             loss = self.monitor.loss(failed)
             if loss < MAX_COMPENSATED_LOSS:

@@ -115,12 +115,12 @@ def record(noise: str, hover_steps: int) -> dict:
     rotors = v.rotors
     rotor_update = rotors.update
 
-    def rotor(armed, period_s, imu_sample):
+    def rotor(armed, period_s, imu_sample, flown_controls):
         if armed and rotors.monitor is not None and imu_sample is not None:
             omega_max = BRESCIANI.omega_max_rad_s
-            rec["rotor"].append(([u * omega_max for u in rotors.sent_controls], tuple(imu_sample.gyro_frd_rad_s),
+            rec["rotor"].append(([u * omega_max for u in flown_controls], tuple(imu_sample.gyro_frd_rad_s),
                                  tuple(imu_sample.accel_frd_m_s2)))
-        return rotor_update(armed, period_s, imu_sample)
+        return rotor_update(armed, period_s, imu_sample, flown_controls)
     rotors.update = rotor
     bench.fly()
     for _ in range(hover_steps):

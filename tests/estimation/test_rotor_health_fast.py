@@ -170,3 +170,22 @@ def test_rotor_watch_feeds_and_reads_the_monitor_as_the_reference_would():
     assert seen == {None, 2} and gain is not None
     watch.update(False, DT_S, None, watch.sent_controls)
     assert watch.failure() == (None, 0.0) and watch.health is None
+
+
+def test_the_compiled_fit_squares_as_the_reference_does():
+    """The compiled hypothesis fit against the reference's expressions: its error squares with
+    `** 2` (the C library's pow), which differs from x * x in the last bit for about one x in a
+    thousand; with a zero signature (k = 0) the error is sqrt(r0 ** 2), where that bit shows."""
+    from autopilot.estimation.rotor_health import _fit
+    rng = random.Random(11)
+    for _ in range(20000):
+        if rng.random() < 0.5:
+            a = [0.0, 0.0, 0.0, 0.0]
+        else:
+            a = [rng.uniform(-2.0, 2.0) for _ in range(4)]
+        r = [rng.uniform(-10.0, 10.0) for _ in range(4)]
+        aa = sum(x * x for x in a)
+        k = sum(x * y for x, y in zip(a, r)) / aa if aa > 1e-12 else 0.0
+        err = math.sqrt(sum((y - k * x) ** 2 for x, y in zip(a, r)))
+        got = _fit(*a, *r, 2.0)
+        assert (got[0].hex(), got[1].hex()) == (k.hex(), err.hex()), (a, r)

@@ -30,6 +30,11 @@ _SAFETY_FAILSAFES = {SafetyFailsafe.DATA_LINK: Failsafe.DATA_LINK, SafetyFailsaf
                      SafetyFailsafe.GEOFENCE: Failsafe.GEOFENCE, SafetyFailsafe.MOTOR: Failsafe.MOTOR,
                      SafetyFailsafe.IMU: Failsafe.IMU}
 
+# the members the per-observation code tests against, bound once (an enum member's lookup on its
+# class costs about as much as the test itself)
+_OFFBOARD, _AUTO_LAND, _AUTO_TAKEOFF = FlightMode.OFFBOARD, FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF
+_PLANT_LOSS, _ESTIMATOR, _ATTITUDE = Failsafe.PLANT_LOSS, Failsafe.ESTIMATOR, Failsafe.ATTITUDE
+
 ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF,
                            FlightMode.AUTO_MISSION, FlightMode.OFFBOARD})
 
@@ -119,15 +124,22 @@ class Commander:
         once: every monitor judges the observation at the same vehicle time)."""
         self._obs = obs
         now = self._clock()
-        self._update_plant_failsafe()
+        # each monitor below is called only when it has something to do: the skipped calls would
+        # return at their first test (plant data alive and no failsafe to clear; not in OFFBOARD;
+        # not armed on the ground)
+        if not obs.plant_alive or self._failsafes:
+            self._update_plant_failsafe()
         self._update_failure_detector(now)
         self._update_estimator_failsafe(now)
         self._update_land_detector(now)
         self._update_safety_failsafes(now)
-        for event in self.navigator.update(self._mode, obs, self._armed, self.in_air):
+        land = self._land
+        for event in self.navigator.update(self._mode, obs, self._armed, land.in_air):
             self._on_navigation(event)
-        self._update_offboard_loss()
-        self._update_auto_disarm()
+        if self._mode is _OFFBOARD:
+            self._update_offboard_loss()
+        if self._armed and not land.in_air:
+            self._update_auto_disarm()
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrived (the data link failsafe's input)."""
@@ -272,11 +284,11 @@ class Commander:
 
     def _update_plant_failsafe(self) -> None:
         lost = not self._obs.plant_alive
-        if lost and self._armed and Failsafe.PLANT_LOSS not in self._failsafes:
-            self._failsafes.add(Failsafe.PLANT_LOSS)
+        if lost and self._armed and _PLANT_LOSS not in self._failsafes:
+            self._failsafes.add(_PLANT_LOSS)
             self._notify(Severity.CRITICAL, "Failsafe: plant data lost")
-        elif not lost and self._failsafes and Failsafe.PLANT_LOSS in self._failsafes:
-            self._failsafes.discard(Failsafe.PLANT_LOSS)
+        elif not lost and self._failsafes and _PLANT_LOSS in self._failsafes:
+            self._failsafes.discard(_PLANT_LOSS)
             self._notify(Severity.INFO, "Plant data regained")
 
     def _update_failure_detector(self, now: int) -> None:
@@ -284,16 +296,16 @@ class Commander:
         obs = self._obs
         axis = self._monitors.attitude_failure(obs.roll_rad, obs.pitch_rad, self._armed and self._land.in_air, now)
         if axis is not None:
-            self._failsafes.add(Failsafe.ATTITUDE)
+            self._failsafes.add(_ATTITUDE)
             self._land.reset_on_ground()
             limit = "FD_FAIL_R" if axis == "roll" else "FD_FAIL_P"
             self._do_disarm(f"Failure detector: {axis} beyond {limit}, motors off", Severity.EMERGENCY)
 
     def _update_estimator_failsafe(self, now: int) -> None:
         if (self._monitors.estimator_failed(self._obs.estimator_failing, self._armed and self._land.in_air, now)
-                and Failsafe.ESTIMATOR not in self._failsafes):
-            self._failsafes.add(Failsafe.ESTIMATOR)
-            self._enter(FlightMode.AUTO_LAND)
+                and _ESTIMATOR not in self._failsafes):
+            self._failsafes.add(_ESTIMATOR)
+            self._enter(_AUTO_LAND)
             self._notify(Severity.CRITICAL, "Failsafe: estimator failed, landing")
 
     def _update_land_detector(self, now: int) -> None:
@@ -306,7 +318,7 @@ class Commander:
             self._notify(Severity.INFO, "Landing detected")
 
     def _update_offboard_loss(self) -> None:
-        if self._mode is not FlightMode.OFFBOARD or self.offboard_fresh():
+        if self._mode is not _OFFBOARD or self.offboard_fresh():
             return
         if not self._armed:
             self._enter(FlightMode.AUTO_LOITER)
@@ -366,6 +378,6 @@ class Commander:
                 self._do_disarm("Disarmed after landing")
             return
         prflt = float(self._p["COM_DISARM_PRFLT"])
-        climbing = self._mode is FlightMode.AUTO_TAKEOFF or self.navigator.taking_off
+        climbing = self._mode is _AUTO_TAKEOFF or self.navigator.taking_off
         if prflt > 0 and not climbing and now - self._arm_time_us >= int(prflt * 1e6):
             self._do_disarm("Disarmed: no takeoff within COM_DISARM_PRFLT")

@@ -136,6 +136,12 @@ def _settings(p: Mapping[str, float]) -> _Settings:
 
 
 _CLEARED_ON_GROUND = frozenset({SafetyFailsafe.DATA_LINK, SafetyFailsafe.GEOFENCE})
+# the members `check` tests against, bound once (an enum member's lookup on its class costs about as
+# much as the test itself, and hashing one for a set lookup twice that: `check` looks into the set
+# of active failsafes only when there is one)
+_LOW, _CRITICAL, _EMERGENCY = ChargeState.LOW, ChargeState.CRITICAL, ChargeState.EMERGENCY
+_DATA_LINK, _BATTERY_LOW, _GEOFENCE = SafetyFailsafe.DATA_LINK, SafetyFailsafe.BATTERY_LOW, SafetyFailsafe.GEOFENCE
+_MOTOR, _IMU = SafetyFailsafe.MOTOR, SafetyFailsafe.IMU
 
 
 class SafetyMonitor:
@@ -185,17 +191,17 @@ class SafetyMonitor:
         k = self._settings()
         # data link: silence from every ground station (only once one has been heard)
         lost = gcs_heartbeat_us is not None and now_us - gcs_heartbeat_us > k.data_link_loss_us
-        if lost != (bool(active) and SafetyFailsafe.DATA_LINK in active):
-            self._edge(out, SafetyFailsafe.DATA_LINK, lost, k.data_link_action, "data link lost",
-                       regained="Data link regained")
+        if lost != (bool(active) and _DATA_LINK in active):
+            self._edge(out, _DATA_LINK, lost, k.data_link_action, "data link lost", regained="Data link regained")
         # battery: one trigger per level, the actions after COM_BAT_ACT_T
-        if battery >= ChargeState.LOW and SafetyFailsafe.BATTERY_LOW not in active:
-            self._edge(out, SafetyFailsafe.BATTERY_LOW, True, FailsafeAction.WARN, "low battery level")
-        if battery >= ChargeState.CRITICAL:
+        if battery >= _LOW:
+            if not active or _BATTERY_LOW not in active:
+                self._edge(out, _BATTERY_LOW, True, FailsafeAction.WARN, "low battery level")
+        if battery >= _CRITICAL:
             critical, emergency = k.battery_actions
             if self._critical_wait.update(True, now_us, k.battery_hold_us):
                 self._edge(out, SafetyFailsafe.BATTERY_CRITICAL, True, critical, "critical battery level")
-            if self._emergency_wait.update(battery >= ChargeState.EMERGENCY, now_us, k.battery_hold_us):
+            if self._emergency_wait.update(battery >= _EMERGENCY, now_us, k.battery_hold_us):
                 self._edge(out, SafetyFailsafe.BATTERY_EMERGENCY, True, emergency, "emergency battery level")
         else:
             self._critical_wait.reset()
@@ -204,15 +210,14 @@ class SafetyMonitor:
         hor, ver = k.geofence_hor_m, k.geofence_ver_m
         outside_h = hor > 0 and distance_from_home_m is not None and distance_from_home_m > hor
         outside = outside_h or (ver > 0 and height_above_home_m > ver)
-        if outside != (bool(active) and SafetyFailsafe.GEOFENCE in active):
+        if outside != (bool(active) and _GEOFENCE in active):
             what = f"geofence ({distance_from_home_m:.0f} m from home)" if outside_h else f"geofence (height {ver:g} m)"
-            self._edge(out, SafetyFailsafe.GEOFENCE, outside, k.geofence_action, what, regained="Geofence: back inside")
+            self._edge(out, _GEOFENCE, outside, k.geofence_action, what, regained="Geofence: back inside")
         # a failed motor, a failed IMU (no end: they stay for the flight)
-        if failed_motor is not None and SafetyFailsafe.MOTOR not in active:
-            self._edge(out, SafetyFailsafe.MOTOR, True, k.motor_action,
-                       f"motor {failed_motor} lost {motor_loss:.0%} thrust")
-        if imu_fault is not None and SafetyFailsafe.IMU not in active:
-            self._edge(out, SafetyFailsafe.IMU, True, FailsafeAction.TERMINATE, f"IMU failure ({imu_fault})")
+        if failed_motor is not None and _MOTOR not in active:
+            self._edge(out, _MOTOR, True, k.motor_action, f"motor {failed_motor} lost {motor_loss:.0%} thrust")
+        if imu_fault is not None and _IMU not in active:
+            self._edge(out, _IMU, True, FailsafeAction.TERMINATE, f"IMU failure ({imu_fault})")
         return out
 
     def _edge(self, out: list[Trigger], fs: SafetyFailsafe, condition: bool, action: FailsafeAction, what: str,

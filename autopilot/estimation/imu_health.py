@@ -24,11 +24,14 @@ be done is to see it and stop flying on it. Per sensor, on every HIL_SENSOR:
 A sensor that has been good for `RECOVER_SAMPLES` samples is good again. A wrong (biased) sensor
 is not detected here: the EKF estimates the bias. Pure: per-sample values in, `ImuHealth` out.
 
-`ImuMonitor` keeps only the jumps and shocks still in their windows (their step numbers: one in,
-the oldest out, per sample) instead of a flag per step summed at every sample, knows a window of
-identical readings has no spread without searching it, and judges stillness only when the gyro
-repeats itself; `ImuMonitorReference` is the readable form that sums and searches the windows. A
-test runs both on random sample sequences and flights (tests/estimation/test_imu_health_fast.py).
+`ImuMonitor` is the per-sample form, compiled with numba (`_imu_step`, the state of both sensors
+in one float64 array): a running count of the jumps among the last GARBAGE_WINDOW steps (a ring of
+their flags: one in, the oldest out, per sample) instead of the flags summed at every sample, the
+number of the last shock instead of the steps searched, a window of identical readings known to
+have no spread without searching it, and stillness judged only when the gyro repeats itself; the
+equality of a reading with the previous one stays Python's (decided in the shell).
+`ImuMonitorReference` is the readable form that sums and searches the windows. A test runs both on
+random sample sequences and flights (tests/estimation/test_imu_health_fast.py).
 """
 from __future__ import annotations
 
@@ -36,6 +39,9 @@ import enum
 import math
 from collections import deque
 from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
 
 OFF_SAMPLES = 5
 STUCK_SAMPLES = 25  # 0.1 s at 250 Hz
@@ -71,121 +77,158 @@ class ImuHealth:
         return ", ".join(parts) or "ok"
 
 
-class _SensorWatch:
-    """One sensor's recent readings, its jumps and shocks, and its verdict.
+# the per-sample form's state: one float64 array, a block per sensor (gyro at 0, accelerometer at
+# _SENSOR), the counters as floats (exact far beyond any flight's sample count)
+_FAULT = 0  # 0 good, else _FAULT_CODES
+_MISSING = 1  # samples in a row without the sensor
+_COUNT = 2  # readings in the window (0.._W)
+_HEAD = 3  # the window slot the next reading goes to
+_STEP = 4  # steps between readings so far (their numbers)
+_JUMPS = 5  # jumps among the last GARBAGE_WINDOW steps
+_SHOCK_AT = 6  # the number of the last step that was a shock since the window was cleared (_NO_SHOCK: none)
+_GOOD = 7  # good judgements in a row while faulty
+_RUN = 8  # consecutive readings equal to the previous one
+_JUMP_RING = 9  # GARBAGE_WINDOW slots: whether step n was a jump, at slot n % GARBAGE_WINDOW
+_WINDOW = _JUMP_RING + GARBAGE_WINDOW  # STUCK_SAMPLES readings x 3, a ring
+_JUMP_LIMIT = _WINDOW + 3 * STUCK_SAMPLES  # a step beyond this is a jump
+_SHOCK_LIMIT = _JUMP_LIMIT + 1  # a step beyond this is a shock
+_TWO = _JUMP_LIMIT + 2  # 2.0 (the squares' exponent, known only at run time: see _step_size)
+_SENSOR = _JUMP_LIMIT + 3
+_NO_SHOCK = -1e300
+_FAULT_CODES = (None, ImuFault.OFF, ImuFault.STUCK, ImuFault.GARBAGE)
 
-    `jump`: a step between two readings beyond this is a jump (garbage); `shock`: a step beyond
-    this is a shock (the readings' change says nothing about motion; `moving`). The steps are
-    numbered; only the numbers of the jumps and shocks are kept, as long as they are in their
-    window (the last GARBAGE_WINDOW steps; the last STUCK_SAMPLES steps since a missing sample)."""
 
-    def __init__(self, jump: float, shock: float) -> None:
-        self._jump, self._shock = jump, shock
-        self.fault: ImuFault | None = None
-        self._missing = 0
-        self.window: deque[tuple[float, float, float]] = deque(maxlen=STUCK_SAMPLES)
-        self._steps = 0  # steps between readings so far
-        self._jumps: deque[int] = deque()  # the numbers of the steps that were jumps, in the window
-        self._shocks: deque[int] = deque()  # and of those that were shocks
-        self._good = 0
-        self._run = 0  # consecutive readings equal to the previous one
+@njit(cache=True)
+def _sensor_add(s, b, present, x0, x1, x2, same):
+    """One reading (or its absence) into sensor block `b`; `same`: equal to the previous reading
+    (Python's tuple equality, decided by the caller)."""
+    if not present:
+        s[b + _MISSING] += 1.0
+        s[b + _COUNT] = 0.0  # the window cleared, and the shocks in it
+        s[b + _SHOCK_AT] = _NO_SHOCK
+        s[b + _RUN] = 0.0
+        return
+    s[b + _MISSING] = 0.0
+    head = int(s[b + _HEAD])
+    if s[b + _COUNT] > 0.0:
+        last = b + _WINDOW + 3 * ((head - 1) % STUCK_SAMPLES)
+        n = s[b + _STEP] + 1.0
+        s[b + _STEP] = n
+        s[b + _RUN] = s[b + _RUN] + 1.0 if same else 0.0
+        # the reading's step as the Python form computes it: the squares through the C library's
+        # pow with a run-time exponent (x ** 2 and x * x differ in the last bit for some x)
+        two = s[b + _TWO]
+        d = math.sqrt((x0 - s[last]) ** two + (x1 - s[last + 1]) ** two + (x2 - s[last + 2]) ** two)
+        slot = b + _JUMP_RING + int(n) % GARBAGE_WINDOW  # held step n - GARBAGE_WINDOW's flag
+        jump = 0.0 if d <= s[b + _JUMP_LIMIT] else 1.0  # NaN counts as a jump
+        s[b + _JUMPS] += jump - s[slot]
+        s[slot] = jump
+        if not d <= s[b + _SHOCK_LIMIT]:
+            s[b + _SHOCK_AT] = n
+    w = b + _WINDOW + 3 * head
+    s[w], s[w + 1], s[w + 2] = x0, x1, x2
+    s[b + _HEAD] = (head + 1) % STUCK_SAMPLES
+    if s[b + _COUNT] < STUCK_SAMPLES:
+        s[b + _COUNT] += 1.0
 
-    def add(self, present: bool, value: tuple[float, float, float]) -> None:
-        if not present:
-            self._missing += 1
-            self.window.clear()
-            self._shocks.clear()
-            self._run = 0
-            return
-        self._missing = 0
-        w = self.window
-        if w:
-            last = w[-1]
-            n = self._steps = self._steps + 1
-            if value == last:
-                self._run += 1
-            else:
-                self._run = 0
-            x0, x1, x2 = value
-            y0, y1, y2 = last
-            d = math.sqrt((x0 - y0) ** 2 + (x1 - y1) ** 2 + (x2 - y2) ** 2)
-            if not d <= self._jump:  # NaN counts as a jump
-                self._jumps.append(n)
-            if not d <= self._shock:
-                self._shocks.append(n)
-            jumps, shocks = self._jumps, self._shocks
-            if jumps and jumps[0] <= n - GARBAGE_WINDOW:
-                jumps.popleft()
-            if shocks and shocks[0] <= n - STUCK_SAMPLES:
-                shocks.popleft()
-        w.append(value)
 
-    def identical(self) -> bool:
-        return self._run >= STUCK_SAMPLES - 1
+@njit(cache=True)
+def _sensor_moving(s, b, spread):
+    """`_SensorWatch.moving`: the readings changed by more than `spread` in the window, smoothly
+    (no shock among its steps; then every reading in it is finite and max - min is exact)."""
+    if s[b + _SHOCK_AT] > s[b + _STEP] - STUCK_SAMPLES:
+        return False
+    count = int(s[b + _COUNT])
+    if s[b + _RUN] >= count - 1:  # every reading in the window the same: no spread
+        return False
+    widest = -math.inf
+    for i in range(3):
+        lo = hi = s[b + _WINDOW + i]
+        for j in range(1, count):
+            x = s[b + _WINDOW + 3 * j + i]
+            lo = min(lo, x)
+            hi = max(hi, x)
+        widest = max(widest, hi - lo)
+    return widest > spread
 
-    def moving(self, spread: float) -> bool:
-        """Whether the readings changed by more than `spread` in the window, smoothly (no step
-        above the shock, and no NaN)."""
-        if self._shocks:
-            return False
-        if self._run >= len(self.window) - 1:  # every reading in the window the same: no spread
-            return False
-        return self.spread() > spread
 
-    def spread(self) -> float:
-        w = self.window
-        if len(w) < 2:
-            return 0.0
-        return max(max(v[i] for v in w) - min(v[i] for v in w) for i in range(3))
+@njit(cache=True)
+def _sensor_judge(s, b, stuck):
+    """`_SensorWatch.judge` where there is something to judge (`quiet`: it would change nothing
+    and say good). Returns the fault code."""
+    quiet = s[b + _FAULT] == 0.0 and s[b + _MISSING] < OFF_SAMPLES and s[b + _JUMPS] < GARBAGE_JUMPS
+    if quiet and not stuck:
+        return 0
+    fault = 0.0
+    if s[b + _MISSING] >= OFF_SAMPLES:
+        fault = 1.0
+    elif stuck:
+        fault = 2.0
+    elif s[b + _JUMPS] >= GARBAGE_JUMPS:
+        fault = 3.0
+    if fault != 0.0:
+        s[b + _FAULT], s[b + _GOOD] = fault, 0.0
+    elif s[b + _FAULT] != 0.0:
+        s[b + _GOOD] += 1.0
+        if s[b + _GOOD] >= RECOVER_SAMPLES:
+            s[b + _FAULT] = 0.0
+    return int(s[b + _FAULT])
 
-    def quiet(self) -> bool:
-        """Good, present and without garbage: `judge(False)` would change nothing and say None."""
-        return self.fault is None and self._missing < OFF_SAMPLES and len(self._jumps) < GARBAGE_JUMPS
 
-    def judge(self, stuck: bool) -> ImuFault | None:
-        fault = None
-        if self._missing >= OFF_SAMPLES:
-            fault = ImuFault.OFF
-        elif stuck:
-            fault = ImuFault.STUCK
-        elif len(self._jumps) >= GARBAGE_JUMPS:
-            fault = ImuFault.GARBAGE
-        if fault is not None:
-            self.fault, self._good = fault, 0
-        elif self.fault is not None:
-            self._good += 1
-            if self._good >= RECOVER_SAMPLES:
-                self.fault = None
-        return self.fault
+@njit("int64(float64[::1], boolean, float64, float64, float64, boolean, boolean, float64, float64, float64, boolean)",
+      cache=True)
+def _imu_step(s, accel_present, a0, a1, a2, accel_same, gyro_present, g0, g1, g2, gyro_same):
+    """One HIL_SENSOR into the state `s`: the verdict as 4 * gyro fault code + accel fault code."""
+    g, a = 0, _SENSOR
+    _sensor_add(s, g, gyro_present, g0, g1, g2, gyro_same)
+    _sensor_add(s, a, accel_present, a0, a1, a2, accel_same)
+    gyro_stuck = False
+    if s[g + _RUN] >= STUCK_SAMPLES - 1:  # a full window of one reading: stuck unless still or not moving
+        last = g + _WINDOW + 3 * ((int(s[g + _HEAD]) - 1) % STUCK_SAMPLES)
+        x, y, z = s[last], s[last + 1], s[last + 2]
+        still = math.sqrt(x * x + y * y + z * z) < GYRO_STILL_RAD_S
+        gyro_stuck = not still and _sensor_moving(s, a, ACCEL_MOTION_M_S2)
+    accel_stuck = s[a + _RUN] >= STUCK_SAMPLES - 1 and _sensor_moving(s, g, GYRO_MOTION_RAD_S)
+    return 4 * _sensor_judge(s, g, gyro_stuck) + _sensor_judge(s, a, accel_stuck)
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the per-sample kernel (stack/compiled.py)."""
+    ImuMonitor().update(True, (0.0, 0.0, -9.8), True, (0.0, 0.0, 0.0))
 
 
 class ImuMonitor:
+    """The per-sample form (module docstring), compiled (`_imu_step`). Equality of a reading with
+    the previous one stays Python's (tuple equality: a NaN held in the same object equals itself)."""
+
     def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
-        self._gyro = _SensorWatch(GYRO_JUMP_RAD_S, GYRO_SHOCK_RAD_S)
-        self._accel = _SensorWatch(ACCEL_JUMP_M_S2, ACCEL_SHOCK_M_S2)
+        s = np.zeros(2 * _SENSOR)
+        for b, jump, shock in ((0, GYRO_JUMP_RAD_S, GYRO_SHOCK_RAD_S), (_SENSOR, ACCEL_JUMP_M_S2, ACCEL_SHOCK_M_S2)):
+            s[b + _SHOCK_AT] = _NO_SHOCK
+            s[b + _JUMP_LIMIT], s[b + _SHOCK_LIMIT], s[b + _TWO] = jump, shock, 2.0
+        self._s = s
+        self._gyro_last: tuple | None = None  # the last reading of each (None: the window is empty)
+        self._accel_last: tuple | None = None
+        self._code = 0
         self.health = ImuHealth()
 
     def update(self, accel_present: bool, accel_frd_m_s2, gyro_present: bool, gyro_frd_rad_s) -> ImuHealth:
-        gw, aw = self._gyro, self._accel
         x, y, z = gyro_frd_rad_s
-        gw.add(gyro_present, (float(x), float(y), float(z)))
+        g = (float(x), float(y), float(z))
         x, y, z = accel_frd_m_s2
-        aw.add(accel_present, (float(x), float(y), float(z)))
-        gyro_stuck = False
-        if gw.identical():  # a full window of one reading: stuck unless still or the vehicle is not moving
-            x, y, z = gw.window[-1]
-            still = math.sqrt(x * x + y * y + z * z) < GYRO_STILL_RAD_S
-            gyro_stuck = not still and aw.moving(ACCEL_MOTION_M_S2)
-        accel_stuck = aw.identical() and gw.moving(GYRO_MOTION_RAD_S)
-        # judged only when there is something to judge (`quiet`: judge(False) would change nothing)
-        g = gw.judge(gyro_stuck) if gyro_stuck or not gw.quiet() else None
-        a = aw.judge(accel_stuck) if accel_stuck or not aw.quiet() else None
-        h = self.health
-        if g is not h.gyro or a is not h.accel:
-            self.health = ImuHealth(g, a)
+        a = (float(x), float(y), float(z))
+        gyro_present, accel_present = bool(gyro_present), bool(accel_present)
+        gyro_same, accel_same = g == self._gyro_last, a == self._accel_last
+        self._gyro_last = g if gyro_present else None
+        self._accel_last = a if accel_present else None
+        code = _imu_step(self._s, accel_present, a[0], a[1], a[2], accel_same, gyro_present, g[0], g[1], g[2],
+                         gyro_same)
+        if code != self._code:
+            self._code = code
+            self.health = ImuHealth(_FAULT_CODES[code >> 2], _FAULT_CODES[code & 3])
         return self.health
 
 

@@ -129,8 +129,7 @@ class Commander:
         # not armed on the ground)
         if not obs.plant_alive or self._failsafes:
             self._update_plant_failsafe()
-        self._update_failure_detector(now)
-        self._update_estimator_failsafe(now)
+        self._update_failure_monitors(now)
         self._update_land_detector(now)
         self._update_safety_failsafes(now)
         land = self._land
@@ -291,19 +290,21 @@ class Commander:
             self._failsafes.discard(_PLANT_LOSS)
             self._notify(Severity.INFO, "Plant data regained")
 
-    def _update_failure_detector(self, now: int) -> None:
-        """Motors off when the failure detector trips (the vehicle is lost; stopping is the safe end)."""
+    def _update_failure_monitors(self, now: int) -> None:
+        """The failure detector, then the estimator failsafe (one call into their monitors).
+
+        Failure detector: motors off when it trips (the vehicle is lost; stopping is the safe end).
+        Estimator failsafe: land when the attitude or height estimate has been unusable for
+        COM_EKF_FAIL_T in the air (not judged in the air after the failure detector tripped)."""
         obs = self._obs
-        axis = self._monitors.attitude_failure(obs.roll_rad, obs.pitch_rad, self._armed and self._land.in_air, now)
+        axis, estimator_failed = self._monitors.update(obs.roll_rad, obs.pitch_rad, obs.estimator_failing,
+                                                       self._armed and self._land.in_air, now)
         if axis is not None:
             self._failsafes.add(_ATTITUDE)
             self._land.reset_on_ground()
             limit = "FD_FAIL_R" if axis == "roll" else "FD_FAIL_P"
             self._do_disarm(f"Failure detector: {axis} beyond {limit}, motors off", Severity.EMERGENCY)
-
-    def _update_estimator_failsafe(self, now: int) -> None:
-        if (self._monitors.estimator_failed(self._obs.estimator_failing, self._armed and self._land.in_air, now)
-                and _ESTIMATOR not in self._failsafes):
+        if estimator_failed and _ESTIMATOR not in self._failsafes:
             self._failsafes.add(_ESTIMATOR)
             self._enter(_AUTO_LAND)
             self._notify(Severity.CRITICAL, "Failsafe: estimator failed, landing")

@@ -54,6 +54,25 @@ class FailureMonitors:
         pitch = self._pitch.update(abs(pitch_rad) > pitch_max_rad, now_us, pitch_hold_us)
         return "roll" if roll else "pitch" if pitch else None
 
+    def update(self, roll_rad: float, pitch_rad: float, estimator_failing: bool, flying: bool,
+               now_us: int) -> tuple[str | None, bool]:
+        """`attitude_failure` and then `estimator_failed` in one call (the commander's, per
+        observation): (the failed axis or None, whether the estimator failsafe's condition has
+        held). A failed axis stops the motors, so the estimator's condition is then judged on
+        the ground (not flying), as it would be after the commander's reaction."""
+        if not flying:
+            self._roll.reset()
+            self._pitch.reset()
+            self._estimator.reset()
+            return None, False
+        roll_max_rad, roll_hold_us, pitch_max_rad, pitch_hold_us, estimator_hold_us = self._limits()
+        roll = self._roll.update(abs(roll_rad) > roll_max_rad, now_us, roll_hold_us)
+        pitch = self._pitch.update(abs(pitch_rad) > pitch_max_rad, now_us, pitch_hold_us)
+        if roll or pitch:
+            self._estimator.reset()
+            return ("roll" if roll else "pitch"), False
+        return None, self._estimator.update(estimator_failing, now_us, estimator_hold_us)
+
     def estimator_failed(self, failing: bool, flying: bool, now_us: int) -> bool:
         if not flying:
             self._estimator.reset()

@@ -192,6 +192,18 @@ def _imu_step(s, accel_present, a0, a1, a2, accel_same, gyro_present, g0, g1, g2
     return 4 * _sensor_judge(s, g, gyro_stuck) + _sensor_judge(s, a, accel_stuck)
 
 
+def _entry_point(kernel):
+    """The compiled function's own entry point: `kernel` called without the dispatcher's per-call
+    resolution of the argument types (about 0.35 µs of a 10-argument call), for the one caller
+    that passes exactly the compiled types (a C-contiguous float64 array, floats, bools). Falls
+    back to the dispatcher where numba does not expose it."""
+    overloads = list(getattr(kernel, "overloads", {}).values())
+    return getattr(overloads[0], "entry_point", kernel) if len(overloads) == 1 else kernel
+
+
+_imu_step_entry = _entry_point(_imu_step)
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the per-sample kernel (stack/compiled.py)."""
     ImuMonitor().update(True, (0.0, 0.0, -9.8), True, (0.0, 0.0, 0.0))
@@ -224,7 +236,7 @@ class ImuMonitor:
         gyro_same, accel_same = g == self._gyro_last, a == self._accel_last
         self._gyro_last = g if gyro_present else None
         self._accel_last = a if accel_present else None
-        code = _imu_step(self._s, accel_present, a[0], a[1], a[2], accel_same, gyro_present, g[0], g[1], g[2],
+        code = _imu_step_entry(self._s, accel_present, a[0], a[1], a[2], accel_same, gyro_present, g[0], g[1], g[2],
                          gyro_same)
         if code != self._code:
             self._code = code

@@ -212,6 +212,18 @@ def _rotor_step(s, u0, u1, u2, u3, command_scale, w0, w1, w2, fz):
     return failed
 
 
+def _entry_point(kernel):
+    """The compiled function's own entry point: `kernel` called without the dispatcher's per-call
+    resolution of the argument types (about 0.35 µs of a 10-argument call), for the one caller
+    that passes exactly the compiled types (a C-contiguous float64 array, floats, bools). Falls
+    back to the dispatcher where numba does not expose it."""
+    overloads = list(getattr(kernel, "overloads", {}).values())
+    return getattr(overloads[0], "entry_point", kernel) if len(overloads) == 1 else kernel
+
+
+_rotor_step_entry = _entry_point(_rotor_step)
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the per-step kernel (stack/compiled.py)."""
     RotorMonitor(VehicleParams(), 0.004).step((400.0,) * 4, (0.0, 0.0, 0.0), (0.0, 0.0, -9.8))
@@ -275,7 +287,7 @@ class RotorMonitor(_RotorModel):
                     w2: float, fz: float) -> int | None:
         """`step` on plain floats, the commands u_j * command_scale [rad/s] (the vehicle's
         normalised commands and omega_max; u * 1.0 is u, bit for bit)."""
-        failed = _rotor_step(self._s, u0, u1, u2, u3, command_scale, w0, w1, w2, fz)
+        failed = _rotor_step_entry(self._s, u0, u1, u2, u3, command_scale, w0, w1, w2, fz)
         if failed >= 0:  # a new verdict
             if failed:
                 self._failed = failed

@@ -189,3 +189,16 @@ def test_the_compiled_fit_squares_as_the_reference_does():
         err = math.sqrt(sum((y - k * x) ** 2 for x, y in zip(a, r)))
         got = _fit(*a, *r, 2.0)
         assert (got[0].hex(), got[1].hex()) == (k.hex(), err.hex()), (a, r)
+
+
+def test_the_compiled_entry_takes_numbers_of_any_float_type():
+    """The monitor's kernel is called through its compiled entry point (no dispatcher type
+    checks): ints and numpy scalars are taken as the floats they equal."""
+    import numpy as np
+    a, b = RotorMonitor(BRESCIANI, DT_S), RotorMonitor(BRESCIANI, DT_S)
+    rng = random.Random(2)
+    for cmd, gyro, accel in vehicle_samples(rng, 200, 2, 0.7, 50):
+        cmd32 = [np.float32(c) for c in cmd]
+        fa = a.step_scaled(*(float(c) for c in cmd32), 1.0, *gyro, accel[2])
+        fb = b.step_scaled(*cmd32, 1, *(np.float64(w) for w in gyro), np.float64(accel[2]))
+        assert fa == fb and same(a.health, b.health)

@@ -66,12 +66,22 @@ class FailureMonitors:
             self._estimator.reset()
             return None, False
         roll_max_rad, roll_hold_us, pitch_max_rad, pitch_hold_us, estimator_hold_us = self._limits()
-        roll = self._roll.update(abs(roll_rad) > roll_max_rad, now_us, roll_hold_us)
-        pitch = self._pitch.update(abs(pitch_rad) > pitch_max_rad, now_us, pitch_hold_us)
+        # Persistence.update inlined for a condition that does not hold (the usual case)
+        if abs(roll_rad) > roll_max_rad:
+            roll = self._roll.update(True, now_us, roll_hold_us)
+        else:
+            roll = self._roll._since_us = None
+        if abs(pitch_rad) > pitch_max_rad:
+            pitch = self._pitch.update(True, now_us, pitch_hold_us)
+        else:
+            pitch = self._pitch._since_us = None
         if roll or pitch:
             self._estimator.reset()
             return ("roll" if roll else "pitch"), False
-        return None, self._estimator.update(estimator_failing, now_us, estimator_hold_us)
+        if estimator_failing:
+            return None, self._estimator.update(True, now_us, estimator_hold_us)
+        self._estimator._since_us = None
+        return None, False
 
     def estimator_failed(self, failing: bool, flying: bool, now_us: int) -> bool:
         if not flying:

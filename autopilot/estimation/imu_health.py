@@ -228,16 +228,15 @@ class ImuMonitor:
         self.health = ImuHealth()
 
     def update(self, accel_present: bool, accel_frd_m_s2, gyro_present: bool, gyro_frd_rad_s) -> ImuHealth:
-        x, y, z = gyro_frd_rad_s
-        g = (float(x), float(y), float(z))
-        x, y, z = accel_frd_m_s2
-        a = (float(x), float(y), float(z))
-        gyro_present, accel_present = bool(gyro_present), bool(accel_present)
+        gx, gy, gz = gyro_frd_rad_s
+        gx, gy, gz = g = (float(gx), float(gy), float(gz))
+        ax, ay, az = accel_frd_m_s2
+        ax, ay, az = a = (float(ax), float(ay), float(az))
         gyro_same, accel_same = g == self._gyro_last, a == self._accel_last
         self._gyro_last = g if gyro_present else None
         self._accel_last = a if accel_present else None
-        code = _imu_step_entry(self._s, accel_present, a[0], a[1], a[2], accel_same, gyro_present, g[0], g[1], g[2],
-                         gyro_same)
+        # the flags as their truth values (the entry point takes any object for a boolean, as `if` does)
+        code = _imu_step_entry(self._s, accel_present, ax, ay, az, accel_same, gyro_present, gx, gy, gz, gyro_same)
         if code != self._code:
             self._code = code
             self.health = ImuHealth(_FAULT_CODES[code >> 2], _FAULT_CODES[code & 3])

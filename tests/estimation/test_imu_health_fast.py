@@ -119,3 +119,15 @@ def test_same_verdict_in_a_flight(unit, kind):
         assert (h.gyro, h.accel) == (h_ref.gyro, h_ref.accel), f"t {step.t_s}"
         faults |= {h.gyro, h.accel}
     assert len(faults - {None}) == 1
+
+
+@pytest.mark.parametrize("flag", [math.nan, 0, 1, 0.0, "", "x", None], ids=repr)
+def test_a_presence_flag_counts_by_its_truth_value(flag):
+    """The compiled kernel is called through its entry point (no dispatcher type checks): a
+    presence flag of any type is taken for its truth value, as the readable form's `if` does."""
+    fast, ref = ImuMonitor(), ImuMonitorReference()
+    for k in range(40):
+        h = fast.update(flag, (0.0, 0.1 * k, -9.8), True, (0.1, 0.0, 0.0))
+        h_ref = ref.update(flag, (0.0, 0.1 * k, -9.8), True, (0.1, 0.0, 0.0))
+        assert (h.gyro, h.accel) == (h_ref.gyro, h_ref.accel), f"sample {k}"
+    assert (h.gyro, h.accel) == ((ImuFault.STUCK, None) if flag else (None, ImuFault.OFF))

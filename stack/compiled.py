@@ -7,8 +7,9 @@ The kernels are compiled on first use and cached next to their modules (`cache=T
 theirs while starting, tens of seconds of CPU on two cores that a test's or a script's start-up
 wait would have to absorb; `make setup` runs this once instead, so every process after it loads
 the cache (about a second). Kernels: the plant (`sitl.fast_physics`, `sitl.fast_lockstep`), the
-EKF (`autopilot.estimation.ekf_fast`), the controller and the position loop
-(`autopilot.control.fast_kernel`, `autopilot.control.fast_position`).
+EKF (`autopilot.estimation.ekf_fast`), the rotor and IMU monitors (`autopilot.estimation.
+rotor_health`, `imu_health`), the controller and the position loop (`autopilot.control.fast_kernel`,
+`autopilot.control.fast_position`).
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import sys
 import time
 
 MODULES = ("sitl.fast_physics", "sitl.fast_lockstep", "autopilot.estimation.ekf_fast",
+           "autopilot.estimation.rotor_health", "autopilot.estimation.imu_health",
            "autopilot.control.fast_kernel", "autopilot.control.fast_position")
 
 

@@ -19,6 +19,15 @@ from quadrotor.state import VehicleState
 def normalised_controls(omega_rad_s, omega_max_rad_s: float) -> list[float]:
     """clip(nan_to_num(omega, nan=0) / omega_max, 0, 1) in plain floats (NaN -> 0, ±inf -> 1 / 0)."""
     values = omega_rad_s.tolist() if type(omega_rad_s) is np.ndarray else np.asarray(omega_rad_s, float).tolist()
+    if len(values) == 4:  # the quadrotor's four, unrolled (the loop below, value for value)
+        a, b, c, d = values
+        a, b, c, d = float(a), float(b), float(c), float(d)
+        a = a / omega_max_rad_s if a == a else 0.0
+        b = b / omega_max_rad_s if b == b else 0.0
+        c = c / omega_max_rad_s if c == c else 0.0
+        d = d / omega_max_rad_s if d == d else 0.0
+        return [0.0 if a < 0.0 else 1.0 if a > 1.0 else a, 0.0 if b < 0.0 else 1.0 if b > 1.0 else b,
+                0.0 if c < 0.0 else 1.0 if c > 1.0 else c, 0.0 if d < 0.0 else 1.0 if d > 1.0 else d]
     out = []
     for v in values:
         v = float(v)
@@ -57,9 +66,9 @@ class ControlStep:
                 self.controller.reset(state, sp)
                 self.rho_outside_steps = self.armed_steps = 0
             self.setpoint = sp
-            self.controller.hold_integrators(landed)
-            out = self.controller.step(state, sp)
-            self.output = out
+            controller = self.controller
+            controller.hold_integrators(landed)
+            self.output = out = controller.step(state, sp)
             self.controls = normalised_controls(out.rotor_omega_cmd_rad_s, self.omega_max_rad_s)
             self.armed_steps += 1
             self.rho_outside_steps += bool(out.rho_outside_box)

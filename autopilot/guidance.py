@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Mapping
 
+import numpy as np
+
 from autopilot.commander.types import Guidance, GuidanceKind
 from autopilot.control.interface import AttitudeAltitudeSetpoint
 from autopilot.mavlink.setpoints import OffboardSetpoint
@@ -21,8 +23,11 @@ from autopilot.params.derived import DerivedParams
 from autopilot.offboard_trajectory import OffboardTrajectory, finite_rows
 from quadrotor.state import VehicleState
 
+_F8 = np.dtype(np.float64)
+_OFFBOARD, _LAND = GuidanceKind.OFFBOARD, GuidanceKind.LAND  # globals: cheaper than the enum's attributes
 
-@dataclass
+
+@dataclass(slots=True)
 class HorizontalLoop:
     """The horizontal loop for one control step: its controller, the estimate, the gains and
     limits of the moment and the period. `command` is what it gave this step (None: not used,
@@ -39,9 +44,15 @@ class HorizontalLoop:
         s = self.state
         if s is None:
             return None
-        cmd = self.controller.update((float(s.pos_ned_m[0]), float(s.pos_ned_m[1])),
-                                     (float(s.vel_ned_m_s[0]), float(s.vel_ned_m_s[1])), psi_rad, target, self.gains,
-                                     self.limits, self.dt_s, acc_up_m_s2)
+        pos, vel = s.pos_ned_m, s.vel_ned_m_s
+        if (type(pos) is np.ndarray and type(vel) is np.ndarray and pos.dtype is _F8 and vel.dtype is _F8
+                and pos.ndim == 1 and vel.ndim == 1):
+            pn, pe = pos.tolist()[:2]  # float64 to float: what float() of each element gives
+            vn, ve = vel.tolist()[:2]
+        else:
+            pn, pe, vn, ve = float(pos[0]), float(pos[1]), float(vel[0]), float(vel[1])
+        cmd = self.controller.update((pn, pe), (vn, ve), psi_rad, target, self.gains, self.limits, self.dt_s,
+                                     acc_up_m_s2)
         self.command = cmd
         return None if cmd is None else (cmd.phi_rad, cmd.theta_rad)
 
@@ -77,14 +88,16 @@ def compose_setpoint(g: Guidance, offboard: OffboardSetpoint, now_us: int, offbo
     while it is fresh (within COM_OF_LOSS_T), otherwise the thrust field's climb command does.
     With a `trajectory` (LPV_OFB_TRAJ = 1) its reconstructed value and derivatives at `now_us`
     are handed on as the reference of each channel it has samples for."""
-    if g.kind is GuidanceKind.OFFBOARD:
+    kind = g.kind
+    if kind is _OFFBOARD:
         return _offboard(g, offboard, now_us, offboard_timeout_us, trajectory, horizontal)
     phi = theta = 0.0
-    if g.horizontal is not None and horizontal is not None:
-        tilt = horizontal.attitude(g.horizontal, g.psi_rad)
+    target = g.horizontal
+    if target is not None and horizontal is not None:
+        tilt = horizontal.attitude(target, g.psi_rad)
         if tilt is not None:
             phi, theta = tilt
-    if g.kind is GuidanceKind.LAND:
+    if kind is _LAND:
         return AttitudeAltitudeSetpoint(phi, theta, g.psi_rad, None, g.climb_rate_m_s)
     return AttitudeAltitudeSetpoint(phi, theta, g.psi_rad, g.altitude_m, g.altitude_rate_ff_m_s)
 

@@ -16,6 +16,7 @@ before.
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -36,6 +37,15 @@ from quadrotor.airframe import VehicleParams
 from quadrotor.state import VehicleState
 
 _WARM = False
+_PACK_HEAD = struct.Struct(f"{fk.SP_HEAD}d")  # a setpoint's head into the buffer in one C call
+_SP_OFFSET = fk.B_SP * 8
+_INT_STATE = [struct.Struct(f"{n}d") for n in range(5)]  # the integrators out of the buffer as a tuple
+_INT_OFFSET = (fk.B_OUT + fk.N_OUT_FIXED) * 8
+# read every step: globals are cheaper than the module's attributes
+_kernel_step = fk.step
+_F_MEASURED, _F_STATUS_SHIFT, _F_HOLD = fk.F_MEASURED, fk.F_STATUS_SHIFT, fk.F_HOLD
+_CODE_SP_ACCEPTED, _CODE_OUTSIDE, _CODE_SCHED_OUTSIDE = fk.CODE_SP_ACCEPTED, fk.CODE_OUTSIDE, fk.CODE_SCHED_OUTSIDE
+_CODE_INV_SAT, _CODE_FROZEN = fk.CODE_INV_SAT, fk.CODE_FROZEN
 
 
 class _Slot:
@@ -154,6 +164,7 @@ class _Compiled:
         self._use_tables(self._kr, self._sym)
         self._none3 = np.zeros(3)
         self._none4 = np.zeros(4)
+        self._n_int = len(channels)
 
     def _use_tables(self, kr: np.ndarray, sym: np.ndarray) -> None:
         """Step with the gain tables (kr, sym): the buffer sized for them, the state kept."""
@@ -174,35 +185,36 @@ class _Compiled:
         self._S[fk.FROZEN] = 0.0
 
     def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
-        hold = 1 if self._hold_integrators else 0
+        hold = _F_HOLD if self._hold_integrators else 0
         arrays = (state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m, state.vel_ned_m_s)
         if self.trajectory is None:
-            status, measured = self._pack(setpoint), 0
+            flags = self._pack(setpoint) << _F_STATUS_SHIFT | hold  # not measured
         else:
             self._measure_any(state, arrays)
-            measured, status = 1, fk.TARGET_GIVEN
             t_s = (int(state.time_us) - int(self.t0_us or 0)) * 1e-6 if self.last_input_valid else self.steps * self.dt_s
             self._tgt.reshape(4, 5)[:] = self.trajectory.derivatives(t_s)
-        flags = measured | status << fk.F_STATUS_SHIFT | hold << 3
+            flags = 1 | fk.TARGET_GIVEN << _F_STATUS_SHIFT | hold
+        B = self._B
         try:
-            code = fk.step(self._B, self._kr, self._sym, *arrays, flags)
+            code = _kernel_step(B, self._kr, self._sym, *arrays, flags)
         except TypeError:  # not float64 arrays: the plain-float measurement, then the kernel
-            if not measured:
+            if not flags & _F_MEASURED:
                 LpvController_measure(self, state)
             n3 = self._none3
-            code = fk.step(self._B, self._kr, self._sym, self._none4, n3, n3, n3, flags | fk.F_MEASURED)
-        if code & fk.CODE_SP_ACCEPTED:
+            code = _kernel_step(B, self._kr, self._sym, self._none4, n3, n3, n3, flags | _F_MEASURED)
+        if code & _CODE_SP_ACCEPTED:
             self._setpoint = setpoint
-        if code & fk.CODE_OUTSIDE:
+        outside = bool(code & _CODE_OUTSIDE)
+        if outside:
             self.polytope.clip_count += 1
         sched = self.schedule
-        sched.last_outside = bool(code & fk.CODE_SCHED_OUTSIDE)
-        if sched.last_outside:
+        sched.last_outside = last_outside = bool(code & _CODE_SCHED_OUTSIDE)
+        if last_outside:
             sched.polytope.clip_count += 1
-        self.inverse.saturated = bool(code & fk.CODE_INV_SAT)
+        self.inverse.saturated = bool(code & _CODE_INV_SAT)
         o = self._out.copy()
-        return ControlOutput(o[0:4], o[4:8], o[8:16], bool(code & fk.CODE_OUTSIDE), o[16:28],
-                             tuple(o[28:self._n_out].tolist()), bool(code & fk.CODE_FROZEN))
+        return ControlOutput(o[0:4], o[4:8], o[8:16], outside, o[16:28],
+                             _INT_STATE[self._n_int].unpack_from(B, _INT_OFFSET), bool(code & _CODE_FROZEN))
 
     # -- helpers --------------------------------------------------------------------------------
     def _measure_any(self, state: VehicleState, arrays) -> None:
@@ -221,7 +233,7 @@ class _Compiled:
                     0.0 if alt is None else float(alt), float(sp.climb_rate_m_s), 0.0 if rates is None else 1.0,
                     0.0 if att is None else 1.0, 0.0 if alt_ref is None else 1.0)
             if rates is None and att is None and alt_ref is None:
-                self._sp[:fk.SP_HEAD] = head
+                _PACK_HEAD.pack_into(self._B, _SP_OFFSET, *head)
                 return fk.SP_PACKED
             rv = None if rates is None else [float(v) for v in rates]
             av = None if att is None else [float(v) for row in att for v in row]

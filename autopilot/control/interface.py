@@ -10,9 +10,11 @@ from typing import Protocol
 
 import numpy as np
 
+from autopilot.control.slots_init import fast_slots_init
 from quadrotor.state import VehicleState
 
 
+@fast_slots_init
 @dataclass(frozen=True, slots=True)
 class AttitudeAltitudeSetpoint:
     """What a pilot, a flight mode or an offboard client asks of the LPV loop.
@@ -39,6 +41,7 @@ class AttitudeAltitudeSetpoint:
     altitude_reference: tuple[float, ...] | None = None
 
 
+@fast_slots_init
 @dataclass(frozen=True, slots=True)
 class ControlOutput:
     """One control step's result.

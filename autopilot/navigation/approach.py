@@ -24,6 +24,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+isfinite, sqrt, hypot = math.isfinite, math.sqrt, math.hypot
+
 ARRIVED_M = 1e-3
 ARRIVED_M_S = 1e-3
 TAIL_GAIN_1_S = 1.5  # k of (A3): the last part of an approach converges with time constant 1/k
@@ -94,6 +96,60 @@ class Approach:
 
     def step(self, target, limits: ApproachLimits, dt_s: float) -> ApproachSample:
         """Advance by `dt_s` toward `target` (NED, 3); a non-finite target or dt holds the point."""
+        self.advance(target, limits, dt_s)
+        return self.sample()
+
+    def advance(self, target, limits: ApproachLimits, dt_s: float) -> None:
+        """`step` without building the sample (the leg flight reads `p`, `v`, `a`): the arithmetic
+        of `step_readable` in plain scalars, in the same order (min / max of two written as the
+        comparisons the builtins make, so NaN and signed zeros come out the same)."""
+        tx, ty, tz = target
+        tx, ty, tz = float(tx), float(ty), float(tz)
+        if not (isfinite(tx) and isfinite(ty) and isfinite(tz) and isfinite(dt_s) and dt_s > 0.0):
+            self.a = [0.0, 0.0, 0.0]
+            return
+        p, v = self.p, self.v
+        p0, p1, p2 = p
+        v0, v1, v2 = v
+        d0, d1, d2 = tx - p0, ty - p1, tz - p2
+        dist = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if dist <= ARRIVED_M and hypot(v0, v1, v2) <= ARRIVED_M_S:
+            self.p, self.v, self.a = [tx, ty, tz], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            return
+        if dist > 1e-12:  # (A1)-(A3)
+            u0, u1, u2 = d0 / dist, d1 / dist, d2 / dist
+            u_xy = hypot(u0, u1)
+            s_max = _along(u_xy, u2, limits.speed_xy_m_s, limits.speed_up_m_s, limits.speed_down_m_s)
+            a_max = _along(u_xy, u2, limits.acc_xy_m_s2, limits.acc_up_m_s2, limits.acc_down_m_s2)
+            a_dec = 0.5 * a_max
+            s_d = s_max  # min(s_max, sqrt(2 a_dec dist), k dist)
+            x = sqrt(2.0 * a_dec * dist)
+            if x < s_d:
+                s_d = x
+            x = TAIL_GAIN_1_S * dist
+            if x < s_d:
+                s_d = x
+            vd0, vd1, vd2 = s_d * u0, s_d * u1, s_d * u2
+        else:
+            vd0 = vd1 = vd2 = 0.0
+        # (A4): the change of velocity within the acceleration limits
+        dvx, dvy = vd0 - v0, vd1 - v1
+        lim_xy = limits.acc_xy_m_s2 * dt_s
+        n = hypot(dvx, dvy)
+        if n > lim_xy:
+            dvx, dvy = dvx * lim_xy / n, dvy * lim_xy / n
+        dvz = vd2 - v2
+        hi = limits.acc_down_m_s2 * dt_s  # max(-A_up dt, min(A_down dt, dvz))
+        dvz = dvz if dvz < hi else hi
+        lo = -limits.acc_up_m_s2 * dt_s
+        dvz = dvz if dvz > lo else lo
+        n0, n1, n2 = v0 + dvx, v1 + dvy, v2 + dvz
+        self.p = [p0 + 0.5 * (v0 + n0) * dt_s, p1 + 0.5 * (v1 + n1) * dt_s, p2 + 0.5 * (v2 + n2) * dt_s]  # (A5)
+        self.a = [dvx / dt_s, dvy / dt_s, dvz / dt_s]
+        self.v = [n0, n1, n2]
+
+    def step_readable(self, target, limits: ApproachLimits, dt_s: float) -> ApproachSample:
+        """`step` written the way (A1)-(A5) read: the reference `advance` is tested against."""
         tx, ty, tz = (float(x) for x in target)
         if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz) and math.isfinite(dt_s)
                 and dt_s > 0.0):

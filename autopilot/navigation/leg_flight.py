@@ -30,6 +30,12 @@ class LegProgress(enum.Enum):
     DONE = "done"  # the leg is over
 
 
+# enum members as module constants: read every period, a global is cheaper than the class attribute
+_HOLD, _GOTO, _TAKEOFF, _LAND = LegKind.HOLD, LegKind.GOTO, LegKind.TAKEOFF, LegKind.LAND
+_FLYING, _REACHED, _DONE = LegProgress.FLYING, LegProgress.REACHED, LegProgress.DONE
+_G_HOLD, _G_NAVIGATE, _G_TAKEOFF, _G_LAND = GuidanceKind.HOLD, GuidanceKind.NAVIGATE, GuidanceKind.TAKEOFF, GuidanceKind.LAND
+
+
 def here_ned(obs: Observation) -> Ned:
     return float(obs.pos_ne_m[0]), float(obs.pos_ne_m[1]), -float(obs.altitude_m)
 
@@ -107,57 +113,64 @@ class LegFlight:
 
     # ---- every control period -------------------------------------------------------------------
     def step(self, obs: Observation, in_air: bool, dt_s: float, limits: ApproachLimits) -> LegProgress:
-        leg = self.leg
-        if leg is None:
-            return LegProgress.FLYING
-        if self.approach is not None:
-            t = leg.target_ned_m
-            horizontal_only = leg.kind in (LegKind.TAKEOFF, LegKind.LAND)  # their altitude is the ramp's / descent's
-            self.approach.step((t[0], t[1], self.approach.p[2]) if horizontal_only else t, limits, dt_s)
+        legs = self.legs
+        if not legs:
+            return _FLYING
+        leg = legs[0]
+        a = self.approach
+        if a is not None:
+            t, kind = leg.target_ned_m, leg.kind
+            if kind is _TAKEOFF or kind is _LAND:  # their altitude is the ramp's / descent's
+                a.advance((t[0], t[1], a.p[2]), limits, dt_s)
+            else:
+                a.advance(t, limits, dt_s)
         if leg.psi_rad is not None:
             turn = math.radians(float(self._p["MPC_YAWRAUTO_MAX"])) * dt_s
             self.psi_rad = wrap_pi(self.psi_rad + max(-turn, min(turn, wrap_pi(leg.psi_rad - self.psi_rad))))
         return self._progress(leg, obs, in_air, self._clock())
 
     def _progress(self, leg: Leg, obs: Observation, in_air: bool, now: int) -> LegProgress:
-        p = self._p
-        if leg.kind is LegKind.TAKEOFF:
+        p, kind = self._p, leg.kind
+        if kind is _TAKEOFF:
             done = obs.altitude_m >= -leg.target_ned_m[2] - float(p["MIS_TKO_ACC_RAD"])
-            return LegProgress.DONE if done else LegProgress.FLYING
-        if leg.kind is LegKind.LAND:
+            return _DONE if done else _FLYING
+        if kind is _LAND:
             if not self.descending:
                 self.descending = (not obs.horizontal_ok or self.approach is None
                                    or horizontal_distance_m(here_ned(obs), leg.target_ned_m) <= float(p["NAV_ACC_RAD"]))
-                return LegProgress.FLYING
+                return _FLYING
             if in_air or self._touched_down:
-                return LegProgress.FLYING
+                return _FLYING
             self._touched_down = True
-            return LegProgress.DONE
+            return _DONE
         if self._reached_us is None:
-            if leg.kind is LegKind.HOLD or within_acceptance(leg, here_ned(obs), float(p["NAV_ACC_RAD"]),
-                                                             float(p["NAV_MC_ALT_RAD"])):
+            if kind is _HOLD or within_acceptance(leg, here_ned(obs), float(p["NAV_ACC_RAD"]),
+                                                  float(p["NAV_MC_ALT_RAD"])):
                 self._reached_us = now
-                if leg.hold_s is None and leg.kind is LegKind.GOTO:
-                    return LegProgress.REACHED
+                if leg.hold_s is None and kind is _GOTO:
+                    return _REACHED
         if self._reached_us is None or leg.hold_s is None:
-            return LegProgress.FLYING
-        return LegProgress.DONE if now - self._reached_us >= int(leg.hold_s * 1e6) else LegProgress.FLYING
+            return _FLYING
+        return _DONE if now - self._reached_us >= int(leg.hold_s * 1e6) else _FLYING
 
     def guidance(self, obs: Observation, in_air: bool) -> Guidance:
-        leg, a = self.leg, self.approach
-        if leg is None or a is None:
-            return Guidance(GuidanceKind.HOLD, altitude_m=obs.altitude_m, psi_rad=self.psi_rad)
+        legs, a = self.legs, self.approach
+        if not legs or a is None:
+            return Guidance(_G_HOLD, altitude_m=obs.altitude_m, psi_rad=self.psi_rad)
+        leg = legs[0]
+        p, v = a.p, a.v
         horizontal = None
         if obs.horizontal_ok and in_air:
-            horizontal = HorizontalTarget((a.p[0], a.p[1]), (a.v[0], a.v[1]), (a.a[0], a.a[1]))
-        if leg.kind is LegKind.TAKEOFF:
+            acc = a.a
+            horizontal = HorizontalTarget((p[0], p[1]), (v[0], v[1]), (acc[0], acc[1]))
+        kind = leg.kind
+        if kind is _TAKEOFF:
             speed = float(self._p["MPC_TKO_SPEED"])
             ramp = self._ramp_start_alt_m + speed * (self._clock() - self._ramp_start_us) * 1e-6
-            return Guidance(GuidanceKind.TAKEOFF, altitude_m=min(-leg.target_ned_m[2], ramp), climb_rate_m_s=speed,
+            return Guidance(_G_TAKEOFF, altitude_m=min(-leg.target_ned_m[2], ramp), climb_rate_m_s=speed,
                             psi_rad=self.psi_rad, horizontal=horizontal)
-        if leg.kind is LegKind.LAND and self.descending:
-            return Guidance(GuidanceKind.LAND, climb_rate_m_s=-float(self._p["MPC_LAND_SPEED"]), psi_rad=self.psi_rad,
+        if kind is _LAND and self.descending:
+            return Guidance(_G_LAND, climb_rate_m_s=-float(self._p["MPC_LAND_SPEED"]), psi_rad=self.psi_rad,
                             horizontal=horizontal)
-        kind = GuidanceKind.NAVIGATE if leg.kind is LegKind.GOTO else GuidanceKind.HOLD
-        return Guidance(kind, altitude_m=-a.p[2], psi_rad=self.psi_rad, horizontal=horizontal,
-                        altitude_rate_ff_m_s=-a.v[2])
+        # Guidance(kind, altitude_m, climb_rate_m_s, psi_rad, horizontal, altitude_rate_ff_m_s)
+        return Guidance(_G_NAVIGATE if kind is _GOTO else _G_HOLD, -p[2], 0.0, self.psi_rad, horizontal, -v[2])

@@ -33,6 +33,9 @@ from px4.modes import FlightMode
 
 HOLD_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_LOITER})
 PLAN_MODES = frozenset({FlightMode.AUTO_RTL, FlightMode.AUTO_MISSION})  # need a position to go on
+_OFFBOARD = FlightMode.OFFBOARD  # read every period: a global is cheaper than the enum's attribute
+_REACHED, _DONE = LegProgress.REACHED, LegProgress.DONE
+_TAKEOFF, _LAND = LegKind.TAKEOFF, LegKind.LAND
 
 
 class NavEvent(enum.Enum):
@@ -75,11 +78,13 @@ class Navigator:
 
     @property
     def taking_off(self) -> bool:
-        return self.leg is not None and self.leg.kind is LegKind.TAKEOFF
+        legs = self.flight.legs
+        return bool(legs) and legs[0].kind is _TAKEOFF
 
     @property
     def landing(self) -> bool:
-        return self.leg is not None and self.leg.kind is LegKind.LAND and self.flight.descending
+        legs = self.flight.legs
+        return bool(legs) and legs[0].kind is _LAND and self.flight.descending
 
     def set_takeoff_altitude(self, altitude_m: float) -> None:
         self._takeoff_alt_m = float(altitude_m)
@@ -161,33 +166,42 @@ class Navigator:
     # ---- every control period -------------------------------------------------------------------
     def update(self, mode: FlightMode, obs: Observation, armed: bool, in_air: bool) -> list[NavEvent]:
         now = self._clock()
-        dt = 0.0 if self._last_us is None else max(0.0, min(0.1, (now - self._last_us) * 1e-6))
+        last = self._last_us
+        if last is None:
+            dt = 0.0
+        else:  # max(0, min(0.1, elapsed)) as the builtins compare
+            dt = (now - last) * 1e-6
+            dt = dt if dt < 0.1 else 0.1
+            dt = dt if dt > 0.0 else 0.0
         self._last_us, self._obs = now, obs
         events: list[NavEvent] = []
-        offboard = mode is FlightMode.OFFBOARD
+        offboard = mode is _OFFBOARD
+        flight = self.flight
         if armed and in_air and not self._in_air and not offboard:
-            self.flight.recapture(obs, self._limits(None))  # liftoff: hold where the vehicle left the ground
-        if obs.horizontal_ok != self._had_position:
-            self._had_position = obs.horizontal_ok
+            flight.recapture(obs, self._limits(None))  # liftoff: hold where the vehicle left the ground
+        horizontal_ok = obs.horizontal_ok
+        if horizontal_ok != self._had_position:
+            self._had_position = horizontal_ok
             if armed and in_air:
-                events.append(NavEvent.POSITION_REGAINED if obs.horizontal_ok else NavEvent.POSITION_LOST)
-                if obs.horizontal_ok and not offboard:
-                    self.flight.recapture(obs, self._limits(None))
+                events.append(NavEvent.POSITION_REGAINED if horizontal_ok else NavEvent.POSITION_LOST)
+                if horizontal_ok and not offboard:
+                    flight.recapture(obs, self._limits(None))
         self._in_air = in_air
-        leg = self.leg
-        if not armed or leg is None or offboard or dt <= 0.0:
+        legs = flight.legs
+        if not armed or not legs or offboard or dt <= 0.0:
             return events
-        progress = self.flight.step(obs, in_air, dt, self._limits(leg.speed_xy_m_s))
-        if progress is LegProgress.REACHED and leg.mission_seq is not None:
+        leg = legs[0]
+        progress = flight.step(obs, in_air, dt, self._limits(leg.speed_xy_m_s))
+        if progress is _REACHED and leg.mission_seq is not None:
             self.mission.item_reached()
-        elif progress is LegProgress.DONE:
+        elif progress is _DONE:
             events += self._advance(leg, obs)
         return events
 
     def guidance(self, mode: FlightMode, armed: bool, obs: Observation) -> Guidance:
         if not armed:
             return Guidance(GuidanceKind.IDLE, altitude_m=obs.altitude_m, psi_rad=obs.psi_rad)
-        if mode is FlightMode.OFFBOARD:
+        if mode is _OFFBOARD:
             return Guidance(GuidanceKind.OFFBOARD, psi_rad=self.flight.psi_rad)
         return self.flight.guidance(obs, self._in_air)
 

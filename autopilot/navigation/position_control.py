@@ -25,14 +25,21 @@ acceleration only, a = a_ff (open loop, integrator held).
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
 
 from autopilot.control import fast_position as fp
+from autopilot.control.slots_init import fast_slots_init
 from autopilot.navigation.types import HorizontalTarget, PositionGains, PositionLimits, Vec2
 
 _NAN2 = (math.nan, math.nan)
+_NAN = math.nan
+# the compiled step's input and output in one C call each (native float64, as the buffer)
+_PACK_INPUT = struct.Struct(f"{fp.N_INPUT}d")
+_UNPACK_OUTPUT = struct.Struct(f"{fp.B_LEN - fp.O_OK}d")
+_OUTPUT_OFFSET = fp.O_OK * 8
 
 
 class _ListSlot:
@@ -48,6 +55,7 @@ class _ListSlot:
         obj._B[self.index:self.index + 2] = value
 
 
+@fast_slots_init
 @dataclass(frozen=True, slots=True)
 class HorizontalCommand:
     """One step's result: the attitude for the LPV loop and what the loop demanded.
@@ -158,15 +166,31 @@ class PositionController:
         B = self._B
         p, v, a = target.pos_ne_m, target.vel_ne_m_s, target.acc_ne_m_s2
         try:
-            if ((p is not None and (type(p) is not tuple or len(p) != 2))
-                    or (v is not None and (type(v) is not tuple or len(v) != 2))
-                    or (a is not None and (type(a) is not tuple or len(a) != 2))):
+            if p is None:
+                hp, p0, p1 = 0.0, _NAN, _NAN
+            elif type(p) is not tuple or len(p) != 2:
                 raise TypeError
+            else:
+                hp, (p0, p1) = 1.0, p
+            if v is None:
+                hv, v0, v1 = 0.0, _NAN, _NAN
+            elif type(v) is not tuple or len(v) != 2:
+                raise TypeError
+            else:
+                hv, (v0, v1) = 1.0, v
+            if a is None:
+                ha, a0, a1 = 0.0, _NAN, _NAN
+            elif type(a) is not tuple or len(a) != 2:
+                raise TypeError
+            else:
+                ha, (a0, a1) = 1.0, a
             pn, pe = pos_ne_m
             vn, ve = vel_ne_m_s
-            B[:fp.N_INPUT] = (pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2,
-                              0.0 if p is None else 1.0, *(p or _NAN2), 0.0 if v is None else 1.0, *(v or _NAN2),
-                              0.0 if a is None else 1.0, *(a or _NAN2))
+            try:  # numbers: one C call
+                _PACK_INPUT.pack_into(B, 0, pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2, hp, p0, p1, hv, v0, v1,
+                                      ha, a0, a1)
+            except struct.error:  # anything else numpy converts as before (or refuses)
+                B[:fp.N_INPUT] = (pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2, hp, p0, p1, hv, v0, v1, ha, a0, a1)
         except (TypeError, ValueError):  # e.g. lists, 3-vectors, None: the readable way (and its errors)
             return self.update_readable(pos_ne_m, vel_ne_m_s, psi_rad, target, gains, limits, dt_s, acc_up_m_s2)
         if gains is not self._gains or limits is not self._limits:
@@ -174,7 +198,7 @@ class PositionController:
                                          gains.veld_lp_hz, limits.tilt_max_rad, limits.vel_max_m_s)
             self._gains, self._limits = gains, limits
         fp.horizontal_step(B)
-        ok, phi, theta, ax, ay, has_vsp, vsx, vsy, sat = self._out.tolist()
+        ok, phi, theta, ax, ay, has_vsp, vsx, vsy, sat = _UNPACK_OUTPUT.unpack_from(B, _OUTPUT_OFFSET)
         if not ok:
             return None
         return HorizontalCommand(phi, theta, (ax, ay), (vsx, vsy) if has_vsp else None, bool(sat))

@@ -6,9 +6,12 @@ import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
+from autopilot.control.slots_init import fast_slots_init
+
 Vec2 = tuple[float, float]
 
 
+@fast_slots_init
 @dataclass(frozen=True, slots=True)
 class HorizontalTarget:
     """What the horizontal loop follows, in the local NED frame's north/east plane.

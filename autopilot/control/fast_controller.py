@@ -43,6 +43,7 @@ _INT_STATE = [struct.Struct(f"{n}d") for n in range(5)]  # the integrators out o
 _INT_OFFSET = (fk.B_OUT + fk.N_OUT_FIXED) * 8
 # read every step: globals are cheaper than the module's attributes
 _kernel_step = fk.step
+_SP_PACKED = fk.SP_PACKED
 _F_MEASURED, _F_STATUS_SHIFT, _F_HOLD = fk.F_MEASURED, fk.F_STATUS_SHIFT, fk.F_HOLD
 _CODE_SP_ACCEPTED, _CODE_OUTSIDE, _CODE_SCHED_OUTSIDE = fk.CODE_SP_ACCEPTED, fk.CODE_OUTSIDE, fk.CODE_SCHED_OUTSIDE
 _CODE_INV_SAT, _CODE_FROZEN = fk.CODE_INV_SAT, fk.CODE_FROZEN
@@ -187,14 +188,26 @@ class _Compiled:
     def step(self, state: VehicleState, setpoint: AttitudeAltitudeSetpoint) -> ControlOutput:
         hold = _F_HOLD if self._hold_integrators else 0
         arrays = (state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m, state.vel_ned_m_s)
+        B = self._B
         if self.trajectory is None:
-            flags = self._pack(setpoint) << _F_STATUS_SHIFT | hold  # not measured
+            if (setpoint.body_rate_ff_rad_s is None and setpoint.attitude_reference is None
+                    and setpoint.altitude_reference is None):
+                alt = setpoint.altitude_m
+                try:  # the common setpoint, numbers only: `_pack` in one C call
+                    _PACK_HEAD.pack_into(B, _SP_OFFSET, setpoint.phi_rad, setpoint.theta_rad, setpoint.psi_rad,
+                                         0.0 if alt is None else 1.0, 0.0 if alt is None else alt,
+                                         setpoint.climb_rate_m_s, 0.0, 0.0, 0.0)
+                    status = _SP_PACKED
+                except struct.error:
+                    status = self._pack(setpoint)
+            else:
+                status = self._pack(setpoint)
+            flags = status << _F_STATUS_SHIFT | hold  # not measured
         else:
             self._measure_any(state, arrays)
             t_s = (int(state.time_us) - int(self.t0_us or 0)) * 1e-6 if self.last_input_valid else self.steps * self.dt_s
             self._tgt.reshape(4, 5)[:] = self.trajectory.derivatives(t_s)
             flags = 1 | fk.TARGET_GIVEN << _F_STATUS_SHIFT | hold
-        B = self._B
         try:
             code = _kernel_step(B, self._kr, self._sym, *arrays, flags)
         except TypeError:  # not float64 arrays: the plain-float measurement, then the kernel

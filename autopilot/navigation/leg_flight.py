@@ -54,6 +54,7 @@ class LegFlight:
         self._reached_us: int | None = None
         self.descending = False
         self._touched_down = False
+        self._hold_guidance: tuple | None = None  # (the objects it was built from..., the Guidance)
 
     @property
     def leg(self) -> Leg | None:
@@ -158,19 +159,34 @@ class LegFlight:
         if not legs or a is None:
             return Guidance(_G_HOLD, altitude_m=obs.altitude_m, psi_rad=self.psi_rad)
         leg = legs[0]
-        p, v = a.p, a.v
+        kind = leg.kind
+        if kind is _TAKEOFF or (kind is _LAND and self.descending):
+            return self._vertical_guidance(leg, kind, a, obs, in_air)
+        # HOLD, GOTO, LAND before its descent: the last guidance again when it was built from the
+        # same objects (`is`: the same values to the bit; a hold at rest on its point builds none)
+        p, v, acc, psi = a.p, a.v, a.a, self.psi_rad
+        p0, p1, p2, v0, v1, v2, c0, c1 = p[0], p[1], p[2], v[0], v[1], v[2], acc[0], acc[1]
+        horizontal_on = obs.horizontal_ok and in_air
+        k = self._hold_guidance
+        if (k is not None and k[0] is leg and k[1] is p0 and k[2] is p1 and k[3] is p2 and k[4] is v0
+                and k[5] is v1 and k[6] is v2 and k[7] is c0 and k[8] is c1 and k[9] is psi and k[10] is horizontal_on):
+            return k[11]
+        horizontal = HorizontalTarget((p0, p1), (v0, v1), (c0, c1)) if horizontal_on else None
+        # Guidance(kind, altitude_m, climb_rate_m_s, psi_rad, horizontal, altitude_rate_ff_m_s)
+        g = Guidance(_G_NAVIGATE if kind is _GOTO else _G_HOLD, -p2, 0.0, psi, horizontal, -v2)
+        self._hold_guidance = (leg, p0, p1, p2, v0, v1, v2, c0, c1, psi, horizontal_on, g)
+        return g
+
+    def _vertical_guidance(self, leg: Leg, kind: LegKind, a: Approach, obs: Observation, in_air: bool) -> Guidance:
+        """TAKEOFF (the altitude ramp) and the descent of a LAND."""
         horizontal = None
         if obs.horizontal_ok and in_air:
-            acc = a.a
+            p, v, acc = a.p, a.v, a.a
             horizontal = HorizontalTarget((p[0], p[1]), (v[0], v[1]), (acc[0], acc[1]))
-        kind = leg.kind
         if kind is _TAKEOFF:
             speed = float(self._p["MPC_TKO_SPEED"])
             ramp = self._ramp_start_alt_m + speed * (self._clock() - self._ramp_start_us) * 1e-6
             return Guidance(_G_TAKEOFF, altitude_m=min(-leg.target_ned_m[2], ramp), climb_rate_m_s=speed,
                             psi_rad=self.psi_rad, horizontal=horizontal)
-        if kind is _LAND and self.descending:
-            return Guidance(_G_LAND, climb_rate_m_s=-float(self._p["MPC_LAND_SPEED"]), psi_rad=self.psi_rad,
-                            horizontal=horizontal)
-        # Guidance(kind, altitude_m, climb_rate_m_s, psi_rad, horizontal, altitude_rate_ff_m_s)
-        return Guidance(_G_NAVIGATE if kind is _GOTO else _G_HOLD, -p[2], 0.0, self.psi_rad, horizontal, -v[2])
+        return Guidance(_G_LAND, climb_rate_m_s=-float(self._p["MPC_LAND_SPEED"]), psi_rad=self.psi_rad,
+                        horizontal=horizontal)

@@ -249,3 +249,48 @@ def test_the_compiled_step_without_symmetry_tables_equals_the_plain_step_too():
     for k in range(1, 300):
         s, sp = _state(k, rng), _setpoint(k, rng)
         _assert_same(fast.step(s, sp), slow.step(s, sp), k)
+
+
+def test_normalised_controls_of_four_equal_the_loop_on_random_values():
+    from autopilot.control_step import normalised_controls
+
+    def ref(om):  # the loop the four are unrolled from
+        out = []
+        for v in np.asarray(om, float).tolist():
+            c = v / 800.0 if v == v else 0.0
+            out.append(0.0 if c < 0.0 else 1.0 if c > 1.0 else c)
+        return out
+
+    rng = np.random.default_rng(3)
+    specials = (math.nan, math.inf, -math.inf, -0.0, 0.0, 800.0)
+    for k in range(2000):
+        om = rng.normal(loc=400.0, scale=500.0, size=4 if k % 5 else 5)
+        om[k % om.size] = specials[k % 6] if k % 2 else om[k % om.size]
+        got = normalised_controls(om, 800.0)
+        assert repr(got) == repr(ref(om)), k
+
+
+def test_setpoint_values_struct_does_not_pack_are_read_as_float_reads_them():
+    """The common setpoint goes into the kernel's buffer through `struct` (numbers); one with a
+    value struct refuses (text) takes `_pack` (float() of each value): bit for bit the same
+    steps as the same setpoint in floats, and numpy scalars and ints pack as their floats."""
+    a, _ = _pair(DESIGNS["default"])
+    b, _ = _pair(DESIGNS["default"])
+    rng = np.random.default_rng(8)
+    s0 = _state(0, rng)
+    a.reset(s0, AttitudeAltitudeSetpoint(0.1, 0.0, 0.2, 10.0))
+    b.reset(s0, AttitudeAltitudeSetpoint(0.1, 0.0, 0.2, 10.0))
+    for k in range(1, 40):
+        s = _state(k, rng)
+        phi, psi, alt = float(rng.normal(scale=0.2)), float(rng.normal()), (None if k % 3 == 0 else 10.0 + k % 2)
+        odd = (repr(phi), np.float32(0.125), np.float64(psi), alt if alt is None else int(alt), True)[k % 5]
+        fields = [phi, 0.125, psi, alt, 1.0]
+        plain = list(fields)
+        fields[k % 5] = odd
+        if k % 5 == 3 and alt is None:
+            fields[3] = None
+        out_a = a.step(s, AttitudeAltitudeSetpoint(*fields))
+        out_b = b.step(s, AttitudeAltitudeSetpoint(*plain))
+        for field in FIELDS:
+            assert np.array_equal(np.asarray(getattr(out_a, field), float), np.asarray(getattr(out_b, field), float)), (k, field)
+        assert out_a.integrator_state == out_b.integrator_state and a.invalid_setpoint_count == 0

@@ -61,3 +61,33 @@ def test_a_non_finite_target_holds_the_point():
         Approach((0.0, math.nan, 0.0))
     with pytest.raises(ValueError):
         ApproachLimits(speed_xy_m_s=0.0)
+
+
+def test_advance_equals_the_readable_step_to_the_bit_on_random_input():
+    """`step` / `advance` (scalars) against `step_readable` (the lists of (A1)-(A5)): the same
+    floats, signed zeros and NaN included (compared by repr), over short random flights."""
+    rng = np.random.default_rng(11)
+    specials = (math.nan, math.inf, -math.inf, -0.0, 0.0)
+    for k in range(3000):
+        p = rng.normal(scale=10.0, size=3)
+        v = rng.normal(scale=3.0, size=3) * (rng.random() < 0.8)
+        if k % 7 == 0:
+            v = rng.normal(scale=1e-4, size=3)  # slow: the arrival snap applies near the target
+        scale = 10.0 ** rng.uniform(-5.0, 1.5)
+        target = [float(x) for x in p + rng.normal(scale=scale, size=3)]
+        if k % 11 == 0:
+            target = [float(x) for x in p]  # on the point
+        if k % 13 == 0:
+            target[k % 3] = specials[k % 5]
+        lim = ApproachLimits(*(float(x) for x in rng.uniform(0.2, 8.0, 6)))
+        dt = (DT, DT, DT, 0.0, -DT, math.nan, math.inf, 0.02)[k % 8]
+        fast, slow = Approach(p, v), Approach(p, v)
+        for _ in range(4):
+            s_fast = fast.step(tuple(target), lim, dt)
+            s_slow = slow.step_readable(tuple(target), lim, dt)
+            assert repr(s_fast) == repr(s_slow), k
+            assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a)), k
+            assert all(type(x) is float for x in (*fast.p, *fast.v, *fast.a))
+        fast.advance(target, lim, DT)  # a list target, no sample
+        slow.step_readable(target, lim, DT)
+        assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a)), k

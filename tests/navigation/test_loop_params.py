@@ -56,3 +56,26 @@ def test_the_navigator_keeps_its_approach_limits_until_a_parameter_changes():
     nav = Navigator(lambda: 0, plain, MissionStore())
     plain["MPC_XY_CRUISE"] = 1.5
     assert nav._limits(None).speed_xy_m_s == 1.5
+
+
+def test_the_loop_reads_float64_estimates_as_float_of_each_element():
+    """`HorizontalLoop.attitude` takes a float64 estimate's north/east through `tolist`, anything
+    else through float() of each element: the same commands."""
+    import numpy as np
+
+    from autopilot.guidance import HorizontalLoop
+    from autopilot.navigation.types import HorizontalTarget
+    from quadrotor.state import VehicleState
+
+    rng = np.random.default_rng(9)
+    loops = [HorizontalLoop(PositionController(9.81), None, PositionGains(), PositionLimits(), 0.004) for _ in range(2)]
+    for k in range(300):
+        pos, vel = rng.normal(scale=5.0, size=3), rng.normal(size=3)
+        if k % 3 == 1:
+            pos, vel = pos.astype(np.float32), vel.astype(np.float32)
+        q, w = np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)
+        loops[0].state = VehicleState(k, q, w, pos, vel)
+        loops[1].state = VehicleState(k, q, w, [float(x) for x in pos], tuple(float(x) for x in vel))
+        target = HorizontalTarget(tuple(float(x) for x in rng.normal(size=2)), (0.1, -0.2), (0.0, 0.3))
+        got, want = (loop.attitude(target, 0.4, 0.1) for loop in loops)
+        assert got == want and loops[0].command == loops[1].command, k

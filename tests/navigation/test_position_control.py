@@ -144,3 +144,19 @@ def test_the_compiled_update_equals_the_readable_update_on_random_input():
             fast.reset()
             slow.reset()
     assert HorizontalTarget().finite() is False and HorizontalTarget((1e308, 1e308)).finite()
+
+
+def test_values_struct_does_not_pack_are_converted_as_numpy_converts_them():
+    """The compiled update's input goes into its buffer through `struct` (numbers); anything else
+    (strings, None) through numpy's conversion as before: "1.5" is 1.5, None is NaN (refused)."""
+    a, b = PositionController(G), PositionController(G)
+    limits = PositionLimits()
+    as_text = HorizontalTarget(("1.5", 2.0), (0.5, "-0.25"), (np.float32(0.125), 1))
+    as_numbers = HorizontalTarget((1.5, 2.0), (0.5, -0.25), (0.125, 1.0))
+    for k in range(5):
+        got = a.update(("0.5", True), (np.float32(0.25), 0.2), 0.3, as_text, GAINS, limits, 0.004, 0)
+        want = b.update((0.5, 1.0), (0.25, 0.2), 0.3, as_numbers, GAINS, limits, 0.004, 0.0)
+        assert got == want and got is not None, k
+    before = (a.integral_ne_m_s2, a._dv_f, a._vel_prev)
+    assert a.update((0.5, 1.0), (0.1, 0.2), 0.3, HorizontalTarget((None, 1.0)), GAINS, limits, 0.004) is None
+    assert (a.integral_ne_m_s2, a._dv_f, a._vel_prev) == before

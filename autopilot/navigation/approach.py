@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 isfinite, sqrt, hypot = math.isfinite, math.sqrt, math.hypot
+_ZERO = 0.0  # the one zero `advance` stores at rest (its identity tells a snapped point)
 
 ARRIVED_M = 1e-3
 ARRIVED_M_S = 1e-3
@@ -102,19 +103,24 @@ class Approach:
     def advance(self, target, limits: ApproachLimits, dt_s: float) -> None:
         """`step` without building the sample (the leg flight reads `p`, `v`, `a`): the arithmetic
         of `step_readable` in plain scalars, in the same order (min / max of two written as the
-        comparisons the builtins make, so NaN and signed zeros come out the same)."""
+        comparisons the builtins make, so NaN and signed zeros come out the same). A point it
+        snapped onto the target (the target's own floats, the stored zeros) is left as it is:
+        every branch would store those very values again."""
         tx, ty, tz = target
-        tx, ty, tz = float(tx), float(ty), float(tz)
-        if not (isfinite(tx) and isfinite(ty) and isfinite(tz) and isfinite(dt_s) and dt_s > 0.0):
-            self.a = [0.0, 0.0, 0.0]
-            return
-        p, v = self.p, self.v
+        p, v, a = self.p, self.v, self.a
         p0, p1, p2 = p
         v0, v1, v2 = v
+        if (p0 is tx and p1 is ty and p2 is tz and v0 is _ZERO and v1 is _ZERO and v2 is _ZERO and a[0] is _ZERO
+                and a[1] is _ZERO and a[2] is _ZERO):
+            return  # at rest on the target (snapped there): every branch below leaves these very values
+        tx, ty, tz = float(tx), float(ty), float(tz)
+        if not (isfinite(tx) and isfinite(ty) and isfinite(tz) and isfinite(dt_s) and dt_s > 0.0):
+            self.a = [_ZERO, _ZERO, _ZERO]
+            return
         d0, d1, d2 = tx - p0, ty - p1, tz - p2
         dist = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         if dist <= ARRIVED_M and hypot(v0, v1, v2) <= ARRIVED_M_S:
-            self.p, self.v, self.a = [tx, ty, tz], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            self.p, self.v, self.a = [tx, ty, tz], [_ZERO, _ZERO, _ZERO], [_ZERO, _ZERO, _ZERO]
             return
         if dist > 1e-12:  # (A1)-(A3)
             u0, u1, u2 = d0 / dist, d1 / dist, d2 / dist

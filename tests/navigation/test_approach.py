@@ -91,3 +91,14 @@ def test_advance_equals_the_readable_step_to_the_bit_on_random_input():
         fast.advance(target, lim, DT)  # a list target, no sample
         slow.step_readable(target, lim, DT)
         assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a)), k
+
+
+def test_a_point_at_rest_on_its_target_stays_as_the_readable_step_leaves_it():
+    for target in ((1.0, -2.0, -3.0), (0.0, -0.0, 5.0), (math.nan, 0.0, 0.0), (math.inf, 1.0, 2.0)):
+        fast, slow = Approach((1.0, -2.0, -3.0), (1e-4, 0.0, 0.0)), Approach((1.0, -2.0, -3.0), (1e-4, 0.0, 0.0))
+        for dt in (DT, DT, math.nan, 0.0, DT, -1.0, DT):
+            assert repr(fast.step(target, LIM, dt)) == repr(slow.step_readable(target, LIM, dt)), (target, dt)
+            assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a))
+        fast.a[2] = 0.5  # set in place: not at rest any more
+        slow.a[2] = 0.5
+        assert repr(fast.step(target, LIM, DT)) == repr(slow.step_readable(target, LIM, DT))

@@ -51,8 +51,8 @@ class HorizontalLoop:
             vn, ve = vel.tolist()[:2]
         else:
             pn, pe, vn, ve = float(pos[0]), float(pos[1]), float(vel[0]), float(vel[1])
-        cmd = self.controller.update((pn, pe), (vn, ve), psi_rad, target, self.gains, self.limits, self.dt_s,
-                                     acc_up_m_s2)
+        cmd = self.controller.update_values(pn, pe, vn, ve, psi_rad, target, self.gains, self.limits, self.dt_s,
+                                            acc_up_m_s2)
         self.command = cmd
         return None if cmd is None else (cmd.phi_rad, cmd.theta_rad)
 

@@ -163,6 +163,17 @@ class PositionController:
         Compiled (`autopilot.control.fast_position.horizontal_step`, the arithmetic of
         `update_readable`); input it does not take (vectors not of two numbers) goes the readable way.
         """
+        try:
+            pn, pe = pos_ne_m
+            vn, ve = vel_ne_m_s
+        except (TypeError, ValueError):  # e.g. None, 3-vectors: the readable way (and its errors)
+            return self.update_readable(pos_ne_m, vel_ne_m_s, psi_rad, target, gains, limits, dt_s, acc_up_m_s2)
+        return self.update_values(pn, pe, vn, ve, psi_rad, target, gains, limits, dt_s, acc_up_m_s2)
+
+    def update_values(self, pn: float, pe: float, vn: float, ve: float, psi_rad: float, target: HorizontalTarget,
+                      gains: PositionGains, limits: PositionLimits, dt_s: float,
+                      acc_up_m_s2: float = 0.0) -> HorizontalCommand | None:
+        """`update` with the estimate as four values (north, east position; north, east velocity)."""
         B = self._B
         p, v, a = target.pos_ne_m, target.vel_ne_m_s, target.acc_ne_m_s2
         try:
@@ -184,15 +195,13 @@ class PositionController:
                 raise TypeError
             else:
                 ha, (a0, a1) = 1.0, a
-            pn, pe = pos_ne_m
-            vn, ve = vel_ne_m_s
             try:  # numbers: one C call
                 _PACK_INPUT.pack_into(B, 0, pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2, hp, p0, p1, hv, v0, v1,
                                       ha, a0, a1)
             except struct.error:  # anything else numpy converts as before (or refuses)
                 B[:fp.N_INPUT] = (pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2, hp, p0, p1, hv, v0, v1, ha, a0, a1)
-        except (TypeError, ValueError):  # e.g. lists, 3-vectors, None: the readable way (and its errors)
-            return self.update_readable(pos_ne_m, vel_ne_m_s, psi_rad, target, gains, limits, dt_s, acc_up_m_s2)
+        except (TypeError, ValueError):  # e.g. lists: the readable way (and its errors)
+            return self.update_readable((pn, pe), (vn, ve), psi_rad, target, gains, limits, dt_s, acc_up_m_s2)
         if gains is not self._gains or limits is not self._limits:
             B[fp.G_XY_P:fp.G_GRAVITY] = (gains.xy_p_1_s, gains.vel_p_1_s, gains.vel_i_1_s2, gains.vel_d_s,
                                          gains.veld_lp_hz, limits.tilt_max_rad, limits.vel_max_m_s)

@@ -21,7 +21,6 @@ from autopilot.commander.types import Guidance, GuidanceKind, Observation
 from autopilot.navigation.approach import Approach, ApproachLimits, stopping_point
 from autopilot.navigation.legs import Leg, LegKind, Ned, horizontal_distance_m, within_acceptance
 from autopilot.navigation.types import HorizontalTarget
-from quadrotor.frames import wrap_pi
 
 
 class LegProgress(enum.Enum):
@@ -34,6 +33,9 @@ class LegProgress(enum.Enum):
 _HOLD, _GOTO, _TAKEOFF, _LAND = LegKind.HOLD, LegKind.GOTO, LegKind.TAKEOFF, LegKind.LAND
 _FLYING, _REACHED, _DONE = LegProgress.FLYING, LegProgress.REACHED, LegProgress.DONE
 _G_HOLD, _G_NAVIGATE, _G_TAKEOFF, _G_LAND = GuidanceKind.HOLD, GuidanceKind.NAVIGATE, GuidanceKind.TAKEOFF, GuidanceKind.LAND
+
+
+_PI, _TAU = math.pi, 2.0 * math.pi  # wrap_pi's constants
 
 
 def here_ned(obs: Observation) -> Ned:
@@ -125,9 +127,14 @@ class LegFlight:
                 a.advance((t[0], t[1], a.p[2]), limits, dt_s)
             else:
                 a.advance(t, limits, dt_s)
-        if leg.psi_rad is not None:
+        if leg.psi_rad is not None:  # wrap_pi(psi + max(-turn, min(turn, wrap_pi(leg.psi - psi)))), inlined
             turn = math.radians(float(self._p["MPC_YAWRAUTO_MAX"])) * dt_s
-            self.psi_rad = wrap_pi(self.psi_rad + max(-turn, min(turn, wrap_pi(leg.psi_rad - self.psi_rad))))
+            psi = self.psi_rad
+            e = (leg.psi_rad - psi + _PI) % _TAU - _PI
+            e = e if e < turn else turn
+            lo = -turn
+            e = e if e > lo else lo
+            self.psi_rad = (psi + e + _PI) % _TAU - _PI
         return self._progress(leg, obs, in_air, self._clock())
 
     def _progress(self, leg: Leg, obs: Observation, in_air: bool, now: int) -> LegProgress:
@@ -145,14 +152,22 @@ class LegFlight:
             self._touched_down = True
             return _DONE
         if self._reached_us is None:
-            if kind is _HOLD or within_acceptance(leg, here_ned(obs), float(p["NAV_ACC_RAD"]),
-                                                  float(p["NAV_MC_ALT_RAD"])):
+            if kind is _HOLD or self._within_acceptance(leg, obs, float(p["NAV_ACC_RAD"]), float(p["NAV_MC_ALT_RAD"])):
                 self._reached_us = now
                 if leg.hold_s is None and kind is _GOTO:
                     return _REACHED
         if self._reached_us is None or leg.hold_s is None:
             return _FLYING
         return _DONE if now - self._reached_us >= int(leg.hold_s * 1e6) else _FLYING
+
+    @staticmethod
+    def _within_acceptance(leg: Leg, obs: Observation, accept_xy_m: float, accept_z_m: float) -> bool:
+        """`within_acceptance(leg, here_ned(obs), accept_xy_m, accept_z_m)` without the tuple."""
+        pos, t = obs.pos_ne_m, leg.target_ned_m
+        xy = leg.accept_xy_m if leg.accept_xy_m is not None else accept_xy_m
+        z = leg.accept_z_m if leg.accept_z_m is not None else accept_z_m
+        return (math.hypot(float(pos[0]) - t[0], float(pos[1]) - t[1]) <= xy
+                and abs(-float(obs.altitude_m) - t[2]) <= z)
 
     def guidance(self, obs: Observation, in_air: bool) -> Guidance:
         legs, a = self.legs, self.approach

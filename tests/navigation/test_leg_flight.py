@@ -108,3 +108,36 @@ def test_each_input_of_a_cached_guidance_set_in_place_builds_it_again():
     cached = f.guidance(obs, True)
     f.set_plan([Leg(LegKind.GOTO, f.legs[0].target_ned_m, hold_s=None)], obs)  # the setpoint goes on, at rest
     assert f.guidance(obs, True).kind is GuidanceKind.NAVIGATE and cached.kind is GuidanceKind.HOLD
+
+
+def test_the_acceptance_check_equals_within_acceptance_of_here_ned():
+    from autopilot.navigation.leg_flight import here_ned
+    from autopilot.navigation.legs import within_acceptance
+
+    rng = np.random.default_rng(6)
+    for k in range(3000):
+        obs = Observation(float(rng.normal(scale=2.0)), pos_ne_m=tuple(rng.normal(scale=2.0, size=2)))  # numpy floats
+        target = tuple(float(x) for x in rng.normal(scale=2.0, size=3))
+        accept = [None if rng.random() < 0.5 else float(rng.uniform(0.1, 3.0)) for _ in range(2)]
+        leg = Leg(LegKind.GOTO, target, accept_xy_m=accept[0], accept_z_m=accept[1])
+        xy, z = float(rng.uniform(0.1, 3.0)), float(rng.uniform(0.1, 3.0))
+        assert LegFlight._within_acceptance(leg, obs, xy, z) == within_acceptance(leg, here_ned(obs), xy, z), k
+
+
+def test_the_heading_ramp_is_wrap_pi_of_the_clipped_turn():
+    from quadrotor.frames import wrap_pi
+
+    rng = np.random.default_rng(12)
+    params = ParamStore(None).as_dict()
+    f = LegFlight(Clock(), params)
+    obs = _obs(rng)
+    for k in range(3000):
+        leg_psi = float(rng.uniform(-7.0, 7.0)) if k % 50 else f.psi_rad + 1e-9
+        f.hold((0.0, 0.0, -2.0), obs)
+        f.legs = [Leg(LegKind.HOLD, (0.0, 0.0, -2.0), hold_s=None, psi_rad=leg_psi)]
+        f.psi_rad = float(rng.uniform(-4.0, 4.0)) if k % 3 else f.psi_rad
+        dt = float(rng.uniform(0.0, 0.5))
+        turn = math.radians(float(params["MPC_YAWRAUTO_MAX"])) * dt
+        want = wrap_pi(f.psi_rad + max(-turn, min(turn, wrap_pi(leg_psi - f.psi_rad))))
+        f.step(obs, True, dt, LIM)
+        assert repr(f.psi_rad) == repr(want), k

@@ -1,6 +1,7 @@
 """Median time of one control step per scheme, compiled and plain-float, and of `schedule.feedback` alone.
 
     .venv/bin/python benchmarks/control_step.py [--steps 4000] [--blocks 4] [--evict-kb 0] [--json]
+    .venv/bin/python benchmarks/control_step.py --in-vehicle [--steps 3000] [--json]
 
 The controllers fly thesis scenario 1's reference (trajectory mode) and a fixed setpoint (the
 flight's mode) on a frozen hover state (the step's cost does not depend on the plant); the
@@ -10,6 +11,14 @@ reference (`fast=False`), in alternating blocks of the same run, so their ratio 
 shared machine. Trajectory mode includes the trajectory's own evaluation (Python, ~8 µs). `--evict-kb N` reads N kB of other memory before every step, as the rest of the
 autopilot's step does between two control steps (the 229 kB of vertex gains then come from a
 slower cache). Prints median and 90th percentile in µs. Figures, not assertions.
+
+`--in-vehicle`: the control period inside the whole autopilot step instead (`benchmarks.autopilot_step.Bench`,
+the real Vehicle with in-memory transports, no ground truth, no noise): medians of `ControlStep.run`
+(setpoint composition, horizontal loop, controller, rotor commands), of the controller's `step`
+alone, and of `Navigator.update`, `--steps` steps in each of three flights: hovering in AUTO LOITER
+after a MAV_CMD_NAV_TAKEOFF (`Bench.fly`), flying a DO_REPOSITION goto (a moving setpoint with a
+heading ramp), and the AUTO TAKEOFF climb itself (its first 300 steps). Each timed method carries
+a ~0.2 µs wrapper.
 """
 from __future__ import annotations
 
@@ -42,13 +51,90 @@ def _quantiles_us(samples: list[float]) -> dict:
     return {"median_us": 1e6 * statistics.median(s), "p90_us": 1e6 * s[int(0.9 * (len(s) - 1))]}
 
 
+def _in_vehicle(steps: int) -> dict:
+    """Medians [µs] of the control period's parts in the autopilot's step, per flight (docstring)."""
+    import collections
+    import functools
+    import math
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from benchmarks.autopilot_step import Bench
+
+    out = {}
+    for flight in ("hover", "goto", "takeoff"):
+        bench = Bench(["--noise", "none", "--no-ground-truth"], None, False)
+        v = bench.vehicle
+        times: dict[str, list[int]] = collections.defaultdict(list)
+
+        def wrap(obj, name, label):
+            fn = getattr(obj, name)
+
+            @functools.wraps(fn)
+            def timed(*a, **k):
+                t = time.perf_counter_ns()
+                try:
+                    return fn(*a, **k)
+                finally:
+                    times[label].append(time.perf_counter_ns() - t)
+            setattr(obj, name, timed)
+
+        def timers():
+            wrap(v.control, "run", "ControlStep.run")
+            wrap(v.control.controller, "step", "controller.step")
+            wrap(v.commander.navigator, "update", "Navigator.update")
+
+        if flight == "takeoff":
+            for _ in range(250 * 3):
+                bench.step()
+            for _ in range(60):
+                bench.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+                for _ in range(50):
+                    bench.step()
+                if v.commander.armed:
+                    break
+            timers()
+            bench.command(mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+            for _ in range(300):
+                bench.step()
+            for k in times:
+                times[k] = times[k][-299:]  # the steps after the command's
+        else:
+            bench.fly()
+            for _ in range(200):
+                bench.step()
+            if flight == "goto":
+                v.commander.reposition((120.0, 70.0, -6.0), None, 0.5)
+            timers()
+            for _ in range(steps):
+                bench.step()
+        out[flight] = {k: statistics.median(x) / 1000 for k, x in times.items()}
+        out[flight]["mode"] = v.commander.mode.name
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--steps", type=int, default=4000, help="steps per block")
+    p.add_argument("--steps", type=int, default=None, help="steps per block (4000; --in-vehicle: per flight, 3000)")
     p.add_argument("--blocks", type=int, default=4, help="alternating blocks per path")
     p.add_argument("--evict-kb", type=int, default=0, help="kB of other memory read before each step")
+    p.add_argument("--in-vehicle", action="store_true",
+                   help="ControlStep.run, the controller step and Navigator.update inside the autopilot's step")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
+    if args.in_vehicle:
+        res = _in_vehicle(args.steps or 3000)
+        if args.json:
+            print(json.dumps(res))
+            return 0
+        print("control period inside the autopilot step (medians, µs)")
+        for flight, parts in res.items():
+            print(f"  {flight:8s} ({parts.pop('mode')}): " + ", ".join(f"{k} {t:.1f}" for k, t in parts.items()))
+        return 0
+    args.steps = args.steps or 4000
     design = load_or_synthesize(BRESCIANI)
     loop_hz = 250.0
     dt = 1.0 / loop_hz

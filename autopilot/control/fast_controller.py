@@ -11,7 +11,9 @@ the plain-float controller has stay readable and writable with the same meaning:
 `integral.xi`, `generator.p`, ...) are properties over it. `reset` is the plain one (it runs once
 per arming). Inputs the kernel does not take (arrays that are not float64, setpoints with values
 that are not numbers) go through the plain-float measurement and the "unusable setpoint" rule, as
-before.
+before. The common setpoint (no rates, no references) goes into the buffer with one `struct` call
+(numbers only; anything else takes `_pack`, float() of each value), the integrator tuple comes out
+with another.
 """
 from __future__ import annotations
 

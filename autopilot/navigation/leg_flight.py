@@ -19,7 +19,7 @@ from typing import Callable, Mapping
 
 from autopilot.commander.types import Guidance, GuidanceKind, Observation
 from autopilot.navigation.approach import Approach, ApproachLimits, stopping_point
-from autopilot.navigation.legs import Leg, LegKind, Ned, horizontal_distance_m, within_acceptance
+from autopilot.navigation.legs import Leg, LegKind, Ned, horizontal_distance_m
 from autopilot.navigation.types import HorizontalTarget
 
 
@@ -32,7 +32,8 @@ class LegProgress(enum.Enum):
 # enum members as module constants: read every period, a global is cheaper than the class attribute
 _HOLD, _GOTO, _TAKEOFF, _LAND = LegKind.HOLD, LegKind.GOTO, LegKind.TAKEOFF, LegKind.LAND
 _FLYING, _REACHED, _DONE = LegProgress.FLYING, LegProgress.REACHED, LegProgress.DONE
-_G_HOLD, _G_NAVIGATE, _G_TAKEOFF, _G_LAND = GuidanceKind.HOLD, GuidanceKind.NAVIGATE, GuidanceKind.TAKEOFF, GuidanceKind.LAND
+_G_HOLD, _G_NAVIGATE = GuidanceKind.HOLD, GuidanceKind.NAVIGATE
+_G_TAKEOFF, _G_LAND = GuidanceKind.TAKEOFF, GuidanceKind.LAND
 
 
 _PI, _TAU = math.pi, 2.0 * math.pi  # wrap_pi's constants

@@ -292,5 +292,6 @@ def test_setpoint_values_struct_does_not_pack_are_read_as_float_reads_them():
         out_a = a.step(s, AttitudeAltitudeSetpoint(*fields))
         out_b = b.step(s, AttitudeAltitudeSetpoint(*plain))
         for field in FIELDS:
-            assert np.array_equal(np.asarray(getattr(out_a, field), float), np.asarray(getattr(out_b, field), float)), (k, field)
+            got, want = np.asarray(getattr(out_a, field), float), np.asarray(getattr(out_b, field), float)
+            assert np.array_equal(got, want), (k, field)
         assert out_a.integrator_state == out_b.integrator_state and a.invalid_setpoint_count == 0

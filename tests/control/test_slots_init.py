@@ -14,11 +14,15 @@ from autopilot.navigation.types import HorizontalTarget
 
 def _twin(cls):
     """The same dataclass with the generated `__init__`."""
-    fields = [(f.name, f.type, f) for f in dataclasses.fields(cls)]
-    return dataclasses.make_dataclass(cls.__name__ + "Twin", [(n, t, dataclasses.field(default=f.default,
-                                      default_factory=f.default_factory)) if f.default_factory is not dataclasses.MISSING
-                                      else (n, t, dataclasses.field(default=f.default)) if f.default is not dataclasses.MISSING
-                                      else (n, t) for n, t, f in fields], frozen=True, slots=True)
+    spec = []
+    for f in dataclasses.fields(cls):
+        if f.default_factory is not dataclasses.MISSING:
+            spec.append((f.name, f.type, dataclasses.field(default_factory=f.default_factory)))
+        elif f.default is not dataclasses.MISSING:
+            spec.append((f.name, f.type, dataclasses.field(default=f.default)))
+        else:
+            spec.append((f.name, f.type))
+    return dataclasses.make_dataclass(cls.__name__ + "Twin", spec, frozen=True, slots=True)
 
 
 def _values(obj):

@@ -85,7 +85,8 @@ def test_a_hold_at_rest_builds_no_new_guidance_and_a_moved_setpoint_does():
     f.approach.p[1] = 0.0
     zero = f.guidance(obs, True)
     f.approach.p[0] = 0.0  # equal to -0.0 but another float: built again, with its sign
-    assert repr(f.guidance(obs, True).horizontal.pos_ne_m) == "(0.0, 0.0)" and repr(zero.horizontal.pos_ne_m) == "(-0.0, 0.0)"
+    assert repr(f.guidance(obs, True).horizontal.pos_ne_m) == "(0.0, 0.0)"
+    assert repr(zero.horizontal.pos_ne_m) == "(-0.0, 0.0)"
     assert f.guidance(obs, False).horizontal is None
 
 

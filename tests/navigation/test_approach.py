@@ -61,3 +61,44 @@ def test_a_non_finite_target_holds_the_point():
         Approach((0.0, math.nan, 0.0))
     with pytest.raises(ValueError):
         ApproachLimits(speed_xy_m_s=0.0)
+
+
+def test_advance_equals_the_readable_step_to_the_bit_on_random_input():
+    """`step` / `advance` (scalars) against `step_readable` (the lists of (A1)-(A5)): the same
+    floats, signed zeros and NaN included (compared by repr), over short random flights."""
+    rng = np.random.default_rng(11)
+    specials = (math.nan, math.inf, -math.inf, -0.0, 0.0)
+    for k in range(3000):
+        p = rng.normal(scale=10.0, size=3)
+        v = rng.normal(scale=3.0, size=3) * (rng.random() < 0.8)
+        if k % 7 == 0:
+            v = rng.normal(scale=1e-4, size=3)  # slow: the arrival snap applies near the target
+        scale = 10.0 ** rng.uniform(-5.0, 1.5)
+        target = [float(x) for x in p + rng.normal(scale=scale, size=3)]
+        if k % 11 == 0:
+            target = [float(x) for x in p]  # on the point
+        if k % 13 == 0:
+            target[k % 3] = specials[k % 5]
+        lim = ApproachLimits(*(float(x) for x in rng.uniform(0.2, 8.0, 6)))
+        dt = (DT, DT, DT, 0.0, -DT, math.nan, math.inf, 0.02)[k % 8]
+        fast, slow = Approach(p, v), Approach(p, v)
+        for _ in range(4):
+            s_fast = fast.step(tuple(target), lim, dt)
+            s_slow = slow.step_readable(tuple(target), lim, dt)
+            assert repr(s_fast) == repr(s_slow), k
+            assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a)), k
+            assert all(type(x) is float for x in (*fast.p, *fast.v, *fast.a))
+        fast.advance(target, lim, DT)  # a list target, no sample
+        slow.step_readable(target, lim, DT)
+        assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a)), k
+
+
+def test_a_point_at_rest_on_its_target_stays_as_the_readable_step_leaves_it():
+    for target in ((1.0, -2.0, -3.0), (0.0, -0.0, 5.0), (math.nan, 0.0, 0.0), (math.inf, 1.0, 2.0)):
+        fast, slow = Approach((1.0, -2.0, -3.0), (1e-4, 0.0, 0.0)), Approach((1.0, -2.0, -3.0), (1e-4, 0.0, 0.0))
+        for dt in (DT, DT, math.nan, 0.0, DT, -1.0, DT):
+            assert repr(fast.step(target, LIM, dt)) == repr(slow.step_readable(target, LIM, dt)), (target, dt)
+            assert repr((fast.p, fast.v, fast.a)) == repr((slow.p, slow.v, slow.a))
+        fast.a[2] = 0.5  # set in place: not at rest any more
+        slow.a[2] = 0.5
+        assert repr(fast.step(target, LIM, DT)) == repr(slow.step_readable(target, LIM, DT))

@@ -295,3 +295,25 @@ def test_setpoint_values_struct_does_not_pack_are_read_as_float_reads_them():
             got, want = np.asarray(getattr(out_a, field), float), np.asarray(getattr(out_b, field), float)
             assert np.array_equal(got, want), (k, field)
         assert out_a.integrator_state == out_b.integrator_state and a.invalid_setpoint_count == 0
+
+
+@pytest.mark.parametrize("scheme", [1, 2, 3])
+def test_a_command_that_overflows_is_held_at_the_last_values_by_both_forms(scheme):
+    """A finite but enormous estimate makes the law's sum overflow (inf - inf = nan): both forms
+    fly the values they kept (w_ref; scheme 3's inverse its last input) instead of a NaN command."""
+    fast, slow = _pair(DESIGNS["default"], scheme)
+    rng = np.random.default_rng(5)
+    s0, sp = _state(0, rng), AttitudeAltitudeSetpoint(0.1, -0.1, 0.2, 10.0, 0.0)
+    fast.reset(s0, sp)
+    slow.reset(s0, sp)
+    for k in range(1, 200):
+        s = _state(k, rng)
+        if k % 20 == 0:
+            s = VehicleState(s.time_us, s.q_ned_frd, np.array([1e306, -1e306, 1e306]),
+                             np.array([1e307, -1e307, -1e307]), np.array([-1e306, 1e306, 1e306]))
+        a, b = fast.step(s, sp), slow.step(s, sp)
+        for field in FIELDS:  # NaN where the overflow left one (scheme 3's reference), in both
+            np.testing.assert_allclose(np.asarray(getattr(a, field), float), np.asarray(getattr(b, field), float),
+                                       rtol=REL, atol=REL, equal_nan=True, err_msg=f"{k} {field}")
+        assert np.all(np.isfinite(a.rotor_omega_cmd_rad_s)) and np.all(np.isfinite(a.prefilter_input_rad_s)), k
+    _assert_same_state(fast, slow)

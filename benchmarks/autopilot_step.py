@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import collections
 import functools
+import gc
 import json
 import math
 import os
@@ -234,6 +235,10 @@ def main(argv: list[str] | None = None) -> int:
         sitl_args = ["--noise", args.noise] + (["--no-ground-truth"] if args.no_ground_truth else [])
         bench = Bench(sitl_args, None if args.no_log else Path(tmp), args.onboard)
         bench.fly()
+        # as the lockstep runner does (autopilot/timing/runner.py): the start-up objects leave the
+        # collector's view, so its automatic collections scan only what the flight made
+        gc.collect()
+        gc.freeze()
         plant = bench.vehicle.plant
         writer = getattr(bench.vehicle.log.logger, "_thread", None)
         samples: dict[bool, list[int]] = {True: [], False: []}

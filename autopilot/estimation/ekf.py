@@ -18,6 +18,7 @@ in `ekf_models`.)
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 
@@ -88,7 +89,10 @@ class Ekf:
     Parameters
     ----------
     config : the EKF2 settings (`EkfConfig.from_params(...)` from parameters)
-    fast : use the numba kernels (`ekf_fast`); False runs the readable `ekf_core` (same results)
+    fast : use the numba kernels (`ekf_fast`) and, for an IMU sample that advances the horizon by
+        at most one row with at most one baro and one mag reading due there (every sample in
+        flight), the one-call `ekf_fast.sample_step` (prediction, baro and mag fusion, output
+        predictor); False runs the readable shell on `ekf_core` (same results, to rounding)
 
     `on_imu` returns None when the IMU part of the sample was used (a refused mag or baro reading
     in it is counted in `health().rejected_samples` only); `on_gps` returns None when the sample
@@ -98,6 +102,7 @@ class Ekf:
     def __init__(self, config: EkfConfig = EkfConfig(), *, fast: bool = True) -> None:
         self.config = c = config
         self._k = ekf_fast if fast else ekf_core
+        self._fused = fast  # the one-call path of `_step_fused` (bit-identical to the shell on ekf_fast)
         if fast:
             ekf_fast.warm_up()
         self._gps_delay_us = int(round(c.gps_delay_s * 1e6))
@@ -108,13 +113,19 @@ class Ekf:
         self._buf = np.zeros((cap, 8))
         self._head = 0
         self._count = 0
+        self._times: deque = deque()  # the ring's row times [µs] (ints), oldest first
         self._noise = np.array([c.gyro_noise_rad_s, c.accel_noise_m_s2, c.gyro_bias_noise_rad_s2, c.accel_bias_noise_m_s3])
         self._bounds = _var_bounds()
         self._x = np.zeros(16)
         self._x[0] = 1.0
         self._xo = self._x.copy()
-        self._prev_vp = np.zeros(6)  # velocity and position one IMU sample before the horizon
-        self._prev_dt_us = DT_NOMINAL_S * 1e6
+        # velocity and position one IMU sample before the horizon [0:6], that sample's dt [µs] [6]
+        self._prev = np.zeros(7)
+        self._prev[6] = DT_NOMINAL_S * 1e6
+        # `ekf_fast.sample_step`'s settings (its N_CFG layout) and its report
+        self._cfg = np.array([*self._noise, c.baro_noise_m ** 2, c.baro_gate, c.mag_declination_rad, c.mag_noise_gauss,
+                              c.mag_gate])
+        self._res = np.zeros(7)
         self._p = np.zeros((15, 15))
         self._idx = np.zeros(3, dtype=np.int64)
         self._h = np.zeros(3)
@@ -153,6 +164,7 @@ class Ekf:
         self._ratios = {"vel": 0.0, "pos": 0.0, "hgt": 0.0, "mag": 0.0}
         self._t_ratio_fail: int | None = None
         self._innov: dict[str, float] = {}
+        self._innov_sorted: tuple | None = ()  # health().innovations, None when _innov changed since
 
     # -- Estimator protocol -----------------------------------------------------------------
     @property
@@ -190,14 +202,17 @@ class Ekf:
         if self._count == self._buf.shape[0]:  # IMU faster than the ring was sized for: shorten the horizon
             self._advance()
         i = (self._head + self._count) % self._buf.shape[0]
-        # HIL_SENSOR carries point samples: the increment over (t_prev, t] is their trapezoid
-        self._buf[i] = (t, dt, 0.5 * (gx + pg[0]), 0.5 * (gy + pg[1]), 0.5 * (gz + pg[2]),
-                        0.5 * (ax + pa[0]), 0.5 * (ay + pa[1]), 0.5 * (az + pa[2]))
         self._count += 1
+        self._times.append(t)
         if s.mag_frd_gauss is not None:
             self._queue_mag(t, s.mag_frd_gauss)
         if s.baro_alt_amsl_m is not None:
             self._queue_baro(t, s.baro_alt_amsl_m)
+        if self._fused and self._aligned and self._step_fused(t, dt, i, gx, gy, gz, ax, ay, az, pg, pa):
+            return None
+        # HIL_SENSOR carries point samples: the increment over (t_prev, t] is their trapezoid
+        self._buf[i] = (t, dt, 0.5 * (gx + pg[0]), 0.5 * (gy + pg[1]), 0.5 * (gz + pg[2]),
+                        0.5 * (ax + pa[0]), 0.5 * (ay + pa[1]), 0.5 * (az + pa[2]))
         horizon = t - self._horizon_us
         buf = self._buf
         while self._count and buf[self._head, 0] <= horizon:
@@ -244,26 +259,29 @@ class Ekf:
     def health(self) -> EstimatorHealth:
         if not self._aligned:
             return EstimatorHealth(last_update_us=self._t_last_us, rejected_samples=self._rejected)
-        p = self._p
+        p0, p1, p2, p3, p4, _, p6, p7, p8 = self._p.diagonal()[0:9].tolist()
         t = self._t_ekf_us
         gps = self._gps_in_use()
         baro = self._t_baro_fused is not None and t - self._t_baro_fused < GPS_LOST_S * 1e6
-        tilt_sd = math.sqrt(max(p[0, 0], p[1, 1]))
-        vel_sd = math.sqrt(max(p[3, 3], p[4, 4]))
-        hgt_sd = math.sqrt(p[8, 8])
+        tilt_sd = math.sqrt(max(p0, p1))
+        vel_sd = math.sqrt(max(p3, p4))
+        hgt_sd = math.sqrt(p8)
         recent_fail = self._t_ratio_fail is not None and t - self._t_ratio_fail < RATIO_MEMORY_S * 1e6
-        converged = (tilt_sd < CONV_TILT_RAD and math.sqrt(p[2, 2]) < CONV_YAW_RAD and hgt_sd < CONV_HGT_M
+        converged = (tilt_sd < CONV_TILT_RAD and math.sqrt(p2) < CONV_YAW_RAD and hgt_sd < CONV_HGT_M
                      and (vel_sd < CONV_VEL_M_S or not gps) and not recent_fail)
         r = self._ratios
-        return EstimatorHealth(
-            last_update_us=self._t_last_us, attitude_ok=tilt_sd < 3 * CONV_TILT_RAD, velocity_horiz_ok=gps,
-            velocity_vert_ok=baro or gps, position_horiz_ok=gps, position_vert_ok=baro,
-            global_position_ok=gps and self._origin is not None, converged=converged,
-            vel_ratio=r["vel"], pos_horiz_ratio=r["pos"], pos_vert_ratio=r["hgt"], mag_ratio=r["mag"],
-            pos_horiz_accuracy_m=math.sqrt(max(p[6, 6], p[7, 7])), pos_vert_accuracy_m=hgt_sd,
-            innovations=tuple(sorted(self._innov.items())), rejected_samples=self._rejected,
-            gps_glitch=self._gps_glitch, const_pos_mode=self._const_pos,
-        )
+        innovations = self._innov_sorted
+        if innovations is None:
+            innovations = self._innov_sorted = tuple(sorted(self._innov.items()))
+        return _estimator_health({
+            "last_update_us": self._t_last_us, "attitude_ok": tilt_sd < 3 * CONV_TILT_RAD, "velocity_horiz_ok": gps,
+            "velocity_vert_ok": baro or gps, "position_horiz_ok": gps, "position_vert_ok": baro,
+            "global_position_ok": gps and self._origin is not None, "converged": converged,
+            "vel_ratio": r["vel"], "pos_horiz_ratio": r["pos"], "pos_vert_ratio": r["hgt"], "mag_ratio": r["mag"],
+            "pos_horiz_accuracy_m": math.sqrt(max(p6, p7)), "pos_vert_accuracy_m": hgt_sd,
+            "innovations": innovations, "rejected_samples": self._rejected,
+            "gps_glitch": self._gps_glitch, "const_pos_mode": self._const_pos,
+        })
 
     # -- internals --------------------------------------------------------------------------
     def _refuse(self, why: SampleRejection) -> SampleRejection:
@@ -337,13 +355,18 @@ class Ekf:
         row = self._buf[self._head]
         self._head = (self._head + 1) % self._buf.shape[0]
         self._count -= 1
+        self._times.popleft()
         self._t_ekf_us = t = int(row[0])
         if not self._aligned:
             self._align(row)
             return
-        self._prev_vp[:] = self._x[4:10]
-        self._prev_dt_us = row[1] * 1e6
+        self._prev[0:6] = self._x[4:10]
+        self._prev[6] = row[1] * 1e6
         self._k.predict(self._x, self._p, row, self._noise, self._bounds)
+        self._fuse_due(t)
+
+    def _fuse_due(self, t: int) -> None:
+        """Fuse the observations due at horizon time `t` (baro, mag, GPS, then constant position)."""
         bq, mq, gq = self._baro_q, self._mag_q, self._gps_q
         while bq and bq[0][0] <= t:
             self._fuse_baro(t, bq.popleft()[1])
@@ -354,6 +377,72 @@ class Ekf:
             self._fuse_gps(t, t_obs, g)
         if not self._gps_in_use() and t - self._t_fake_pos >= FAKE_POS_PERIOD_S * 1e6:
             self._fuse_fake_pos(t)
+
+    def _step_fused(self, t: int, dt: float, slot: int, gx: float, gy: float, gz: float, ax: float, ay: float,
+                    az: float, pg: tuple, pa: tuple) -> bool:
+        """The rest of `on_imu` (ring row `slot` written, the horizon advanced, the output predictor)
+        in one `ekf_fast.sample_step` call: the same steps, in the same order and with the same
+        arithmetic, as the readable sequence (row write, `_advance`, `propagate`). False (nothing
+        done) when it does not apply: more than one ring row due, or more than one baro or mag
+        reading due at the row. GPS and constant-position fusion, and a baro reading refused by its
+        gate, stay the shell's (`_fuse_due` after the kernel)."""
+        times = self._times
+        horizon = t - self._horizon_us
+        adv, t_row, finish = -1, 0, True
+        baro = mag = None
+        if times[0] <= horizon:
+            if len(times) > 1 and times[1] <= horizon:
+                return False
+            t_row = times[0]
+            bq, mq = self._baro_q, self._mag_q
+            baro_due = bool(bq) and bq[0][0] <= t_row
+            mag_due = bool(mq) and mq[0][0] <= t_row
+            if (baro_due and len(bq) > 1 and bq[1][0] <= t_row) or (mag_due and len(mq) > 1 and mq[1][0] <= t_row):
+                return False
+            adv = self._head
+            self._head = (adv + 1) % self._buf.shape[0]
+            self._count -= 1
+            times.popleft()
+            self._t_ekf_us = t_row
+            if baro_due:
+                baro = bq.popleft()[1]
+            if mag_due:
+                mag = mq.popleft()[1]
+            gq = self._gps_q
+            finish = not (gq and gq[0][0] <= t_row) and not (
+                not self._gps_in_use() and t_row - self._t_fake_pos >= FAKE_POS_PERIOD_S * 1e6)
+        mx, my, mz = mag if mag is not None else (0.0, 0.0, 0.0)
+        x = self._x
+        out = ekf_fast.sample_step(self._buf, slot, t, dt, gx, gy, gz, ax, ay, az, pg[0], pg[1], pg[2], pa[0], pa[1],
+                                   pa[2], x, self._p, self._xo, self._prev, self._cfg, self._bounds, self._idx, self._h,
+                                   adv, baro is not None, 0.0 if baro is None else baro - self._baro_ref_m,
+                                   mag is not None, mx, my, mz, finish, self._head, self._count, self._res)
+        if adv >= 0:
+            code, b, b_innov, b_ratio, m, m_innov, m_ratio = self._res.tolist()
+            if code == ekf_fast.STEP_AT_BARO:  # the kernel stopped after the prediction
+                self._fuse_baro(t_row, baro)
+                if mag is not None:
+                    self._fuse_mag(t_row, mag)
+            else:
+                if b != ekf_fast.OBS_NONE:  # gate passed (`_fuse_baro`'s bookkeeping)
+                    self._innov["baro_vpos"] = b_innov
+                    self._ratios["hgt"] = b_ratio
+                    self._innov_sorted = None
+                    if b == ekf_fast.OBS_FUSED:
+                        self._t_baro_fused = t_row
+                        self._t_baro_refused_since = None
+                if m == ekf_fast.OBS_FUSED or m == ekf_fast.OBS_GATED:  # `_fuse_mag`'s bookkeeping
+                    self._innov["heading"] = m_innov
+                    self._innov_sorted = None
+                    self._ratio_seen("mag", t_row, m_ratio)
+            if code != ekf_fast.STEP_DONE:
+                self._fuse_due(t_row)
+                xo = self._xo
+                ekf_fast.propagate(xo, x, self._buf, self._head, self._count)
+                self._state = _vehicle_state(t, xo, gx - x[10], gy - x[11], gz - x[12])
+                return True
+        self._state = VehicleState(t, out[0:4], out[4:7], out[7:10], out[10:13])
+        return True
 
     # alignment -----------------------------------------------------------------------------
     def _align(self, row) -> None:
@@ -409,6 +498,7 @@ class Ekf:
         innov = z + self._x[9]  # z - h(x), h = -p_d
         s = self._p[8, 8] + r
         self._innov["baro_vpos"] = innov
+        self._innov_sorted = None
         if self._ratio_seen("hgt", t, test_ratio(innov, s, self.config.baro_gate)):
             self._idx[0] = I_POS + 2
             self._h[0], self._h[1], self._h[2] = -1.0, 0.0, 0.0
@@ -439,6 +529,7 @@ class Ekf:
         self._h[0], self._h[1], self._h[2] = h
         s = self._k.innovation_variance(self._p, self._idx, self._h, r)
         self._innov["heading"] = innov
+        self._innov_sorted = None
         if self._ratio_seen("mag", t, test_ratio(innov, s, c.mag_gate)):
             self._k.fuse(self._x, self._p, self._idx, self._h, innov, s, self._bounds)
 
@@ -449,9 +540,9 @@ class Ekf:
         """State component x[4 + i] (velocity 0-2, position 3-5) interpolated back to the
         observation time, `lag_us` before the horizon (< one IMU period): the horizon only moves in
         IMU steps, and at 17 m/s² a 4 ms step is 7 cm/s (docs, "Delayed fusion")."""
-        frac = min(1.0, lag_us / self._prev_dt_us)
+        frac = min(1.0, lag_us / self._prev[6])
         cur = self._x[4 + i]
-        return cur - (cur - self._prev_vp[i]) * frac
+        return cur - (cur - self._prev[i]) * frac
 
     def _fuse_gps(self, t: int, t_obs: int, g) -> None:
         if g is None or not g[5]:  # no fix, or below the start checks
@@ -481,6 +572,7 @@ class Ekf:
             innov = [vel[i] - at(i, lag) for i in range(3)]
             ratio = max(test_ratio(innov[i], p[3 + i, 3 + i] + rv, c.gps_vel_gate) for i in range(3))
             self._innov["gps_hvel[0]"], self._innov["gps_hvel[1]"], self._innov["gps_vvel"] = innov
+            self._innov_sorted = None
             ok_vel = self._ratio_seen("vel", t, ratio)
             if ok_vel:
                 for i in range(3):
@@ -490,6 +582,7 @@ class Ekf:
         innov = [z[i] - at(3 + i, lag) for i in range(2)]
         ratio = max(test_ratio(innov[i], p[6 + i, 6 + i] + rp, c.gps_pos_gate) for i in range(2))
         self._innov["gps_hpos[0]"], self._innov["gps_hpos[1]"] = innov
+        self._innov_sorted = None
         ok_pos = self._ratio_seen("pos", t, ratio)
         if ok_pos:
             for i in range(2):
@@ -564,6 +657,20 @@ class Ekf:
 
 def _vehicle_state(t_us: int, xo: np.ndarray, p: float, q: float, r: float) -> VehicleState:
     return VehicleState(t_us, xo[0:4].copy(), np.array((p, q, r)), xo[7:10].copy(), xo[4:7].copy())
+
+
+_HEALTH_FIELDS = tuple(f.name for f in dataclasses.fields(EstimatorHealth))
+if getattr(EstimatorHealth, "__post_init__", None) is not None or hasattr(EstimatorHealth, "__slots__"):
+    raise ImportError("ekf._estimator_health assumes EstimatorHealth's plain dataclass __init__")  # pragma: no cover
+
+
+def _estimator_health(values: dict) -> EstimatorHealth:
+    """`EstimatorHealth(**values)` (every field, in field order) without the frozen dataclass's
+    `__init__` (3 µs for 18 keyword fields, once per sample): the same instance, whose `__dict__`
+    is exactly what that `__init__` would have set (tests/estimation/test_fast_reference.py)."""
+    h = object.__new__(EstimatorHealth)
+    object.__setattr__(h, "__dict__", values)
+    return h
 
 
 

@@ -192,6 +192,114 @@ def fuse(x, p, idx, h, innov, s, var_bounds):
     return True
 
 
+# `sample_step` codes (res[R_CODE]); what the shell still has to do for the advanced IMU row
+STEP_DONE = 0  # everything: prediction, the due baro and mag fusions, output predictor (in `out`)
+STEP_TAIL = 1  # baro and mag fused (as reported), but GPS / constant-position fusion and the output predictor remain
+STEP_AT_BARO = 2  # only the prediction: the baro reading failed its gate (its refusal logic is the shell's)
+# `res` layout (floats): code, baro outcome, baro innovation, baro ratio, mag outcome, mag innovation, mag ratio
+R_CODE, R_BARO, R_BARO_INNOV, R_BARO_RATIO, R_MAG, R_MAG_INNOV, R_MAG_RATIO = 0, 1, 2, 3, 4, 5, 6
+# outcomes: not due / gate passed and fused / gate passed, fusion refused (a variance went < 0) / gate failed /
+# no model (mag: horizontal field too weak)
+OBS_NONE, OBS_FUSED, OBS_NOT_FUSED, OBS_GATED, OBS_NO_MODEL = 0.0, 1.0, 2.0, 3.0, 4.0
+# `cfg` layout: noise (4, as `predict`), baro variance, baro gate, mag declination, mag noise, mag gate
+N_CFG = 9
+
+
+@njit(cache=True)
+def _wrap_pi(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def sample_step(buf, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
+                x, p, xo, prev, cfg, var_bounds, idx, h, adv, baro, baro_m, mag, mx, my, mz, finish, head, count, res):
+    """One IMU sample of `ekf.Ekf` in one call (its fused fast path; the shell's readable
+    sequence of the same steps is `Ekf.on_imu` with `_advance`, `_fuse_baro`, `_fuse_mag`).
+
+    1. Writes ring row `slot`: time, dt and the trapezoid increments of (gyro, accel) with the
+       previous sample's (pg*, pa*).
+    2. If `adv` >= 0, advances the horizon over ring row `adv`: prev[0:6] ← x[4:10], prev[6] ← its
+       dt [µs], `predict`; then fuses the baro reading `baro_m` (when `baro`; its offset from the
+       reference is the caller's: `baro_m` = alt - ref) and the mag reading (mx, my, mz) (when
+       `mag`) there, with the shell's arithmetic and through the same `fuse`, `idx`, `h`. A baro
+       reading failing its gate stops it (STEP_AT_BARO, nothing else changed).
+    3. If `finish` (no GPS or constant-position fusion due), runs the output predictor over the
+       `count` ring rows from `head` (the ring after the advance) into xo and returns the output
+       state (q 4, ω 3 = gyro - bias, pos 3, vel 3) as a new array; else returns an empty one.
+
+    `res` (out, the R_* layout) reports the code and each observation's outcome, innovation and
+    test ratio for the shell's bookkeeping.
+    """
+    buf[slot, 0] = t_us
+    buf[slot, 1] = dt_s
+    buf[slot, 2] = 0.5 * (gx + pgx)
+    buf[slot, 3] = 0.5 * (gy + pgy)
+    buf[slot, 4] = 0.5 * (gz + pgz)
+    buf[slot, 5] = 0.5 * (ax + pax)
+    buf[slot, 6] = 0.5 * (ay + pay)
+    buf[slot, 7] = 0.5 * (az + paz)
+    for i in range(1, 7):
+        res[i] = 0.0
+    res[R_CODE] = STEP_DONE
+    if adv >= 0:
+        row = buf[adv]
+        for i in range(6):
+            prev[i] = x[4 + i]
+        prev[6] = row[1] * 1e6
+        predict(x, p, row, cfg[0:4], var_bounds)
+        if baro:
+            innov = baro_m + x[9]  # z - h(x), h = -p_d
+            s = p[8, 8] + cfg[4]
+            ratio = innov * innov / (cfg[5] * cfg[5] * s)
+            if ratio > 1.0:
+                res[R_CODE] = STEP_AT_BARO
+                return np.empty(0)
+            res[R_BARO_INNOV] = innov
+            res[R_BARO_RATIO] = ratio
+            idx[0] = 8
+            h[0], h[1], h[2] = -1.0, 0.0, 0.0
+            res[R_BARO] = OBS_FUSED if fuse(x, p, idx, h, innov, s, var_bounds) else OBS_NOT_FUSED
+        if mag:
+            # ekf_models.heading_model with q = x[0:4]
+            w, qx, qy, qz = x[0], x[1], x[2], x[3]
+            mn = (1 - 2 * (qy * qy + qz * qz)) * mx + 2 * (qx * qy - w * qz) * my + 2 * (qx * qz + w * qy) * mz
+            me = 2 * (qx * qy + w * qz) * mx + (1 - 2 * (qx * qx + qz * qz)) * my + 2 * (qy * qz - w * qx) * mz
+            md = 2 * (qx * qz - w * qy) * mx + 2 * (qy * qz + w * qx) * my + (1 - 2 * (qx * qx + qy * qy)) * mz
+            h2 = mn * mn + me * me
+            if h2 < 0.05 * 0.05:
+                res[R_MAG] = OBS_NO_MODEL
+            else:
+                innov = _wrap_pi(cfg[6] - math.atan2(me, mn))
+                var = cfg[7] * cfg[7] / h2
+                tx, ty = -mn * md / h2, -me * md / h2
+                var += tx * tx * p[0, 0] + 2.0 * tx * ty * p[0, 1] + ty * ty * p[1, 1]
+                idx[0], idx[1], idx[2] = 0, 1, 2
+                h[0], h[1], h[2] = 0.0, 0.0, 1.0
+                s = innovation_variance(p, idx, h, var)
+                ratio = innov * innov / (cfg[8] * cfg[8] * s)
+                res[R_MAG_INNOV] = innov
+                res[R_MAG_RATIO] = ratio
+                if ratio > 1.0:
+                    res[R_MAG] = OBS_GATED
+                else:
+                    fuse(x, p, idx, h, innov, s, var_bounds)
+                    res[R_MAG] = OBS_FUSED
+    if not finish:
+        res[R_CODE] = STEP_TAIL
+        return np.empty(0)
+    propagate(xo, x, buf, head, count)
+    out = np.empty(13)
+    for i in range(4):
+        out[i] = xo[i]
+    out[4] = gx - x[10]
+    out[5] = gy - x[11]
+    out[6] = gz - x[12]
+    for i in range(3):
+        out[7 + i] = xo[7 + i]
+        out[10 + i] = xo[4 + i]
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel, so that the first flight step is not slow."""
     x = np.zeros(16)
@@ -205,3 +313,10 @@ def warm_up() -> None:
     h = np.array([1.0, 0.0, 0.0])
     s = innovation_variance(p, idx, h, 1.0)
     fuse(x, p, idx, h, 0.0, s, bounds)
+    buf = np.zeros((4, 8))
+    buf[0] = row
+    cfg = np.full(N_CFG, 1e-3)
+    for finish in (True, False):
+        sample_step(buf, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2,
+                    x, p, np.empty(16), np.empty(7), cfg, bounds, idx, h, 0, True, 0.0, True, 0.2, 0.0, 0.4, finish,
+                    1, 1, np.zeros(7))

@@ -418,15 +418,16 @@ class Ekf:
                                    adv, baro is not None, 0.0 if baro is None else baro - self._baro_ref_m,
                                    mag is not None, mx, my, mz, finish, self._head, self._count, self._res)
         if adv >= 0:
-            code, b, b_innov, b_ratio, m, m_innov, m_ratio = self._res.tolist()
+            res = self._res
+            code, b, _, _, m, m_innov, m_ratio = res.tolist()
             if code == ekf_fast.STEP_AT_BARO:  # the kernel stopped after the prediction
                 self._fuse_baro(t_row, baro)
                 if mag is not None:
                     self._fuse_mag(t_row, mag)
             else:
-                if b != ekf_fast.OBS_NONE:  # gate passed (`_fuse_baro`'s bookkeeping)
-                    self._innov["baro_vpos"] = b_innov
-                    self._ratios["hgt"] = b_ratio
+                if b != ekf_fast.OBS_NONE:  # gate passed (`_fuse_baro`'s bookkeeping; numpy floats, as there)
+                    self._innov["baro_vpos"] = res[ekf_fast.R_BARO_INNOV]
+                    self._ratios["hgt"] = res[ekf_fast.R_BARO_RATIO]
                     self._innov_sorted = None
                     if b == ekf_fast.OBS_FUSED:
                         self._t_baro_fused = t_row

@@ -1,5 +1,6 @@
 """The numba kernels (`ekf_fast`) equal the readable numpy reference (`ekf_core`) on random inputs,
 and a whole filter run on either gives the same estimate."""
+import dataclasses
 import math
 
 import numpy as np
@@ -91,3 +92,178 @@ def test_whole_filter_fast_equals_reference():
         assert np.allclose(a.q_ned_frd, b.q_ned_frd, atol=1e-9)
         assert np.allclose(a.vel_ned_m_s, b.vel_ned_m_s, atol=1e-8)
         assert np.allclose(a.pos_ned_m, b.pos_ned_m, atol=1e-7)
+
+
+# -- the one-call IMU step (`Ekf._step_fused`, `ekf_fast.sample_step`) against the shell ---------------------------
+# The fused path must be bit-identical to the readable shell running on the same `ekf_fast` kernels
+# (`_fused = False`): same rejections, state, health and covariance after every sample.
+
+def _faulty_flight_hook(rng, duration_s):
+    """Random faults: refused IMU samples, gaps (several ring rows due at once), baro shifts and spikes
+    (gate refusals, resets), mag rotated (gated) or vertical (no heading model), stuck mag, GPS jumps,
+    outages (constant-position fusion) and no-fix spells."""
+    baro_shift = (rng.uniform(2.0, duration_s - 8.0), rng.uniform(3.0, 7.0), rng.uniform(-40.0, 40.0))
+    gps_out = (rng.uniform(3.0, duration_s - 8.0), rng.uniform(1.0, 7.0))
+    gap_at = set(int(k) for k in rng.integers(300, int(duration_s * 250) - 10, 4))
+    gap = {"left": 0}
+    stuck = {"mag": None}
+
+    def hook(k, t, imu, gps):
+        if gap["left"] > 0:
+            gap["left"] -= 1
+            return None, None
+        if k in gap_at:
+            gap["left"] = int(rng.integers(2, 40))  # up to 160 ms: beyond DT_MAX_S too
+        u = rng.uniform()
+        if imu is not None:
+            if u < 0.003:
+                imu = dataclasses.replace(imu, accel_frd_m_s2=(math.nan, 0.0, -9.8))
+            elif u < 0.006:
+                imu = dataclasses.replace(imu, gyro_frd_rad_s=(100.0, 0.0, 0.0))
+            elif u < 0.008:
+                imu = dataclasses.replace(imu, time_us=imu.time_us - 8000)
+            if imu.baro_alt_amsl_m is not None:
+                if baro_shift[0] <= t < baro_shift[0] + baro_shift[1]:
+                    imu = dataclasses.replace(imu, baro_alt_amsl_m=imu.baro_alt_amsl_m + baro_shift[2])
+                elif rng.uniform() < 0.02:
+                    imu = dataclasses.replace(imu, baro_alt_amsl_m=imu.baro_alt_amsl_m + rng.uniform(-30.0, 30.0))
+            if imu.mag_frd_gauss is not None:
+                v = rng.uniform()
+                m = imu.mag_frd_gauss
+                if v < 0.03:
+                    m = (-m[1], m[0], m[2])  # heading off by 90 degrees: gated
+                elif v < 0.05:
+                    m = (0.0, 0.0, 0.45)  # no horizontal field in the body: no heading model (level flight)
+                elif v < 0.08 and stuck["mag"] is not None:
+                    m = stuck["mag"]
+                stuck["mag"] = m
+                imu = dataclasses.replace(imu, mag_frd_gauss=m)
+        if gps is not None:
+            if gps_out[0] <= t < gps_out[0] + gps_out[1]:
+                gps = None
+            elif u > 0.97:
+                gps = dataclasses.replace(gps, lat_deg=gps.lat_deg + rng.uniform(-1e-3, 1e-3))
+            elif u > 0.95:
+                gps = dataclasses.replace(gps, fix_type=2)
+        return imu, gps
+    return hook
+
+
+class _Twin:
+    """Feeds two filters the same samples and asserts after each that they agree bit for bit."""
+
+    def __init__(self, config):
+        self.fused, self.shell = Ekf(config), Ekf(config)
+        self.shell._fused = False
+        self.samples = 0
+
+    def _check(self, a, b):
+        assert a == b
+        fa, fb = self.fused, self.shell
+        sa, sb = fa.state, fb.state
+        assert (sa is None) == (sb is None)
+        if sa is not None:
+            assert sa.time_us == sb.time_us
+            for name in ("q_ned_frd", "omega_frd_rad_s", "pos_ned_m", "vel_ned_m_s"):
+                va, vb = getattr(sa, name), getattr(sb, name)
+                assert va.dtype == vb.dtype and va.shape == vb.shape
+                assert va.tobytes() == vb.tobytes(), name
+        assert repr(fa.health()) == repr(fb.health())
+        assert fa.health() == fb.health()
+        assert fa._x.tobytes() == fb._x.tobytes() and fa._p.tobytes() == fb._p.tobytes()
+        assert fa._xo.tobytes() == fb._xo.tobytes() and fa._prev.tobytes() == fb._prev.tobytes()
+        self.samples += 1
+
+    def on_imu(self, s):
+        a, b = self.fused.on_imu(s), self.shell.on_imu(s)
+        self._check(a, b)
+        return a
+
+    def on_gps(self, s):
+        a, b = self.fused.on_gps(s), self.shell.on_gps(s)
+        self._check(a, b)
+        return a
+
+    @property
+    def state(self):
+        return self.fused.state
+
+
+@pytest.fixture
+def step_codes(monkeypatch):
+    """The codes and observation outcomes `sample_step` reported, and how often the shell declined it."""
+    seen = {"codes": set(), "baro": set(), "mag": set(), "declined": 0, "calls": 0}
+    kernel, step = ekf_fast.sample_step, Ekf._step_fused
+
+    def counting_kernel(*args):
+        out = kernel(*args)
+        res = args[-1]
+        seen["calls"] += 1
+        if args[24] >= 0:  # a row advanced
+            seen["codes"].add(int(res[0]))
+            seen["baro"].add(res[1])
+            seen["mag"].add(res[4])
+        return out
+
+    def counting_step(self, *args):
+        done = step(self, *args)
+        seen["declined"] += not done
+        return done
+
+    monkeypatch.setattr(ekf_fast, "sample_step", counting_kernel)
+    monkeypatch.setattr(Ekf, "_step_fused", counting_step)
+    return seen
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fused_imu_step_is_bit_identical_to_the_shell_on_random_faulty_flights(seed, step_codes):
+    rng = np.random.default_rng(1000 + seed)
+    delays_ms = [(120.0, 0.0, 0.0), (0.0, 0.0, 0.0), tuple(rng.uniform(0.0, 200.0, 3)), (200.0, 30.0, 10.0),
+                 (50.0, 50.0, 50.0), tuple(rng.uniform(0.0, 60.0, 3))][seed]
+    cfg = EkfConfig.from_params({"EKF2_GPS_DELAY": delays_ms[0], "EKF2_BARO_DELAY": delays_ms[1],
+                                 "EKF2_MAG_DELAY": delays_ms[2], "EKF2_REQ_GPS_H": 1.0,
+                                 "EKF2_NOAID_TOUT": float(rng.uniform(0.5, 3.0))})
+    noise = synth.Noise(gyro_std=0.003, accel_std=0.05, gyro_bias=tuple(rng.normal(0.0, 0.01, 3)), mag_std=0.003,
+                        baro_std=0.1, gps_pos_std=0.5, gps_vel_std=0.1)
+    motion = (synth.coordinated_turn(math.radians(rng.uniform(10.0, 35.0)), rng.uniform(3.0, 12.0), after_s=2.0)
+              if seed % 2 == 0 else synth.constant_rate(rng.normal(0.0, 0.3, 3), after_s=3.0))
+    duration_s = 25.0
+    twin = _Twin(cfg)
+    synth.fly(twin, motion, duration_s, noise=noise, seed=seed, gps_latency_s=delays_ms[0] * 1e-3,
+              hook=_faulty_flight_hook(rng, duration_s))
+    assert twin.samples > 6000
+    assert twin.fused.health().rejected_samples > 20
+    assert step_codes["calls"] > 4000
+
+
+def test_fused_imu_step_runs_every_branch(step_codes):
+    """The random flights above reach every outcome of the kernel and the shell's fall-backs."""
+    for seed in range(3):
+        rng = np.random.default_rng(2000 + seed)
+        twin = _Twin(EkfConfig(req_gps_healthy_s=1.0, noaid_timeout_s=1.0))
+        synth.fly(twin, synth.coordinated_turn(math.radians(25.0), 8.0, after_s=2.0), 25.0, noise=synth.QUIET,
+                  seed=seed, hook=_faulty_flight_hook(rng, 25.0))
+    assert step_codes["codes"] == {ekf_fast.STEP_DONE, ekf_fast.STEP_TAIL, ekf_fast.STEP_AT_BARO}
+    assert {ekf_fast.OBS_NONE, ekf_fast.OBS_FUSED} <= step_codes["baro"]
+    assert {ekf_fast.OBS_NONE, ekf_fast.OBS_FUSED, ekf_fast.OBS_GATED, ekf_fast.OBS_NO_MODEL} <= step_codes["mag"]
+    assert step_codes["declined"] > 0
+
+
+def test_fused_imu_step_with_the_ring_full():
+    """IMU at 2 kHz with a 120 ms horizon overflows the ring (sized for 1 kHz): the horizon shortens."""
+    twin = _Twin(EkfConfig(req_gps_healthy_s=1.0))
+    synth.fly(twin, synth.coordinated_turn(math.radians(20.0), 5.0, after_s=1.5), 5.0, imu_hz=2000.0, seed=1)
+    assert twin.fused._count == twin.fused._buf.shape[0]
+
+
+def test_estimator_health_without_init_equals_the_dataclass():
+    from autopilot.estimation.ekf import _HEALTH_FIELDS, _estimator_health
+    from autopilot.estimation.interface import EstimatorHealth
+    values = dict(zip(_HEALTH_FIELDS, (12, True, False, True, False, True, False, True, 0.1, 0.2, 0.3, 0.4, 1.5, 2.5,
+                                       (("baro_vpos", 0.5),), 3, True, False)))
+    a, b = _estimator_health(dict(values)), EstimatorHealth(**values)
+    assert type(a) is EstimatorHealth and a == b and hash(a) == hash(b) and repr(a) == repr(b)
+    assert vars(a) == vars(b) and list(vars(a)) == list(vars(b))
+    assert a.flags == b.flags and a.max_ratio == b.max_ratio
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.converged = False

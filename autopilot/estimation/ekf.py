@@ -116,19 +116,22 @@ class Ekf:
         self._times: deque = deque()  # the ring's row times [µs] (ints), oldest first
         self._noise = np.array([c.gyro_noise_rad_s, c.accel_noise_m_s2, c.gyro_bias_noise_rad_s2, c.accel_bias_noise_m_s3])
         self._bounds = _var_bounds()
-        self._x = np.zeros(16)
+        # the float arrays `ekf_fast.sample_step` works on, views of one (its W_* layout)
+        self._w = w = np.zeros(ekf_fast.N_WORK)
+        self._x = w[ekf_fast.W_X:ekf_fast.W_X + 16]
         self._x[0] = 1.0
-        self._xo = self._x.copy()
+        self._xo = w[ekf_fast.W_XO:ekf_fast.W_XO + 16]
+        self._xo[:] = self._x
         # velocity and position one IMU sample before the horizon [0:6], that sample's dt [µs] [6]
-        self._prev = np.zeros(7)
+        self._prev = w[ekf_fast.W_PREV:ekf_fast.W_PREV + 7]
         self._prev[6] = DT_NOMINAL_S * 1e6
-        # `ekf_fast.sample_step`'s settings (its N_CFG layout) and its report
-        self._cfg = np.array([*self._noise, c.baro_noise_m ** 2, c.baro_gate, c.mag_declination_rad, c.mag_noise_gauss,
-                              c.mag_gate])
-        self._res = np.zeros(7)
+        # `ekf_fast.sample_step`'s settings and its report
+        w[ekf_fast.W_CFG:ekf_fast.W_CFG + 9] = (*self._noise, c.baro_noise_m ** 2, c.baro_gate, c.mag_declination_rad,
+                                                c.mag_noise_gauss, c.mag_gate)
+        self._res = w[ekf_fast.W_RES:ekf_fast.W_RES + 7]
         self._p = np.zeros((15, 15))
         self._idx = np.zeros(3, dtype=np.int64)
-        self._h = np.zeros(3)
+        self._h = w[ekf_fast.W_H:ekf_fast.W_H + 3]
         self._baro_q: deque = deque()
         self._mag_q: deque = deque()
         self._gps_q: deque = deque()
@@ -411,12 +414,18 @@ class Ekf:
             gq = self._gps_q
             finish = not (gq and gq[0][0] <= t_row) and not (
                 not self._gps_in_use() and t_row - self._t_fake_pos >= FAKE_POS_PERIOD_S * 1e6)
-        mx, my, mz = mag if mag is not None else (0.0, 0.0, 0.0)
+        flags = ekf_fast.DO_FINISH if finish else 0
+        baro_m = mx = my = mz = 0.0
+        if baro is not None:
+            flags |= ekf_fast.DO_BARO
+            baro_m = baro - self._baro_ref_m
+        if mag is not None:
+            flags |= ekf_fast.DO_MAG
+            mx, my, mz = mag
+        out = ekf_fast.sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
+                                   ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
+                                   self._head, self._count)
         x = self._x
-        out = ekf_fast.sample_step(self._buf, slot, t, dt, gx, gy, gz, ax, ay, az, pg[0], pg[1], pg[2], pa[0], pa[1],
-                                   pa[2], x, self._p, self._xo, self._prev, self._cfg, self._bounds, self._idx, self._h,
-                                   adv, baro is not None, 0.0 if baro is None else baro - self._baro_ref_m,
-                                   mag is not None, mx, my, mz, finish, self._head, self._count, self._res)
         if adv >= 0:
             res = self._res
             code, b, _, _, m, m_innov, m_ratio = res.tolist()

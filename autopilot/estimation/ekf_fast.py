@@ -193,7 +193,7 @@ def fuse(x, p, idx, h, innov, s, var_bounds):
 
 
 # `sample_step` codes (res[R_CODE]); what the shell still has to do for the advanced IMU row
-STEP_DONE = 0  # everything: prediction, the due baro and mag fusions, output predictor (in `out`)
+STEP_DONE = 0  # everything: prediction, the due baro and mag fusions, output predictor (returned)
 STEP_TAIL = 1  # baro and mag fused (as reported), but GPS / constant-position fusion and the output predictor remain
 STEP_AT_BARO = 2  # only the prediction: the baro reading failed its gate (its refusal logic is the shell's)
 # `res` layout (floats): code, baro outcome, baro innovation, baro ratio, mag outcome, mag innovation, mag ratio
@@ -201,8 +201,14 @@ R_CODE, R_BARO, R_BARO_INNOV, R_BARO_RATIO, R_MAG, R_MAG_INNOV, R_MAG_RATIO = 0,
 # outcomes: not due / gate passed and fused / gate passed, fusion refused (a variance went < 0) / gate failed /
 # no model (mag: horizontal field too weak)
 OBS_NONE, OBS_FUSED, OBS_NOT_FUSED, OBS_GATED, OBS_NO_MODEL = 0.0, 1.0, 2.0, 3.0, 4.0
-# `cfg` layout: noise (4, as `predict`), baro variance, baro gate, mag declination, mag noise, mag gate
-N_CFG = 9
+# `sample_step` flags
+DO_BARO, DO_MAG, DO_FINISH = 1, 2, 4
+# The shell's float work array `w` (one argument instead of six): nominal state x, output state xo,
+# prev (velocity and position one IMU sample before the horizon, and that sample's dt [µs]),
+# cfg (noise (4, as `predict`), baro variance, baro gate, mag declination, mag noise, mag gate),
+# res (the R_* report), h (the scalar fusions' Jacobian values, with the int `idx`)
+W_X, W_XO, W_PREV, W_CFG, W_RES, W_H = 0, 16, 32, 39, 48, 55
+N_WORK = 58
 
 
 @njit(cache=True)
@@ -211,25 +217,31 @@ def _wrap_pi(a):
 
 
 @njit(cache=True)
-def sample_step(buf, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
-                x, p, xo, prev, cfg, var_bounds, idx, h, adv, baro, baro_m, mag, mx, my, mz, finish, head, count, res):
+def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
+                adv, flags, baro_m, mx, my, mz, head, count):
     """One IMU sample of `ekf.Ekf` in one call (its fused fast path; the shell's readable
     sequence of the same steps is `Ekf.on_imu` with `_advance`, `_fuse_baro`, `_fuse_mag`).
 
     1. Writes ring row `slot`: time, dt and the trapezoid increments of (gyro, accel) with the
        previous sample's (pg*, pa*).
     2. If `adv` >= 0, advances the horizon over ring row `adv`: prev[0:6] ← x[4:10], prev[6] ← its
-       dt [µs], `predict`; then fuses the baro reading `baro_m` (when `baro`; its offset from the
-       reference is the caller's: `baro_m` = alt - ref) and the mag reading (mx, my, mz) (when
-       `mag`) there, with the shell's arithmetic and through the same `fuse`, `idx`, `h`. A baro
-       reading failing its gate stops it (STEP_AT_BARO, nothing else changed).
-    3. If `finish` (no GPS or constant-position fusion due), runs the output predictor over the
+       dt [µs], `predict`; then fuses there the baro reading (flag DO_BARO; `baro_m` is its offset
+       from the reference, alt - ref) and the mag reading (mx, my, mz) (DO_MAG), with the shell's
+       arithmetic, through the same `fuse`, `idx` and h. A baro reading failing its gate stops it
+       (STEP_AT_BARO, nothing else changed).
+    3. If DO_FINISH (no GPS or constant-position fusion due), runs the output predictor over the
        `count` ring rows from `head` (the ring after the advance) into xo and returns the output
        state (q 4, ω 3 = gyro - bias, pos 3, vel 3) as a new array; else returns an empty one.
 
-    `res` (out, the R_* layout) reports the code and each observation's outcome, innovation and
-    test ratio for the shell's bookkeeping.
+    `w` is the shell's work array (W_* layout); res in it reports the code and each
+    observation's outcome, innovation and test ratio for the shell's bookkeeping.
     """
+    x = w[W_X:W_X + 16]
+    xo = w[W_XO:W_XO + 16]
+    prev = w[W_PREV:W_PREV + 7]
+    cfg = w[W_CFG:W_CFG + 9]
+    res = w[W_RES:W_RES + 7]
+    h = w[W_H:W_H + 3]
     buf[slot, 0] = t_us
     buf[slot, 1] = dt_s
     buf[slot, 2] = 0.5 * (gx + pgx)
@@ -247,7 +259,7 @@ def sample_step(buf, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pa
             prev[i] = x[4 + i]
         prev[6] = row[1] * 1e6
         predict(x, p, row, cfg[0:4], var_bounds)
-        if baro:
+        if flags & DO_BARO:
             innov = baro_m + x[9]  # z - h(x), h = -p_d
             s = p[8, 8] + cfg[4]
             ratio = innov * innov / (cfg[5] * cfg[5] * s)
@@ -259,12 +271,12 @@ def sample_step(buf, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pa
             idx[0] = 8
             h[0], h[1], h[2] = -1.0, 0.0, 0.0
             res[R_BARO] = OBS_FUSED if fuse(x, p, idx, h, innov, s, var_bounds) else OBS_NOT_FUSED
-        if mag:
+        if flags & DO_MAG:
             # ekf_models.heading_model with q = x[0:4]
-            w, qx, qy, qz = x[0], x[1], x[2], x[3]
-            mn = (1 - 2 * (qy * qy + qz * qz)) * mx + 2 * (qx * qy - w * qz) * my + 2 * (qx * qz + w * qy) * mz
-            me = 2 * (qx * qy + w * qz) * mx + (1 - 2 * (qx * qx + qz * qz)) * my + 2 * (qy * qz - w * qx) * mz
-            md = 2 * (qx * qz - w * qy) * mx + 2 * (qy * qz + w * qx) * my + (1 - 2 * (qx * qx + qy * qy)) * mz
+            qw, qx, qy, qz = x[0], x[1], x[2], x[3]
+            mn = (1 - 2 * (qy * qy + qz * qz)) * mx + 2 * (qx * qy - qw * qz) * my + 2 * (qx * qz + qw * qy) * mz
+            me = 2 * (qx * qy + qw * qz) * mx + (1 - 2 * (qx * qx + qz * qz)) * my + 2 * (qy * qz - qw * qx) * mz
+            md = 2 * (qx * qz - qw * qy) * mx + 2 * (qy * qz + qw * qx) * my + (1 - 2 * (qx * qx + qy * qy)) * mz
             h2 = mn * mn + me * me
             if h2 < 0.05 * 0.05:
                 res[R_MAG] = OBS_NO_MODEL
@@ -284,7 +296,7 @@ def sample_step(buf, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pa
                 else:
                     fuse(x, p, idx, h, innov, s, var_bounds)
                     res[R_MAG] = OBS_FUSED
-    if not finish:
+    if not flags & DO_FINISH:
         res[R_CODE] = STEP_TAIL
         return np.empty(0)
     propagate(xo, x, buf, head, count)
@@ -315,8 +327,9 @@ def warm_up() -> None:
     fuse(x, p, idx, h, 0.0, s, bounds)
     buf = np.zeros((4, 8))
     buf[0] = row
-    cfg = np.full(N_CFG, 1e-3)
-    for finish in (True, False):
-        sample_step(buf, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2,
-                    x, p, np.empty(16), np.empty(7), cfg, bounds, idx, h, 0, True, 0.0, True, 0.2, 0.0, 0.4, finish,
-                    1, 1, np.zeros(7))
+    w = np.zeros(N_WORK)
+    w[W_X] = 1.0
+    w[W_CFG:W_CFG + 9] = 1e-3
+    for flags in (DO_BARO | DO_MAG | DO_FINISH, DO_BARO | DO_MAG):
+        sample_step(buf, p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
+                    0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1)

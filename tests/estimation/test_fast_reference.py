@@ -197,9 +197,9 @@ def step_codes(monkeypatch):
 
     def counting_kernel(*args):
         out = kernel(*args)
-        res = args[-1]
+        res = args[2][ekf_fast.W_RES:]
         seen["calls"] += 1
-        if args[24] >= 0:  # a row advanced
+        if args[20] >= 0:  # a row advanced
             seen["codes"].add(int(res[0]))
             seen["baro"].add(res[1])
             seen["mag"].add(res[4])

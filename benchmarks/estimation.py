@@ -1,6 +1,7 @@
 """The EKF flying the thesis scenarios: estimate-vs-truth RMS and the estimator's step time.
 
     python benchmarks/estimation.py [--json] [--seed 0] [--figures DIR] [--no-compile-time]
+    python benchmarks/estimation.py --per-sample [--steps 4000] [--rounds 5] [--json]
 
 Per thesis scenario 1-3 (thesis/scenarios), flown in process (lockstep by construction) with the
 `realistic` sensor preset, wind 3,1,0 m/s with 1 m/s gusts, scheme 1 with the default gains
@@ -15,6 +16,14 @@ plus scenario 1 again with no GPS from 5 to 15 s (`scenario1_gps_outage_5_15s`),
 and, in fresh processes, the numba start-up: `numba_cold_s` (compiling with an empty cache) and
 `numba_cached_s` (loading the cache; what a process pays after the first). Figures, not assertions.
 `--figures DIR` writes one PNG per scenario of the estimate against the truth.
+
+`--per-sample`: the estimator's cost per lockstep sample as the vehicle pays it. The inputs of
+the real `Vehicle` (benchmarks/autopilot_step.py's `Bench`: realistic sensor noise, aligned,
+armed, hovering at 2 m, then `--steps` more samples) are recorded once, then replayed `--rounds`
+times into fresh filters, timing `Ekf.on_imu` and `Ekf.health()` (the vehicle calls it once per
+new sample) per IMU sample over the hover part: medians for the fused one-call path
+(`ekf_fast.sample_step`) and, alternating in the same run, the shell on the same kernels
+(`_fused = False`, the path before it), with their ratio. The two runs' outputs are checked equal.
 """
 from __future__ import annotations
 
@@ -26,6 +35,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -114,13 +124,96 @@ def run(seed: int, figures: Path | None) -> dict:
     return out
 
 
+def record_vehicle_inputs(steps: int) -> tuple:
+    """(EkfConfig, [("imu" | "gps", sample), ...], index of the first hover event) of a `Bench` flight."""
+    if str(Path(__file__).resolve().parents[1]) not in sys.path:
+        sys.path.append(str(Path(__file__).resolve().parents[1]))  # after PYTHONPATH: that checkout's code wins
+    from benchmarks.autopilot_step import Bench
+
+    bench = Bench(["--noise", "realistic", "--no-ground-truth"], None, False)
+    est = bench.vehicle.plant.estimator
+    events: list = []
+    on_imu, on_gps = est.on_imu, est.on_gps
+    est.on_imu = lambda s: (events.append(("imu", s)), on_imu(s))[1]
+    est.on_gps = lambda s: (events.append(("gps", s)), on_gps(s))[1]
+    bench.fly()
+    first = len(events)
+    for _ in range(steps):
+        bench.step()
+    return est.config, events, first
+
+
+def _replay(config, events: list, first: int, fused: bool) -> tuple[list[int], list[int], tuple]:
+    from autopilot.estimation.ekf import Ekf
+
+    ekf = Ekf(config)
+    if hasattr(ekf, "_fused"):
+        ekf._fused = fused
+    clock = time.perf_counter_ns
+    imu_ns, health_ns = [], []
+    for k, (kind, sample) in enumerate(events):
+        if kind == "gps":
+            ekf.on_gps(sample)
+            continue
+        t0 = clock()
+        ekf.on_imu(sample)
+        t1 = clock()
+        ekf.health()
+        t2 = clock()
+        if k >= first:
+            imu_ns.append(t1 - t0)
+            health_ns.append(t2 - t1)
+    s = ekf.state
+    return imu_ns, health_ns, (s.q_ned_frd.tobytes(), s.pos_ned_m.tobytes(), repr(ekf.health()))
+
+
+def per_sample(steps: int, rounds: int) -> dict:
+    """Median µs of `on_imu` and `health()` per sample, fused path and shell, alternating rounds."""
+    import statistics
+
+    config, events, first = record_vehicle_inputs(steps)
+    med = {}
+    ratios = []
+    for _ in range(rounds):
+        got = {}
+        for fused in (True, False):
+            imu, health, final = _replay(config, events, first, fused)
+            got[fused] = (statistics.median(imu) / 1e3, statistics.median(health) / 1e3, final)
+            for name, v in (("on_imu_us", got[fused][0]), ("health_us", got[fused][1])):
+                med.setdefault(("fused" if fused else "shell", name), []).append(v)
+        if got[True][2] != got[False][2]:
+            raise SystemExit("the fused path and the shell disagree")
+        ratios.append((got[False][0] + got[False][1]) / (got[True][0] + got[True][1]))
+    out = {f"{path}_{name}": round(statistics.median(v), 2) for (path, name), v in med.items()}
+    out["ratio_shell_over_fused_on_imu_plus_health"] = round(statistics.median(ratios), 2)
+    out.update({"samples_timed": sum(1 for kind, _ in events[first:] if kind == "imu"), "rounds": rounds,
+                "machine": f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared)"})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and gusts")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="write estimate-vs-truth PNGs here")
     p.add_argument("--no-compile-time", action="store_true", help="skip the numba start-up measurement")
+    p.add_argument("--per-sample", action="store_true", help="only time on_imu + health per vehicle sample")
+    p.add_argument("--steps", type=int, default=4000, help="--per-sample: hover samples recorded")
+    p.add_argument("--rounds", type=int, default=5, help="--per-sample: replays per path")
     args = p.parse_args(argv)
+    if args.per_sample:
+        result = per_sample(args.steps, args.rounds)
+        if args.json:
+            print(json.dumps(result))
+        else:
+            print(f"EKF per vehicle sample, {result['samples_timed']} hover samples, {args.rounds} rounds; "
+                  f"{result['machine']}")
+            for path in ("fused", "shell"):
+                if f"{path}_on_imu_us" in result:
+                    print(f"  {path:5s}: on_imu {result[f'{path}_on_imu_us']:6.2f} µs   "
+                          f"health {result[f'{path}_health_us']:6.2f} µs (medians)")
+            print(f"  shell / fused (on_imu + health): {result['ratio_shell_over_fused_on_imu_plus_health']:.2f}")
+        return 0
     result = {"seed": args.seed, "targets": TARGETS, **run(args.seed, args.figures)}
     if not args.no_compile_time:
         result.update(numba_start_up())

@@ -26,6 +26,16 @@ import numpy as np
 
 from autopilot.estimation import ekf_core, ekf_fast
 from autopilot.estimation.ekf_config import EkfConfig
+from autopilot.estimation.ekf_fast import (
+    DO_BARO,
+    DO_FINISH,
+    DO_MAG,
+    OBS_FUSED,
+    OBS_GATED,
+    OBS_NONE,
+    STEP_AT_BARO,
+    STEP_DONE,
+)
 from autopilot.estimation.ekf_models import (
     I_POS,
     I_VEL,
@@ -59,6 +69,7 @@ GPS_LOST_S = 1.0  # no GPS fused for this long: horizontal aiding lost (flags dr
 GPS_RESET_S = 1.0  # GPS refused by its gates for this long while good: reset to it
 BARO_RESET_S = 5.0  # baro refused for this long: height reset to it
 FAKE_POS_PERIOD_S = 0.2  # constant-position fusion rate without GPS
+FAKE_POS_PERIOD_US = FAKE_POS_PERIOD_S * 1e6
 FAKE_POS_AT_REST_M = 0.5  # its noise before the first GPS use (vehicle on the ground)
 FAKE_POS_GATE = 3.0  # its innovation gate [SD]
 STUCK_S = 0.05  # identical mag/baro readings for this long while moving: stuck
@@ -191,7 +202,9 @@ class Ekf:
             return self._refuse(SampleRejection.IMPLAUSIBLE)
         if not math.isfinite(ax + ay + az + gx + gy + gz):
             return self._refuse(SampleRejection.NON_FINITE)
-        if max(abs(ax), abs(ay), abs(az)) > ACCEL_MAX_M_S2 or max(abs(gx), abs(gy), abs(gz)) > GYRO_MAX_RAD_S:
+        a_max, g_max = ACCEL_MAX_M_S2, GYRO_MAX_RAD_S  # (finite values: |v| > max is not -max <= v <= max)
+        if not (-a_max <= ax <= a_max and -a_max <= ay <= a_max and -a_max <= az <= a_max and -g_max <= gx <= g_max
+                and -g_max <= gy <= g_max and -g_max <= gz <= g_max):
             return self._refuse(SampleRejection.IMPLAUSIBLE)
         last = self._t_last_us
         if last is not None and t <= last:
@@ -264,7 +277,7 @@ class Ekf:
             return EstimatorHealth(last_update_us=self._t_last_us, rejected_samples=self._rejected)
         p0, p1, p2, p3, p4, _, p6, p7, p8 = self._p.diagonal()[0:9].tolist()
         t = self._t_ekf_us
-        gps = self._gps_in_use()
+        gps = self._t_gps_fused is not None and t - self._t_gps_fused < GPS_LOST_S * 1e6  # _gps_in_use()
         baro = self._t_baro_fused is not None and t - self._t_baro_fused < GPS_LOST_S * 1e6
         tilt_sd = math.sqrt(max(p0, p1))
         vel_sd = math.sqrt(max(p3, p4))
@@ -325,7 +338,8 @@ class Ekf:
 
     def _queue_mag(self, t: int, m) -> None:
         try:
-            mx, my, mz = (float(v) for v in m)
+            mx, my, mz = m
+            mx, my, mz = float(mx), float(my), float(mz)
         except (TypeError, ValueError):
             self._rejected += 1
             return
@@ -413,14 +427,14 @@ class Ekf:
                 mag = mq.popleft()[1]
             gq = self._gps_q
             finish = not (gq and gq[0][0] <= t_row) and not (
-                not self._gps_in_use() and t_row - self._t_fake_pos >= FAKE_POS_PERIOD_S * 1e6)
-        flags = ekf_fast.DO_FINISH if finish else 0
+                not self._gps_in_use() and t_row - self._t_fake_pos >= FAKE_POS_PERIOD_US)
+        flags = DO_FINISH if finish else 0
         baro_m = mx = my = mz = 0.0
         if baro is not None:
-            flags |= ekf_fast.DO_BARO
+            flags |= DO_BARO
             baro_m = baro - self._baro_ref_m
         if mag is not None:
-            flags |= ekf_fast.DO_MAG
+            flags |= DO_MAG
             mx, my, mz = mag
         out = ekf_fast.sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
                                    ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
@@ -429,23 +443,23 @@ class Ekf:
         if adv >= 0:
             res = self._res
             code, b, _, _, m, m_innov, m_ratio = res.tolist()
-            if code == ekf_fast.STEP_AT_BARO:  # the kernel stopped after the prediction
+            if code == STEP_AT_BARO:  # the kernel stopped after the prediction
                 self._fuse_baro(t_row, baro)
                 if mag is not None:
                     self._fuse_mag(t_row, mag)
             else:
-                if b != ekf_fast.OBS_NONE:  # gate passed (`_fuse_baro`'s bookkeeping; numpy floats, as there)
+                if b != OBS_NONE:  # gate passed (`_fuse_baro`'s bookkeeping; numpy floats, as there)
                     self._innov["baro_vpos"] = res[ekf_fast.R_BARO_INNOV]
                     self._ratios["hgt"] = res[ekf_fast.R_BARO_RATIO]
                     self._innov_sorted = None
-                    if b == ekf_fast.OBS_FUSED:
+                    if b == OBS_FUSED:
                         self._t_baro_fused = t_row
                         self._t_baro_refused_since = None
-                if m == ekf_fast.OBS_FUSED or m == ekf_fast.OBS_GATED:  # `_fuse_mag`'s bookkeeping
+                if m == OBS_FUSED or m == OBS_GATED:  # `_fuse_mag`'s bookkeeping
                     self._innov["heading"] = m_innov
                     self._innov_sorted = None
                     self._ratio_seen("mag", t_row, m_ratio)
-            if code != ekf_fast.STEP_DONE:
+            if code != STEP_DONE:
                 self._fuse_due(t_row)
                 xo = self._xo
                 ekf_fast.propagate(xo, x, self._buf, self._head, self._count)

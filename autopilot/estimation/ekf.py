@@ -436,13 +436,14 @@ class Ekf:
         if mag is not None:
             flags |= DO_MAG
             mx, my, mz = mag
-        out = ekf_fast.sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
-                                   ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
-                                   self._head, self._count)
+        out = np.empty(13)
+        code = ekf_fast.sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
+                                    ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
+                                    self._head, self._count, out)
         x = self._x
         if adv >= 0:
             res = self._res
-            code, b, _, _, m, m_innov, m_ratio = res.tolist()
+            _, b, _, _, m, m_innov, m_ratio = res.tolist()
             if code == STEP_AT_BARO:  # the kernel stopped after the prediction
                 self._fuse_baro(t_row, baro)
                 if mag is not None:

@@ -218,7 +218,7 @@ def _wrap_pi(a):
 
 @njit(cache=True)
 def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
-                adv, flags, baro_m, mx, my, mz, head, count):
+                adv, flags, baro_m, mx, my, mz, head, count, out):
     """One IMU sample of `ekf.Ekf` in one call (its fused fast path; the shell's readable
     sequence of the same steps is `Ekf.on_imu` with `_advance`, `_fuse_baro`, `_fuse_mag`).
 
@@ -230,11 +230,12 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
        arithmetic, through the same `fuse`, `idx` and h. A baro reading failing its gate stops it
        (STEP_AT_BARO, nothing else changed).
     3. If DO_FINISH (no GPS or constant-position fusion due), runs the output predictor over the
-       `count` ring rows from `head` (the ring after the advance) into xo and returns the output
-       state (q 4, ω 3 = gyro - bias, pos 3, vel 3) as a new array; else returns an empty one.
+       `count` ring rows from `head` (the ring after the advance) into xo and writes the output
+       state (q 4, ω 3 = gyro - bias, pos 3, vel 3) into `out` (13,), a new array of the caller's
+       (returning one from numba would cost more: boxing a new array unpickles its type).
 
-    `w` is the shell's work array (W_* layout); res in it reports the code and each
-    observation's outcome, innovation and test ratio for the shell's bookkeeping.
+    Returns the STEP_* code. `w` is the shell's work array (W_* layout); res in it reports the
+    code and each observation's outcome, innovation and test ratio for the shell's bookkeeping.
     """
     x = w[W_X:W_X + 16]
     xo = w[W_XO:W_XO + 16]
@@ -265,7 +266,7 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
             ratio = innov * innov / (cfg[5] * cfg[5] * s)
             if ratio > 1.0:
                 res[R_CODE] = STEP_AT_BARO
-                return np.empty(0)
+                return STEP_AT_BARO
             res[R_BARO_INNOV] = innov
             res[R_BARO_RATIO] = ratio
             idx[0] = 8
@@ -298,9 +299,8 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
                     res[R_MAG] = OBS_FUSED
     if not flags & DO_FINISH:
         res[R_CODE] = STEP_TAIL
-        return np.empty(0)
+        return STEP_TAIL
     propagate(xo, x, buf, head, count)
-    out = np.empty(13)
     for i in range(4):
         out[i] = xo[i]
     out[4] = gx - x[10]
@@ -309,7 +309,7 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
     for i in range(3):
         out[7 + i] = xo[7 + i]
         out[10 + i] = xo[4 + i]
-    return out
+    return STEP_DONE
 
 
 def warm_up() -> None:
@@ -332,4 +332,4 @@ def warm_up() -> None:
     w[W_CFG:W_CFG + 9] = 1e-3
     for flags in (DO_BARO | DO_MAG | DO_FINISH, DO_BARO | DO_MAG):
         sample_step(buf, p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
-                    0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1)
+                    0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1, np.empty(13))

@@ -116,6 +116,7 @@ class Ekf:
         self._fused = fast  # the one-call path of `_step_fused` (bit-identical to the shell on ekf_fast)
         if fast:
             ekf_fast.warm_up()
+            self._sample_step = ekf_fast.sample_step_entry()
         self._gps_delay_us = int(round(c.gps_delay_s * 1e6))
         self._baro_delay_us = int(round(c.baro_delay_s * 1e6))
         self._mag_delay_us = int(round(c.mag_delay_s * 1e6))
@@ -224,7 +225,7 @@ class Ekf:
             self._queue_mag(t, s.mag_frd_gauss)
         if s.baro_alt_amsl_m is not None:
             self._queue_baro(t, s.baro_alt_amsl_m)
-        if self._fused and self._aligned and self._step_fused(t, dt, i, gx, gy, gz, ax, ay, az, pg, pa):
+        if self._fused and self._aligned and type(t) is int and self._step_fused(t, dt, i, gx, gy, gz, ax, ay, az, pg, pa):
             return None
         # HIL_SENSOR carries point samples: the increment over (t_prev, t] is their trapezoid
         self._buf[i] = (t, dt, 0.5 * (gx + pg[0]), 0.5 * (gy + pg[1]), 0.5 * (gz + pg[2]),
@@ -437,9 +438,9 @@ class Ekf:
             flags |= DO_MAG
             mx, my, mz = mag
         out = np.empty(13)
-        code = ekf_fast.sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
-                                    ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
-                                    self._head, self._count, out)
+        code = self._sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
+                                 ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
+                                 self._head, self._count, out)
         x = self._x
         if adv >= 0:
             res = self._res

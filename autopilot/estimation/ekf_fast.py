@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 G_M_S2 = 9.80665
 N_ERR = 15
@@ -312,6 +312,16 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
     return STEP_DONE
 
 
+def sample_step_entry():
+    """`sample_step` compiled (or loaded from the cache) for the argument types `ekf.Ekf` passes,
+    as its bare entry point: calling that skips the dispatcher's type resolution of the 29
+    arguments (~0.5 µs a sample). The caller must pass exactly these types: C-contiguous float64
+    arrays (buf, p, var_bounds 2-D; w, out 1-D), a C-contiguous int64 idx, Python ints where the
+    signature has int64 and floats where it has float64 (`Ekf` builds its arrays once, so it does)."""
+    f2, f1, i, f = types.float64[:, ::1], types.float64[::1], types.int64, types.float64
+    return sample_step.compile((f2, f2, f1, f2, types.int64[::1], i, i) + (f,) * 13 + (i, i, f, f, f, f, i, i, f1))
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel, so that the first flight step is not slow."""
     x = np.zeros(16)
@@ -330,6 +340,7 @@ def warm_up() -> None:
     w = np.zeros(N_WORK)
     w[W_X] = 1.0
     w[W_CFG:W_CFG + 9] = 1e-3
+    step = sample_step_entry()
     for flags in (DO_BARO | DO_MAG | DO_FINISH, DO_BARO | DO_MAG):
-        sample_step(buf, p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
-                    0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1, np.empty(13))
+        step(buf, p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
+             0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1, np.empty(13))

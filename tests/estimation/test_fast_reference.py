@@ -193,7 +193,8 @@ class _Twin:
 def step_codes(monkeypatch):
     """The codes and observation outcomes `sample_step` reported, and how often the shell declined it."""
     seen = {"codes": set(), "baro": set(), "mag": set(), "declined": 0, "calls": 0}
-    kernel, step = ekf_fast.sample_step, Ekf._step_fused
+    entry, step = ekf_fast.sample_step_entry, Ekf._step_fused
+    kernel = entry()
 
     def counting_kernel(*args):
         out = kernel(*args)
@@ -210,7 +211,7 @@ def step_codes(monkeypatch):
         seen["declined"] += not done
         return done
 
-    monkeypatch.setattr(ekf_fast, "sample_step", counting_kernel)
+    monkeypatch.setattr(ekf_fast, "sample_step_entry", lambda: counting_kernel)
     monkeypatch.setattr(Ekf, "_step_fused", counting_step)
     return seen
 

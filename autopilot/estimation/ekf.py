@@ -70,6 +70,7 @@ GPS_RESET_S = 1.0  # GPS refused by its gates for this long while good: reset to
 BARO_RESET_S = 5.0  # baro refused for this long: height reset to it
 FAKE_POS_PERIOD_S = 0.2  # constant-position fusion rate without GPS
 FAKE_POS_PERIOD_US = FAKE_POS_PERIOD_S * 1e6
+GPS_LOST_US = GPS_LOST_S * 1e6
 FAKE_POS_AT_REST_M = 0.5  # its noise before the first GPS use (vehicle on the ground)
 FAKE_POS_GATE = 3.0  # its innovation gate [SD]
 STUCK_S = 0.05  # identical mag/baro readings for this long while moving: stuck
@@ -426,9 +427,9 @@ class Ekf:
                 baro = bq.popleft()[1]
             if mag_due:
                 mag = mq.popleft()[1]
-            gq = self._gps_q
-            finish = not (gq and gq[0][0] <= t_row) and not (
-                not self._gps_in_use() and t_row - self._t_fake_pos >= FAKE_POS_PERIOD_US)
+            gq, t_gps = self._gps_q, self._t_gps_fused
+            gps_in_use = t_gps is not None and t_row - t_gps < GPS_LOST_US  # _gps_in_use()
+            finish = not (gq and gq[0][0] <= t_row) and (gps_in_use or t_row - self._t_fake_pos < FAKE_POS_PERIOD_US)
         flags = DO_FINISH if finish else 0
         baro_m = mx = my = mz = 0.0
         if baro is not None:

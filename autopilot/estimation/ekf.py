@@ -143,6 +143,7 @@ class Ekf:
                                                 c.mag_noise_gauss, c.mag_gate)
         self._res = w[ekf_fast.W_RES:ekf_fast.W_RES + 7]
         self._p = np.zeros((15, 15))
+        self._p_diag = self._p.diagonal()  # a read-only view: P's variances, for health()
         self._idx = np.zeros(3, dtype=np.int64)
         self._h = w[ekf_fast.W_H:ekf_fast.W_H + 3]
         self._baro_q: deque = deque()
@@ -277,7 +278,7 @@ class Ekf:
     def health(self) -> EstimatorHealth:
         if not self._aligned:
             return EstimatorHealth(last_update_us=self._t_last_us, rejected_samples=self._rejected)
-        p0, p1, p2, p3, p4, _, p6, p7, p8 = self._p.diagonal()[0:9].tolist()
+        p0, p1, p2, p3, p4, _, p6, p7, p8, *_ = self._p_diag.tolist()
         t = self._t_ekf_us
         gps = self._t_gps_fused is not None and t - self._t_gps_fused < GPS_LOST_S * 1e6  # _gps_in_use()
         baro = self._t_baro_fused is not None and t - self._t_baro_fused < GPS_LOST_S * 1e6

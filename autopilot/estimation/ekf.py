@@ -124,6 +124,7 @@ class Ekf:
         self._horizon_us = max(self._gps_delay_us, self._baro_delay_us, self._mag_delay_us)
         cap = self._horizon_us // 1000 + 8  # up to 1 kHz IMU over the horizon
         self._buf = np.zeros((cap, 8))
+        self._rcache = np.full((cap, 8), -1.0)  # the output predictor's per-row cache (ekf_fast._propagate_cached)
         self._head = 0
         self._count = 0
         self._times: deque = deque()  # the ring's row times [µs] (ints), oldest first
@@ -440,7 +441,7 @@ class Ekf:
             flags |= DO_MAG
             mx, my, mz = mag
         out = np.empty(13)
-        code = self._sample_step(self._buf, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
+        code = self._sample_step(self._buf, self._rcache, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
                                  ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
                                  self._head, self._count, out)
         x = self._x

@@ -207,8 +207,82 @@ DO_BARO, DO_MAG, DO_FINISH = 1, 2, 4
 # prev (velocity and position one IMU sample before the horizon, and that sample's dt [µs]),
 # cfg (noise (4, as `predict`), baro variance, baro gate, mag declination, mag noise, mag gate),
 # res (the R_* report), h (the scalar fusions' Jacobian values, with the int `idx`)
-W_X, W_XO, W_PREV, W_CFG, W_RES, W_H = 0, 16, 32, 39, 48, 55
-N_WORK = 58
+W_X, W_XO, W_PREV, W_CFG, W_RES, W_H, W_CBIAS = 0, 16, 32, 39, 48, 55, 58
+N_WORK = 64  # + the biases the output predictor's row cache was made with (6)
+
+
+@njit(cache=True)
+def _propagate_cached(x_out, x, buf, start, count, rcache, cbias):
+    """`propagate` with a per-row cache of what a strapdown step takes from its row and the
+    biases alone: the rotation increment Exp((ω_m - b_g) dt) (normalised or not, as computed) and
+    the bias-corrected specific force. A row's entry (rcache[slot]: row time, dq 4, accel 3) is
+    valid while the biases equal `cbias` (the ones it was made with) and the slot still holds
+    that row time; any bias change clears the cache. Same arithmetic as `_nominal_step`: the
+    cached values are the ones it would compute."""
+    for i in range(x.shape[0]):
+        x_out[i] = x[i]
+    same = True
+    for i in range(6):  # bit for bit (NaN differs from itself, -0.0 from 0.0)
+        if x[10 + i] != cbias[i] or math.copysign(1.0, x[10 + i]) != math.copysign(1.0, cbias[i]):
+            same = False
+    if not same:
+        for i in range(6):
+            cbias[i] = x[10 + i]
+        for k in range(rcache.shape[0]):
+            rcache[k, 0] = -1.0
+    cap = buf.shape[0]
+    y = x_out
+    for k in range(count):
+        slot = (start + k) % cap
+        row = buf[slot]
+        dt = row[1]
+        c = rcache[slot]
+        if c[0] == row[0] and same:
+            dw, dx, dy, dz = c[1], c[2], c[3], c[4]
+            a0, a1, a2 = c[5], c[6], c[7]
+        else:
+            wx, wy, wz = (row[2] - y[10]) * dt, (row[3] - y[11]) * dt, (row[4] - y[12]) * dt
+            a0, a1, a2 = row[5] - y[13], row[6] - y[14], row[7] - y[15]
+            angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+            if angle < 1e-12:
+                dw, dx, dy, dz = 1.0, 0.5 * wx, 0.5 * wy, 0.5 * wz
+                n = math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz)
+                dw, dx, dy, dz = dw / n, dx / n, dy / n, dz / n
+            else:
+                sn = math.sin(0.5 * angle) / angle
+                dw, dx, dy, dz = math.cos(0.5 * angle), sn * wx, sn * wy, sn * wz
+            c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7] = row[0], dw, dx, dy, dz, a0, a1, a2
+        aw, ax, ay, az = y[0], y[1], y[2], y[3]
+        bw = aw * dw - ax * dx - ay * dy - az * dz
+        bx = aw * dx + ax * dw + ay * dz - az * dy
+        by = aw * dy - ax * dz + ay * dw + az * dx
+        bz = aw * dz + ax * dy - ay * dx + az * dw
+        n = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+        bw, bx, by, bz = bw / n, bx / n, by / n, bz / n
+        # mean DCM 0.5 R(q) + 0.5 R(q+), entry by entry as `_nominal_step`
+        w, qx, qy, z = aw, ax, ay, az
+        m00, m01, m02 = 0.5 * (1 - 2 * (qy * qy + z * z)), 0.5 * (2 * (qx * qy - w * z)), 0.5 * (2 * (qx * z + w * qy))
+        m10, m11, m12 = 0.5 * (2 * (qx * qy + w * z)), 0.5 * (1 - 2 * (qx * qx + z * z)), 0.5 * (2 * (qy * z - w * qx))
+        m20, m21, m22 = 0.5 * (2 * (qx * z - w * qy)), 0.5 * (2 * (qy * z + w * qx)), 0.5 * (1 - 2 * (qx * qx + qy * qy))
+        w, qx, qy, z = bw, bx, by, bz
+        m00 += 0.5 * (1 - 2 * (qy * qy + z * z))
+        m01 += 0.5 * (2 * (qx * qy - w * z))
+        m02 += 0.5 * (2 * (qx * z + w * qy))
+        m10 += 0.5 * (2 * (qx * qy + w * z))
+        m11 += 0.5 * (1 - 2 * (qx * qx + z * z))
+        m12 += 0.5 * (2 * (qy * z - w * qx))
+        m20 += 0.5 * (2 * (qx * z - w * qy))
+        m21 += 0.5 * (2 * (qy * z + w * qx))
+        m22 += 0.5 * (1 - 2 * (qx * qx + qy * qy))
+        an = m00 * a0 + m01 * a1 + m02 * a2
+        ae = m10 * a0 + m11 * a1 + m12 * a2
+        ad = m20 * a0 + m21 * a1 + m22 * a2 + G_M_S2
+        y[0], y[1], y[2], y[3] = bw, bx, by, bz
+        vn, ve, vd = y[4], y[5], y[6]
+        y[4], y[5], y[6] = vn + an * dt, ve + ae * dt, vd + ad * dt
+        y[7] += 0.5 * (vn + y[4]) * dt
+        y[8] += 0.5 * (ve + y[5]) * dt
+        y[9] += 0.5 * (vd + y[6]) * dt
 
 
 @njit(cache=True)
@@ -217,7 +291,7 @@ def _wrap_pi(a):
 
 
 @njit(cache=True)
-def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
+def sample_step(buf, rcache, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
                 adv, flags, baro_m, mx, my, mz, head, count, out):
     """One IMU sample of `ekf.Ekf` in one call (its fused fast path; the shell's readable
     sequence of the same steps is `Ekf.on_imu` with `_advance`, `_fuse_baro`, `_fuse_mag`).
@@ -230,7 +304,8 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
        arithmetic, through the same `fuse`, `idx` and h. A baro reading failing its gate stops it
        (STEP_AT_BARO, nothing else changed).
     3. If DO_FINISH (no GPS or constant-position fusion due), runs the output predictor over the
-       `count` ring rows from `head` (the ring after the advance) into xo and writes the output
+       `count` ring rows from `head` (the ring after the advance; `_propagate_cached`, with the
+       per-row cache `rcache` (cap, 8)) into xo and writes the output
        state (q 4, ω 3 = gyro - bias, pos 3, vel 3) into `out` (13,), a new array of the caller's
        (returning one from numba would cost more: boxing a new array unpickles its type).
 
@@ -300,7 +375,7 @@ def sample_step(buf, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay
     if not flags & DO_FINISH:
         res[R_CODE] = STEP_TAIL
         return STEP_TAIL
-    propagate(xo, x, buf, head, count)
+    _propagate_cached(xo, x, buf, head, count, rcache, w[W_CBIAS:W_CBIAS + 6])
     for i in range(4):
         out[i] = xo[i]
     out[4] = gx - x[10]
@@ -319,7 +394,7 @@ def sample_step_entry():
     arrays (buf, p, var_bounds 2-D; w, out 1-D), a C-contiguous int64 idx, Python ints where the
     signature has int64 and floats where it has float64 (`Ekf` builds its arrays once, so it does)."""
     f2, f1, i, f = types.float64[:, ::1], types.float64[::1], types.int64, types.float64
-    return sample_step.compile((f2, f2, f1, f2, types.int64[::1], i, i) + (f,) * 13 + (i, i, f, f, f, f, i, i, f1))
+    return sample_step.compile((f2, f2, f2, f1, f2, types.int64[::1], i, i) + (f,) * 13 + (i, i, f, f, f, f, i, i, f1))
 
 
 def warm_up() -> None:
@@ -342,5 +417,5 @@ def warm_up() -> None:
     w[W_CFG:W_CFG + 9] = 1e-3
     step = sample_step_entry()
     for flags in (DO_BARO | DO_MAG | DO_FINISH, DO_BARO | DO_MAG):
-        step(buf, p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
+        step(buf, np.full((4, 8), -1.0), p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
              0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1, np.empty(13))

@@ -198,9 +198,9 @@ def step_codes(monkeypatch):
 
     def counting_kernel(*args):
         out = kernel(*args)
-        res = args[2][ekf_fast.W_RES:]
+        res = args[3][ekf_fast.W_RES:]
         seen["calls"] += 1
-        if args[20] >= 0:  # a row advanced
+        if args[21] >= 0:  # a row advanced
             seen["codes"].add(int(res[0]))
             seen["baro"].add(res[1])
             seen["mag"].add(res[4])
@@ -268,3 +268,33 @@ def test_estimator_health_without_init_equals_the_dataclass():
     assert a.flags == b.flags and a.max_ratio == b.max_ratio
     with pytest.raises(dataclasses.FrozenInstanceError):
         a.converged = False
+
+
+def test_cached_output_predictor_is_bit_identical_to_propagate():
+    """`ekf_fast._propagate_cached` (the fused step's output predictor) against `propagate`: a ring
+    refilled row by row, biases kept (cache hits) or changed while only part of the ring is
+    propagated (the rows left out must not keep entries of the old biases), a zero bias's sign flipped."""
+    cap = 40
+    buf = np.array([_row() for _ in range(cap)])
+    buf[:, 0] = np.arange(cap) * 4000.0
+    cache = np.full((cap, 8), -1.0)
+    cbias = np.zeros(6)
+    x, _ = _random_state()
+    x[10] = 0.0
+    t_next, head = cap * 4000.0, 0
+    for k in range(300):
+        if k % 3 == 0:
+            buf[head] = _row()  # the oldest row replaced by a new one (the horizon moved)
+            buf[head, 0] = t_next
+            t_next += 4000.0
+            head = (head + 1) % cap
+        if k % 7 == 0:
+            x[11:16] += RNG.normal(0.0, 1e-4, 5)
+        if k % 50 == 25:
+            x[10] = -x[10]  # 0.0 <-> -0.0: equal, yet not the same bits
+        count = int(RNG.integers(0, cap + 1))
+        a, b = np.empty(16), np.empty(16)
+        ekf_fast.propagate(a, x, buf, head, count)
+        ekf_fast._propagate_cached(b, x, buf, head, count, cache, cbias)
+        assert a.tobytes() == b.tobytes()
+    assert (cache[:, 0] >= 0.0).any()

@@ -228,7 +228,8 @@ class Ekf:
             self._queue_mag(t, s.mag_frd_gauss)
         if s.baro_alt_amsl_m is not None:
             self._queue_baro(t, s.baro_alt_amsl_m)
-        if self._fused and self._aligned and type(t) is int and self._step_fused(t, dt, i, gx, gy, gz, ax, ay, az, pg, pa):
+        if self._fused and self._aligned and type(t) is int and \
+                self._step_fused(t, dt, i, gx, gy, gz, ax, ay, az, pg, pa):
             return None
         # HIL_SENSOR carries point samples: the increment over (t_prev, t] is their trapezoid
         self._buf[i] = (t, dt, 0.5 * (gx + pg[0]), 0.5 * (gy + pg[1]), 0.5 * (gz + pg[2]),
@@ -441,9 +442,9 @@ class Ekf:
             flags |= DO_MAG
             mx, my, mz = mag
         out = np.empty(13)
-        code = self._sample_step(self._buf, self._rcache, self._p, self._w, self._bounds, self._idx, slot, t, dt, gx, gy, gz, ax,
-                                 ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m, mx, my, mz,
-                                 self._head, self._count, out)
+        code = self._sample_step(self._buf, self._rcache, self._p, self._w, self._bounds, self._idx, slot, t, dt,
+                                 gx, gy, gz, ax, ay, az, pg[0], pg[1], pg[2], pa[0], pa[1], pa[2], adv, flags, baro_m,
+                                 mx, my, mz, self._head, self._count, out)
         x = self._x
         if adv >= 0:
             res = self._res

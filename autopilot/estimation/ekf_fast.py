@@ -261,9 +261,15 @@ def _propagate_cached(x_out, x, buf, start, count, rcache, cbias):
         bw, bx, by, bz = bw / n, bx / n, by / n, bz / n
         # mean DCM 0.5 R(q) + 0.5 R(q+), entry by entry as `_nominal_step`
         w, qx, qy, z = aw, ax, ay, az
-        m00, m01, m02 = 0.5 * (1 - 2 * (qy * qy + z * z)), 0.5 * (2 * (qx * qy - w * z)), 0.5 * (2 * (qx * z + w * qy))
-        m10, m11, m12 = 0.5 * (2 * (qx * qy + w * z)), 0.5 * (1 - 2 * (qx * qx + z * z)), 0.5 * (2 * (qy * z - w * qx))
-        m20, m21, m22 = 0.5 * (2 * (qx * z - w * qy)), 0.5 * (2 * (qy * z + w * qx)), 0.5 * (1 - 2 * (qx * qx + qy * qy))
+        m00 = 0.5 * (1 - 2 * (qy * qy + z * z))
+        m01 = 0.5 * (2 * (qx * qy - w * z))
+        m02 = 0.5 * (2 * (qx * z + w * qy))
+        m10 = 0.5 * (2 * (qx * qy + w * z))
+        m11 = 0.5 * (1 - 2 * (qx * qx + z * z))
+        m12 = 0.5 * (2 * (qy * z - w * qx))
+        m20 = 0.5 * (2 * (qx * z - w * qy))
+        m21 = 0.5 * (2 * (qy * z + w * qx))
+        m22 = 0.5 * (1 - 2 * (qx * qx + qy * qy))
         w, qx, qy, z = bw, bx, by, bz
         m00 += 0.5 * (1 - 2 * (qy * qy + z * z))
         m01 += 0.5 * (2 * (qx * qy - w * z))
@@ -291,8 +297,8 @@ def _wrap_pi(a):
 
 
 @njit(cache=True)
-def sample_step(buf, rcache, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay, paz,
-                adv, flags, baro_m, mx, my, mz, head, count, out):
+def sample_step(buf, rcache, p, w, var_bounds, idx, slot, t_us, dt_s, gx, gy, gz, ax, ay, az, pgx, pgy, pgz, pax, pay,
+                paz, adv, flags, baro_m, mx, my, mz, head, count, out):
     """One IMU sample of `ekf.Ekf` in one call (its fused fast path; the shell's readable
     sequence of the same steps is `Ekf.on_imu` with `_advance`, `_fuse_baro`, `_fuse_mag`).
 
@@ -417,5 +423,5 @@ def warm_up() -> None:
     w[W_CFG:W_CFG + 9] = 1e-3
     step = sample_step_entry()
     for flags in (DO_BARO | DO_MAG | DO_FINISH, DO_BARO | DO_MAG):
-        step(buf, np.full((4, 8), -1.0), p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0, 0.0, 0.0,
-             0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1, np.empty(13))
+        step(buf, np.full((4, 8), -1.0), p, w, bounds, idx, 1, 4000, 0.004, 0.0, 0.0, 0.0, 0.0, 0.0, -G_M_S2, 0.0,
+             0.0, 0.0, 0.0, 0.0, -G_M_S2, 0, flags, 0.0, 0.2, 0.0, 0.4, 1, 1, np.empty(13))

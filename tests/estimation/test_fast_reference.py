@@ -298,3 +298,16 @@ def test_cached_output_predictor_is_bit_identical_to_propagate():
         ekf_fast._propagate_cached(b, x, buf, head, count, cache, cbias)
         assert a.tobytes() == b.tobytes()
     assert (cache[:, 0] >= 0.0).any()
+
+
+def test_health_of_a_flying_filter_is_the_dataclass_it_describes():
+    """health() (built without __init__) holds every field, in field order, as EstimatorHealth(**) would."""
+    from autopilot.estimation.ekf import _HEALTH_FIELDS
+    from autopilot.estimation.interface import EstimatorHealth
+    ekf = Ekf(EkfConfig(req_gps_healthy_s=1.0))
+    synth.fly(ekf, synth.rest(), 4.0, seed=2)
+    h = ekf.health()
+    assert h.position_horiz_ok and h.innovations
+    assert tuple(vars(h)) == _HEALTH_FIELDS
+    rebuilt = EstimatorHealth(**vars(h))
+    assert rebuilt == h and repr(rebuilt) == repr(h) and hash(rebuilt) == hash(h)

@@ -447,13 +447,13 @@ class Ekf:
                                  mx, my, mz, self._head, self._count, out)
         x = self._x
         if adv >= 0:
-            res = self._res
-            _, b, _, _, m, m_innov, m_ratio = res.tolist()
             if code == STEP_AT_BARO:  # the kernel stopped after the prediction
                 self._fuse_baro(t_row, baro)
                 if mag is not None:
                     self._fuse_mag(t_row, mag)
-            else:
+            elif flags & (DO_BARO | DO_MAG):
+                res = self._res
+                _, b, _, _, m, m_innov, m_ratio = res.tolist()
                 if b != OBS_NONE:  # gate passed (`_fuse_baro`'s bookkeeping; numpy floats, as there)
                     self._innov["baro_vpos"] = res[ekf_fast.R_BARO_INNOV]
                     self._ratios["hgt"] = res[ekf_fast.R_BARO_RATIO]

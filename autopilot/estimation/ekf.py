@@ -352,11 +352,16 @@ class Ekf:
         if not (MAG_NORM_RANGE_GAUSS[0] <= n <= MAG_NORM_RANGE_GAUSS[1]):  # NaN fails too
             self._rejected += 1
             return
-        gx, gy, gz = self._gyro_last
-        if self._is_stuck("mag", t, (mx, my, mz), gx * gx + gy * gy + gz * gz > 0.04):
-            self._rejected += 1
-            return
-        self._mag_q.append((t - self._mag_delay_us, (mx, my, mz)))
+        m = (mx, my, mz)
+        rec = self._stuck["mag"]  # `_is_stuck` inline (the motion test only for a repeated reading)
+        if m != rec[0]:
+            rec[0], rec[1] = m, t
+        else:
+            gx, gy, gz = self._gyro_last
+            if gx * gx + gy * gy + gz * gz > 0.04 and t - rec[1] > STUCK_S * 1e6:
+                self._rejected += 1
+                return
+        self._mag_q.append((t - self._mag_delay_us, m))
 
     def _queue_baro(self, t: int, alt) -> None:
         try:
@@ -367,7 +372,10 @@ class Ekf:
         if not (BARO_RANGE_M[0] <= alt <= BARO_RANGE_M[1]):
             self._rejected += 1
             return
-        if self._is_stuck("baro", t, alt, self._aligned and abs(self._xo[6]) > 0.5):
+        rec = self._stuck["baro"]  # `_is_stuck` inline (the motion test only for a repeated reading)
+        if alt != rec[0]:
+            rec[0], rec[1] = alt, t
+        elif self._aligned and abs(self._xo[6]) > 0.5 and t - rec[1] > STUCK_S * 1e6:
             self._rejected += 1
             return
         self._baro_q.append((t - self._baro_delay_us, alt))

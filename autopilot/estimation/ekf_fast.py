@@ -7,6 +7,10 @@ F P Fᵀ = F (F P)ᵀ for symmetric P, instead of two dense 15×15 products, and
 touches only the non-zero columns of its Jacobian row. `tests/estimation/test_fast_reference.py`
 holds the two modules equal on random inputs.
 
+Beyond those four, `sample_step` is one IMU sample of `ekf.Ekf` in one call (ring write,
+prediction, the due baro and mag fusions, the output predictor with a per-row cache), the fused
+path that the shell's readable sequence on these kernels must equal bit for bit (same test file).
+
 Compiled on first call and cached on disk (`cache=True`, next to this file in __pycache__);
 `warm_up()` compiles or loads everything at once (the cold-start cost is in docs/estimation.md).
 """
@@ -193,7 +197,7 @@ def fuse(x, p, idx, h, innov, s, var_bounds):
 
 
 # `sample_step` codes (res[R_CODE]); what the shell still has to do for the advanced IMU row
-STEP_DONE = 0  # everything: prediction, the due baro and mag fusions, output predictor (returned)
+STEP_DONE = 0  # everything: prediction, the due baro and mag fusions, output predictor (in `out`)
 STEP_TAIL = 1  # baro and mag fused (as reported), but GPS / constant-position fusion and the output predictor remain
 STEP_AT_BARO = 2  # only the prediction: the baro reading failed its gate (its refusal logic is the shell's)
 # `res` layout (floats): code, baro outcome, baro innovation, baro ratio, mag outcome, mag innovation, mag ratio

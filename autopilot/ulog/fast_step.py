@@ -32,6 +32,7 @@ tests/ulog/test_fast_step.py compares both ways byte for byte on random steps.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import operator
 from typing import Any, Callable, Mapping, Sequence
@@ -39,10 +40,12 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from autopilot.control.state import design_state_values
+from autopilot.ulog import step_kernel as sk
 from autopilot.ulog import vehicle_topics as vt
 from autopilot.ulog.format import UlogEncodeError
 from autopilot.ulog.registry import N_DOMINANT_VERTICES, TopicId
-from autopilot.ulog.topic import DATA_TYPE, Topic, WireStruct
+from autopilot.control.interface import ControlOutput
+from autopilot.ulog.topic import DATA_TYPE, FieldKind, Topic, WireStruct
 from quadrotor.frames import EARTH_RADIUS_M, GeodeticOrigin
 
 NAN = math.nan
@@ -60,19 +63,21 @@ class StepPlan(tuple):
 
     fast: Mapping[int, Factory]
     prepare: Callable[[tuple], Any] | None
+    group: bool  # its per-step topics go through `StepGroup` (the plan is `CONTROL_STEP_PLAN`'s kind)
 
     def __new__(cls, pairs: Sequence[tuple[int, Callable[..., Any]]], fast: Mapping[int, Factory],
-                prepare: Callable[[tuple], Any] | None = None) -> "StepPlan":
+                prepare: Callable[[tuple], Any] | None = None, group: bool = False) -> "StepPlan":
         self = super().__new__(cls, pairs)
-        self.fast, self.prepare = dict(fast), prepare
+        self.fast, self.prepare, self.group = dict(fast), prepare, group
         return self
 
 
-def compile_plan(plan: Sequence, session) -> tuple[Callable[[tuple], Any] | None, tuple] | None:
-    """(prepare, entries): `entries` holds (topic, fast, build) for each entry of `plan`, `fast`
-    None where the plan has no factory, the file does not subscribe the topic or its messages
-    cannot be generated (the readable way then). None for a plan naming a topic the file does not
-    have (the readable loop counts it)."""
+def compile_plan(plan: Sequence, session) -> tuple[Callable[[tuple], Any] | None, tuple, Any] | None:
+    """(prepare, entries, group): `entries` holds (topic, fast, build, slot) for each entry of
+    `plan`, `fast` None where the plan has no factory, the file does not subscribe the topic or its
+    messages cannot be generated (the readable way then), `slot` the topic's slot in `group` (a
+    `StepGroup`, for a plan whose `group` is set; -1: not in it). None for a plan naming a topic
+    the file does not have (the readable loop counts it)."""
     factories = getattr(plan, "fast", {})
     entries = []
     for topic, build in plan:
@@ -85,7 +90,19 @@ def compile_plan(plan: Sequence, session) -> tuple[Callable[[tuple], Any] | None
             except UlogEncodeError:
                 fast = None
         entries.append((topic, fast, build))
-    return getattr(plan, "prepare", None), tuple(entries)
+    group = None
+    if getattr(plan, "group", False):
+        topics = [topic for topic, _, _ in entries]
+        if len(set(topics)) == len(topics):  # each topic once
+            try:
+                group = StepGroup(session, [topic for topic, fast, _ in entries if fast is not None])
+            except Exception:  # pragma: no cover - a layout the kernel cannot take: the per-topic way
+                group = None
+            if group is not None and not group.slot_of:
+                group = None
+    slots = group.slot_of if group is not None else {}
+    return (getattr(plan, "prepare", None), tuple((topic, fast, build, slots.get(topic, -1))
+                                                  for topic, fast, build in entries), group)
 
 
 _CACHE: dict[tuple[str, int, int], tuple[Topic, Any]] = {}
@@ -359,3 +376,172 @@ CONTROL_STEP_FAST: dict[int, Factory] = {
         TopicId.ACTUATOR_OUTPUTS, TopicId.VEHICLE_STATUS, TopicId.ESTIMATOR_STATUS,
         TopicId.ESTIMATOR_INNOVATIONS, TopicId.OFFBOARD_CONTROL_MODE, TopicId.LPV_LOOP)},
 }
+
+
+# ---- the whole step's per-step topics in one compiled call (`autopilot.ulog.step_kernel`) -----------
+
+_GROUP_TOPICS = (  # (topic, slot, the wire layout the kernel is written for: the factory's signature)
+    (TopicId.VEHICLE_ATTITUDE, 0, attitude.signature),
+    (TopicId.VEHICLE_ANGULAR_VELOCITY, 1, angular_velocity.signature),
+    (TopicId.VEHICLE_LOCAL_POSITION, 2, local_position.signature),
+    (TopicId.VEHICLE_GLOBAL_POSITION, 3, global_position.signature),
+    (TopicId.SENSOR_COMBINED, 4, sensor_combined.signature),
+    (TopicId.LPV_SCHEDULE, 5, lpv_schedule.signature),
+    (TopicId.LPV_REFERENCE, 6, lpv_reference.signature),
+)
+_TRUE4 = (True,) * 4
+_OUTPUT_EXTRAS = {f.name for f in dataclasses.fields(ControlOutput)} & {"x_aug", "error", "gain_norm"}
+_F64_ARRAY_1D = np.zeros(1)  # a stand-in for arrays a step does not have (no ControlOutput)
+
+
+def _token_offsets(topic: Topic) -> dict[str, int]:
+    """Byte offset of each non-fixed wire field in the whole 'D' message (header included)."""
+    offsets, o = {}, 5
+    for f in topic.wire:
+        if f.kind is FieldKind.PADDING:
+            continue
+        offsets.setdefault(f.name, o)
+        o += f.size
+    return offsets
+
+
+def _template(topic: Topic, ws: WireStruct, constants: Mapping[str, Any]) -> bytes:
+    """`ws`'s message with `constants` in their fields (a tuple for an array), zeros in the others."""
+    width = {f.name: f.width for f in topic.wire}
+    values, fixed = [], iter(ws.fixed)
+    for token in ws.signature.split():
+        if token == "*":
+            values.append(next(fixed))
+            continue
+        v = constants.get(token, 0)
+        values += list(v) if isinstance(v, tuple) else [v] * width[token]
+    return ws.pack(ws.size, D, ws.msg_id, *values)
+
+
+class StepGroup:
+    """The topics of a file that `step_kernel.encode_group` encodes, bound to its subscriptions.
+    `encode(t, args, mask)` -> the mask of slots encoded (their messages in `view[:ends[-1]]`,
+    slot k ending at `ends[k]`); 0 when the step's values are not all of the kernel's types."""
+
+    def __init__(self, session, plan_topics: Sequence[int]) -> None:
+        sk.ready()
+        self.kernel = sk.encode_group
+        self.slot_of: dict[int, int] = {}
+        tab = np.zeros((sk.N_SLOTS + 1, sk.N_COLUMNS), np.int64)
+        templates = []
+        box = session.start.box
+        for topic, slot, signature in _GROUP_TOPICS:
+            msg_id = session.msg_ids.get(topic)
+            if msg_id is None or topic not in plan_topics or (topic == TopicId.LPV_SCHEDULE and box is not None):
+                continue
+            t = session.topics[topic]
+            try:
+                ws = wire_struct(t, msg_id)
+            except UlogEncodeError:
+                continue
+            if ws.signature != signature or (slot == 3 and sk.EARTH_RADIUS_M != EARTH_RADIUS_M):
+                continue
+            constants: dict[str, Any] = {"ax": NAN, "ay": NAN, "az": NAN, "eph": NAN, "epv": NAN}
+            constants.update(dict(zip(("xy_valid", "z_valid", "v_xy_valid", "v_z_valid"), _TRUE4)))
+            constants.update(lat_lon_valid=True, alt_valid=True)
+            if topic == TopicId.LPV_SCHEDULE:
+                unknown = t.derive((NAN,) * t.n_live, None)
+                k = N_DOMINANT_VERTICES
+                if len(unknown) != 2 * k:
+                    continue
+                constants.update(vertex_weight=tuple(unknown[k:]), vertex_index=tuple(unknown[:k]))
+            offsets = _token_offsets(t)
+            tab[slot, 1] = 3 + ws.size
+            tab[slot, 2:2 + len(sk.TOKENS[slot])] = [offsets[name] for name in sk.TOKENS[slot]]
+            templates.append((slot, _template(t, ws, constants)))
+            self.slot_of[topic] = slot
+        size = sum(len(m) for _, m in templates)  # the messages, then the templates
+        self.out = np.zeros(2 * size, np.uint8)
+        o = size
+        for slot, message in templates:
+            tab[slot, 0] = o
+            self.out[o:o + len(message)] = np.frombuffer(message, np.uint8)
+            o += len(message)
+        self.tab = tab
+        self.view = memoryview(self.out)
+        self.ends = tab[sk.N_SLOTS, :sk.N_SLOTS]
+        self._ctx: Any = None
+        self._ctx_terms: tuple = ()
+        self._none = (_F64_ARRAY_1D,) * 4
+
+    def _terms(self, ctx) -> tuple:
+        """What the kernel takes from a StepContext: (geo, ref_us, dt, scheme, the slots it rules
+        out), once per context (a NamedTuple: the vehicle builds a new one when a value changes;
+        an origin is frozen)."""
+        if ctx is self._ctx:
+            return self._ctx_terms
+        off = 0
+        origin, ref_us = ctx.origin, 0
+        geo = np.full(sk.GEO_SIZE, NAN)
+        geo[8] = 0.0
+        if origin is None:
+            off |= 8  # no global position
+        elif type(origin) is GeodeticOrigin and type(origin.lat_deg) is float and type(origin.lon_deg) is float \
+                and type(origin.alt_amsl_m) is float:
+            geo[:9] = [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m, *_origin_terms(origin), 1.0]
+            ref_us = int(ctx.origin_time_us)
+            if not 0 <= ref_us < 1 << 63:
+                off |= 4
+                ref_us = 0
+        else:
+            off |= 12
+        period = ctx.imu_period_us
+        dt = int(period) if period > 0 else 0
+        if not 0 <= dt < 1 << 32:
+            off |= 16
+            dt = 0
+        scheme = int(ctx.scheme)
+        if not 0 <= scheme <= 255:
+            off |= 64
+            scheme = 0
+        self._ctx, self._ctx_terms = ctx, (geo, ref_us, dt, scheme, off)
+        return self._ctx_terms
+
+    def encode(self, t: int, args: tuple, mask: int) -> int:
+        """Never raises: 0 when anything is not as the kernel expects (the per-topic way then)."""
+        try:
+            state, sp, out, imu, health, compute_us, period_us, ctx = args
+            if not 0 <= t < 1 << 63:
+                return 0
+            geo, ref_us, dt, scheme, off = self._terms(ctx)
+            mask &= ~off
+            if health is None:
+                eph = epv = NAN
+            else:
+                eph, epv = health.pos_horiz_accuracy_m, health.pos_vert_accuracy_m
+                if not (type(eph) is float and type(epv) is float):
+                    mask &= ~4
+                    eph = epv = NAN
+            gx = gy = gz = ax = ay = az = 0.0
+            if imu is None:
+                mask &= ~16
+            elif mask & 16:
+                gyro, accel = imu.gyro_frd_rad_s, imu.accel_frd_m_s2
+                if type(gyro) is tuple and type(accel) is tuple and len(gyro) == 3 == len(accel):
+                    gx, gy, gz = gyro
+                    ax, ay, az = accel
+                    if not (type(gx) is float and type(gy) is float and type(gz) is float and type(ax) is float
+                            and type(ay) is float and type(az) is float):
+                        mask &= ~16
+                        gx = gy = gz = ax = ay = az = 0.0
+                else:
+                    mask &= ~16
+            outside = False
+            if type(out) is ControlOutput and not _OUTPUT_EXTRAS:
+                rot, pre, rho, xref = out.rotor_omega_cmd_rad_s, out.prefilter_input_rad_s, out.rho, out.x_ref
+                outside = bool(out.rho_outside_box)
+            else:  # None while disarmed, or an output with x_aug / error: the per-topic way
+                mask &= ~96
+                rot, pre, rho, xref = self._none
+            if not mask:
+                return 0
+            return self.kernel(self.out, self.tab, mask, t, state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m,
+                               state.vel_ned_m_s, rot, pre, rho, xref, geo, ref_us, eph, epv, gx, gy, gz, ax, ay, az,
+                               dt, NAN, outside, scheme)
+        except Exception:  # not the kernel's types: the per-topic way says what happens
+            return 0

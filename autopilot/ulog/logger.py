@@ -373,12 +373,15 @@ class Logger:
         if compiled[1] is None:
             self._encode_step_readable(session, buf, t, args, plan)
             return
-        prepare, entries = compiled[1]
+        prepare, entries, group = compiled[1]
         due, interval, last = self._step_due, self._step_interval_us, session.last_us
+        if group is not None and type(t) is int:
+            self._encode_step_group(session, buf, t, args, prepare, entries, group)
+            return
         prepared = prepare(args) if prepare is not None else None
         encoded = 0
         try:
-            for topic, fast, build in entries:
+            for topic, fast, build, _ in entries:
                 if t < due[topic]:
                     continue
                 due[topic] = t + interval[topic]
@@ -402,6 +405,59 @@ class Logger:
             session.samples += encoded
             self._samples += encoded
         if isinstance(t, int) and t > self._last_time_us:
+            self._last_time_us = t
+
+    def _encode_step_group(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, prepare, entries,
+                           group) -> None:
+        """`_encode_step` for an int time with a `StepGroup`: the due topics are decided first
+        (as the loop does, in plan order), the group's due topics are encoded in one kernel call,
+        then every due topic's message goes out in plan order: the kernel's where it wrote one, the
+        per-topic way (fast builder, else readable) for the others."""
+        due, interval, last = self._step_due, self._step_interval_us, session.last_us
+        todo = []
+        mask = 0
+        for entry in entries:
+            topic = entry[0]
+            if t < due[topic]:
+                continue
+            due[topic] = t + interval[topic]
+            todo.append(entry)
+            if entry[3] >= 0 and t >= last[topic]:
+                mask |= 1 << entry[3]
+        done = group.encode(t, args, mask) if mask else 0
+        encoded = 0
+        if done and done == mask and len(todo) == done.bit_count():  # the usual step: all in the kernel
+            buf += group.view[:group.ends[-1]]
+            for entry in todo:
+                last[entry[0]] = t
+            encoded = len(todo)
+        else:
+            ends, view = group.ends.tolist(), group.view
+            prepared = missing = object()
+            for topic, fast, build, slot in todo:
+                if slot >= 0 and done >> slot & 1:
+                    buf += view[ends[slot - 1] if slot else 0:ends[slot]]
+                    last[topic] = t
+                    encoded += 1
+                    continue
+                if fast is not None and t >= last[topic]:
+                    if prepared is missing:
+                        prepared = prepare(args) if prepare is not None else None
+                    try:
+                        msg = fast(t, args, prepared)
+                    except Exception:  # an unexpected value: the readable way says what happens
+                        msg = False
+                    if msg is None:  # nothing for this topic in this step
+                        continue
+                    if msg is not False:
+                        buf += msg
+                        last[topic] = t
+                        encoded += 1
+                        continue
+                self._step_sample(session, buf, topic, build, t, args)
+        session.samples += encoded
+        self._samples += encoded
+        if t > self._last_time_us:
             self._last_time_us = t
 
     def _encode_step_readable(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:

@@ -129,7 +129,7 @@ CONTROL_STEP_PLAN: StepPlan = StepPlan((
     (TopicId.LPV_REFERENCE, _reference),
     (TopicId.LPV_LOOP, lambda state, sp, out, imu, health, compute_us, period_us, ctx: vt.lpv_loop(
         compute_us, period_us, ctx.nominal_period_us, ctx.overruns)),
-), CONTROL_STEP_FAST, state_floats)
+), CONTROL_STEP_FAST, state_floats, group=True)
 """Per-step topics. trajectory_setpoint and estimator_innovation_test_ratios are not in it: they
 come with their events (a SET_POSITION_TARGET_LOCAL_NED, an EKF update) through `Logger.write`.
 EstimatorHealth.innovations are matched by PX4's flattened field names (`gps_hvel[0]`, `baro_vpos`)."""

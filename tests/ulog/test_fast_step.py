@@ -132,10 +132,11 @@ def test_the_fast_path_is_the_one_taken_for_the_vehicle_plan(tmp_path):
     rng = np.random.default_rng(3)
     logger.write_step(0, CONTROL_STEP_PLAN, *_step(rng, 0, False))
     logger.work()
-    (plan, (prepare, entries)), = logger._compiled.values()
+    (plan, (prepare, entries, group)), = logger._compiled.values()
     assert plan is CONTROL_STEP_PLAN and prepare is fast_step.state_floats
-    assert all(fast is not None for _, fast, _ in entries)
-    readable = [name for name, f in ((TOPICS[t].name, f) for t, f, _ in entries) if f.__qualname__.startswith("readable")]
+    assert all(fast is not None for _, fast, _, _ in entries)
+    readable = [name for name, f in ((TOPICS[t].name, f) for t, f, _, _ in entries)
+                if f.__qualname__.startswith("readable")]
     assert "vehicle_local_position" not in readable and "lpv_reference" not in readable
     for topic, factory in fast_step.CONTROL_STEP_FAST.items():  # every wire layout matches the registry
         if hasattr(factory, "signature"):

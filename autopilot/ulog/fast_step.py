@@ -390,6 +390,10 @@ _GROUP_TOPICS = (  # (topic, slot, the wire layout the kernel is written for: th
     (TopicId.LPV_REFERENCE, 6, lpv_reference.signature),
 )
 _TRUE4 = (True,) * 4
+_CONSECUTIVE = {  # slot: (field, next field, floats in the first) that the kernel writes as one run
+    5: (("rho", "gain_norm", 8),),
+    6: (("x_ref", "x", 12), ("x", "error", 12), ("error", "w_rad_s", 12)),
+}
 _OUTPUT_EXTRAS = {f.name for f in dataclasses.fields(ControlOutput)} & {"x_aug", "error", "gain_norm"}
 _F64_ARRAY_1D = np.zeros(1)  # a stand-in for arrays a step does not have (no ControlOutput)
 
@@ -451,6 +455,8 @@ class StepGroup:
                     continue
                 constants.update(vertex_weight=tuple(unknown[k:]), vertex_index=tuple(unknown[:k]))
             offsets = _token_offsets(t)
+            if any(offsets[b] - offsets[a] != 4 * n for a, b, n in _CONSECUTIVE.get(slot, ())):
+                continue  # the kernel writes these runs of floats in one copy
             tab[slot, 1] = 3 + ws.size
             tab[slot, 2:2 + len(sk.TOKENS[slot])] = [offsets[name] for name in sk.TOKENS[slot]]
             templates.append((slot, _template(t, ws, constants)))
@@ -465,6 +471,7 @@ class StepGroup:
         self.tab = tab
         self.view = memoryview(self.out)
         self.ends = tab[sk.N_SLOTS, :sk.N_SLOTS]
+        self.schedule: Any = None  # the logger's, for this file and plan
         self._ctx: Any = None
         self._ctx_terms: tuple = ()
         self._none = (_F64_ARRAY_1D,) * 4

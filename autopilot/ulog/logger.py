@@ -31,6 +31,7 @@ from __future__ import annotations
 import collections
 import enum
 import logging
+import operator
 import threading
 import time
 from dataclasses import dataclass
@@ -52,6 +53,32 @@ STEP = -1  # the ring entry of `write_step`
 BURST = 64  # samples encoded between two releases of the GIL
 FLUSH_BYTES = 1 << 16  # write early when this much is buffered
 SYNC = ulog_format.sync()  # the 'S' message after every write
+
+
+class _GroupSchedule:
+    """Which topics of a `StepGroup` plan are due, decided without visiting every entry while the
+    intervals repeat: `always` are the entries of interval 0 (due at every step whose time is not
+    older than theirs), the others are due from `next_due_us` on. Valid while `version` is the
+    logger's `_due_version` (nothing else wrote the due times since `summarize`)."""
+
+    def __init__(self, entries: tuple, interval_us: Sequence[int]) -> None:
+        self.always = tuple(e for e in entries if interval_us[e[0]] == 0)
+        self.always_topics = tuple(e[0] for e in self.always)
+        self.periodic_topics = tuple(e[0] for e in entries if interval_us[e[0]] != 0)
+        slotted = [e for e in self.always if e[3] >= 0]
+        self.always_mask = sum(1 << e[3] for e in slotted)
+        if len(slotted) == len(self.always) and slotted:
+            getter = operator.itemgetter(*[e[0] for e in slotted])
+            self.latest = (lambda last: max(getter(last))) if len(slotted) > 1 else getter
+        else:  # every-step topics the kernel does not write: the loop decides each step
+            self.latest = lambda last: NEVER
+        self.version = -1
+        self.all_due_us = self.next_due_us = NEVER
+
+    def summarize(self, due: Sequence[int], version: int) -> None:
+        self.version = version
+        self.all_due_us = max([due[t] for t in self.always_topics], default=0)
+        self.next_due_us = min([due[t] for t in self.periodic_topics], default=NEVER)
 
 
 class _Control(enum.Enum):
@@ -118,6 +145,7 @@ class Logger:
         self._dropped_seen = 0
         self._samples = self._rejected = 0
         self._step_due = [NEVER] * len(self.topics)  # write_step's intervals, applied here
+        self._due_version = 0  # +1 whenever `_step_due` is written outside `_encode_step_group`
         self._step_interval_us = [0] * len(self.topics)
         self.fast_steps = fast_steps  # False: every step plan the readable way (the reference); may change
         self._plan_session: SessionEncoder | None = None  # the file `_compiled` was made for
@@ -378,6 +406,7 @@ class Logger:
         if group is not None and type(t) is int:
             self._encode_step_group(session, buf, t, args, prepare, entries, group)
             return
+        self._due_version += 1
         prepared = prepare(args) if prepare is not None else None
         encoded = 0
         try:
@@ -414,16 +443,29 @@ class Logger:
         then every due topic's message goes out in plan order: the kernel's where it wrote one, the
         per-topic way (fast builder, else readable) for the others."""
         due, interval, last = self._step_due, self._step_interval_us, session.last_us
-        todo = []
-        mask = 0
-        for entry in entries:
-            topic = entry[0]
-            if t < due[topic]:
-                continue
-            due[topic] = t + interval[topic]
-            todo.append(entry)
-            if entry[3] >= 0 and t >= last[topic]:
-                mask |= 1 << entry[3]
+        plan = group.schedule
+        if plan is None:
+            plan = group.schedule = _GroupSchedule(entries, interval)
+        if (plan.version == self._due_version and plan.all_due_us <= t < plan.next_due_us
+                and t >= plan.latest(last)):
+            # the usual step: exactly the every-step topics are due (nothing else wrote `due` since
+            # the summary was made), none of them older than its last sample
+            todo, mask = plan.always, plan.always_mask
+            for topic in plan.always_topics:
+                due[topic] = t  # interval 0
+            plan.all_due_us = t
+        else:
+            todo = []
+            mask = 0
+            for entry in entries:
+                topic = entry[0]
+                if t < due[topic]:
+                    continue
+                due[topic] = t + interval[topic]
+                todo.append(entry)
+                if entry[3] >= 0 and t >= last[topic]:
+                    mask |= 1 << entry[3]
+            plan.summarize(due, self._due_version)
         done = group.encode(t, args, mask) if mask else 0
         encoded = 0
         if done and done == mask and len(todo) == done.bit_count():  # the usual step: all in the kernel
@@ -462,6 +504,7 @@ class Logger:
 
     def _encode_step_readable(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:
         """`_encode_step` with the plan's readable builders (the reference)."""
+        self._due_version += 1
         due, interval = self._step_due, self._step_interval_us
         try:
             for topic, build in plan:
@@ -532,6 +575,7 @@ class Logger:
             return
         self._session = session
         self._last_time_us = start.time_us
+        self._due_version += 1
         for i, topic in enumerate(self.topics):
             ms = topic.interval_ms(start.profile)
             self._step_due[i] = NEVER if ms is None else 0

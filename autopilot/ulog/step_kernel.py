@@ -43,17 +43,18 @@ TOKENS = (
     ("timestamp", "x_ref", "x", "error", "w_rad_s", "scheme"),
 )
 N_COLUMNS = 2 + max(len(t) for t in TOKENS)
-GEO_SIZE = 11  # 9 values and 2 of scratch
+GEO_VALUES = 9
+GEO_SIZE = GEO_VALUES + 34  # 9 values, then scratch: 2, the 12 of lpv_reference's x, 40 float32
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _u(out, o, v, n):
     """n little-endian bytes of the non-negative integer v."""
     for i in range(n):
         out[o + i] = (v >> (8 * i)) & 0xFF
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f32(out, o, x, s32, b32):
     """`struct.pack('<f', x)`; False (nothing written) when a finite x overflows float32."""
     y = np.float32(x)
@@ -65,18 +66,34 @@ def _f32(out, o, x, s32, b32):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f64(out, o, x, s64, b64):
     s64[0] = x
     for i in range(8):
         out[o + i] = b64[i]
 
 
-@njit(cache=True)
-def _f32s(out, o, v, n, s32, b32):
+@njit(cache=True, inline="always")
+def _stage(st32, i, x):
+    """st32[i] = float32(x); False when a finite x overflows (`struct.pack('<f', x)` raises)."""
+    y = np.float32(x)
+    st32[i] = y
+    return not (np.isinf(y) and not np.isinf(x))
+
+
+@njit(cache=True, inline="always")
+def _put(out, o, stb, n):
+    """The first n staged float32 (4 n bytes) to out[o:]."""
+    for i in range(4 * n):
+        out[o + i] = stb[i]
+
+
+@njit(cache=True, inline="always")
+def _f32s(out, o, v, n, st32, stb):
     ok = True
     for i in range(n):
-        ok = _f32(out, o + 4 * i, v[i], s32, b32) and ok
+        ok = _stage(st32, i, v[i]) and ok
+    _put(out, o, stb, n)
     return ok
 
 
@@ -89,11 +106,13 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
     out: the messages, then the templates (slot k's at out[tab[k, 0]:][:tab[k, 1]]); tab[k, 2:]:
     the offsets of slot k's `TOKENS`. geo: the origin's lat_deg, lon_deg, alt_amsl_m and
     `fast_step._origin_terms` (lat0, lon0, sin lat0, cos lat0, alt0), NaN and known = geo[8] == 0
-    without one, then 2 floats of scratch; gx..az: the IMU sample."""
-    s32 = geo[9:10].view(np.float32)[:1]
+    without one, then scratch; gx..az: the IMU sample."""
+    s32 = geo[GEO_VALUES:GEO_VALUES + 1].view(np.float32)[:1]
     b32 = s32.view(np.uint8)
-    s64 = geo[10:11]
+    s64 = geo[GEO_VALUES + 1:GEO_VALUES + 2]
     b64 = s64.view(np.uint8)
+    st32 = geo[GEO_VALUES + 14:GEO_SIZE].view(np.float32)  # 40 float32 staged for one copy
+    stb = st32.view(np.uint8)
     ends = tab[N_SLOTS]
     o = 0
     done = 0
@@ -102,7 +121,8 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
             ends[k] = o
             continue
         start, size = tab[k, 0], tab[k, 1]
-        out[o:o + size] = out[start:start + size]
+        for i in range(size):  # the template (a loop: a slice copy within one array makes a temporary)
+            out[o + i] = out[start + i]
         c = tab[k]
         ok = True
         _u(out, o + c[2], t, 8)
@@ -111,13 +131,13 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                 ok = False
             else:
                 _u(out, o + c[3], t, 8)
-                ok = _f32s(out, o + c[4], q, 4, s32, b32)
+                ok = _f32s(out, o + c[4], q, 4, st32, stb)
         elif k == 1:
             if om.size != 3:
                 ok = False
             else:
                 _u(out, o + c[3], t, 8)
-                ok = _f32s(out, o + c[4], om, 3, s32, b32)
+                ok = _f32s(out, o + c[4], om, 3, st32, stb)
         elif k == 2:
             if q.size != 4 or pos.size != 3 or vel.size != 3:
                 ok = False
@@ -173,8 +193,10 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
             if rho.size != 8:
                 ok = False
             else:
-                ok = _f32s(out, o + c[3], rho, 8, s32, b32)
-                ok = _f32(out, o + c[4], gain, s32, b32) and ok
+                for i in range(8):  # rho and gain_norm: 9 consecutive floats
+                    ok = _stage(st32, i, rho[i]) and ok
+                ok = _stage(st32, 8, gain) and ok
+                _put(out, o + c[3], stb, 9)
                 out[o + c[5]] = 1 if outside else 0
         else:
             if q.size != 4 or om.size != 3 or pos.size != 3 or vel.size != 3 or rot.size != 4 \
@@ -201,7 +223,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                     psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
                     sf, cf = math.sin(phi), math.cos(phi)
                     ct, tt = math.cos(theta), math.tan(theta)
-                    xs = np.empty(12)
+                    xs = geo[GEO_VALUES + 2:GEO_VALUES + 14]
                     xs[0] = -vel[2]
                     xs[1] = -pos[2]
                     xs[2] = p + sf * tt * qq + cf * tt * r
@@ -212,11 +234,15 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                     xs[7] = psi
                     for i in range(4):
                         xs[8 + i] = rot[i]
-                    ok = _f32s(out, o + c[3], xref, 12, s32, b32)
-                    ok = _f32s(out, o + c[4], xs, 12, s32, b32) and ok
+                    for i in range(12):  # x_ref, x, error, w_rad_s: 40 consecutive floats
+                        ok = _stage(st32, i, xref[i]) and ok
                     for i in range(12):
-                        ok = _f32(out, o + c[5] + 4 * i, xs[i] - xref[i], s32, b32) and ok
-                    ok = _f32s(out, o + c[6], pre, 4, s32, b32) and ok
+                        ok = _stage(st32, 12 + i, xs[i]) and ok
+                    for i in range(12):
+                        ok = _stage(st32, 24 + i, xs[i] - xref[i]) and ok
+                    for i in range(4):
+                        ok = _stage(st32, 36 + i, pre[i]) and ok
+                    _put(out, o + c[3], stb, 40)
                     out[o + c[7]] = scheme
         if ok:
             o += size

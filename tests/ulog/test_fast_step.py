@@ -100,7 +100,9 @@ def _step(rng: np.random.Generator, k: int, odd: bool) -> tuple:
 
 
 def _encode(root, fast: bool, steps, profile: int, box):
-    logger = Logger(root, threaded=False, fast_steps=fast)
+    # a clock that stands still: the file is cut (an 'S' after each write) only by size, not by
+    # how long the encoding took (compiling the kernel on the first step takes seconds)
+    logger = Logger(root, threaded=False, fast_steps=fast, clock=lambda: 0.0)
     logger.start(0, utc_us=UTC, profile=profile, box=box)
     for k, args in enumerate(steps):
         logger.write_step(4000 * k if k != 7 else 4000 * k - 9000, CONTROL_STEP_PLAN, *args)  # one step back in time

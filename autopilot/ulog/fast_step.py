@@ -424,8 +424,9 @@ def _template(topic: Topic, ws: WireStruct, constants: Mapping[str, Any]) -> byt
 
 class StepGroup:
     """The topics of a file that `step_kernel.encode_group` encodes, bound to its subscriptions.
-    `encode(t, args, mask)` -> the mask of slots encoded (their messages in `view[:ends[-1]]`,
-    slot k ending at `ends[k]`); 0 when the step's values are not all of the kernel's types."""
+    `encode(t, args, mask)` -> the mask of slots encoded plus their bytes << `n_slots` (their
+    messages in `view`, slot k ending at `ends[k]`); 0 when the step's values are not all of the
+    kernel's types."""
 
     def __init__(self, session, plan_topics: Sequence[int]) -> None:
         sk.ready()
@@ -472,6 +473,7 @@ class StepGroup:
         self.view = memoryview(self.out)
         self.ends = tab[sk.N_SLOTS, :sk.N_SLOTS]
         self.schedule: Any = None  # the logger's, for this file and plan
+        self.n_slots, self.all_slots = sk.N_SLOTS, (1 << sk.N_SLOTS) - 1
         self._ctx: Any = None
         self._ctx_terms: tuple = ()
         self._none = (_F64_ARRAY_1D,) * 4
@@ -510,7 +512,9 @@ class StepGroup:
         return self._ctx_terms
 
     def encode(self, t: int, args: tuple, mask: int) -> int:
-        """Never raises: 0 when anything is not as the kernel expects (the per-topic way then)."""
+        """`step_kernel.encode_group`'s result for the slots in `mask`: the mask of those written
+        plus their bytes << `n_slots`. Never raises: 0 when anything is not as the kernel expects
+        (the per-topic way then)."""
         try:
             state, sp, out, imu, health, compute_us, period_us, ctx = args
             if not 0 <= t < 1 << 63:

@@ -57,28 +57,52 @@ SYNC = ulog_format.sync()  # the 'S' message after every write
 
 class _GroupSchedule:
     """Which topics of a `StepGroup` plan are due, decided without visiting every entry while the
-    intervals repeat: `always` are the entries of interval 0 (due at every step whose time is not
-    older than theirs), the others are due from `next_due_us` on. Valid while `version` is the
-    logger's `_due_version` (nothing else wrote the due times since `summarize`)."""
+    intervals repeat. `always_topics`: those of interval 0, all due once the step's time reaches
+    `all_due_us`; `periodic_slotted`: (topic, interval, bit) of the kernel's other topics and
+    `periodic_other` those of the topics outside the kernel (bit N_SLOTS + their index), the
+    latter due from `next_due_us` on, when each is checked. A set of `bits` names the due entries
+    (`entries_of`). Valid while `version` is the logger's `_due_version` (nothing else wrote the
+    due times since `summarize`), and only when every topic of interval 0 is one of the kernel's
+    (else `last_of` gives NEVER and the loop decides every step)."""
 
-    def __init__(self, entries: tuple, interval_us: Sequence[int]) -> None:
-        self.always = tuple(e for e in entries if interval_us[e[0]] == 0)
-        self.always_topics = tuple(e[0] for e in self.always)
-        self.periodic_topics = tuple(e[0] for e in entries if interval_us[e[0]] != 0)
-        slotted = [e for e in self.always if e[3] >= 0]
-        self.always_mask = sum(1 << e[3] for e in slotted)
-        if len(slotted) == len(self.always) and slotted:
-            getter = operator.itemgetter(*[e[0] for e in slotted])
-            self.latest = (lambda last: max(getter(last))) if len(slotted) > 1 else getter
-        else:  # every-step topics the kernel does not write: the loop decides each step
-            self.latest = lambda last: NEVER
+    def __init__(self, entries: tuple, interval_us: Sequence[int], n_slots: int) -> None:
+        self.always_topics = tuple(e[0] for e in entries if interval_us[e[0]] == 0)
+        self.always_mask = sum(1 << e[3] for e in entries if interval_us[e[0]] == 0 and e[3] >= 0)
+        self.periodic_slotted = tuple((e[0], interval_us[e[0]], 1 << e[3]) for e in entries
+                                      if interval_us[e[0]] != 0 and e[3] >= 0)
+        others = [e for e in entries if interval_us[e[0]] != 0 and e[3] < 0]
+        self.periodic_other = tuple((e[0], interval_us[e[0]], 1 << (n_slots + j)) for j, e in enumerate(others))
+        self._bit = {id(e): (1 << e[3] if e[3] >= 0 else 1 << (n_slots + others.index(e))) for e in entries
+                     if e[3] >= 0 or e in others}
+        self.entries = entries
+        every = [e for e in entries if interval_us[e[0]] == 0]
+        if every and all(e[3] >= 0 for e in every):
+            self.last_of = operator.itemgetter(*self.always_topics, self.always_topics[0])  # a tuple
+        else:
+            self.last_of = lambda last: (NEVER,)
+        self._by_bits: dict[int, tuple] = {}
+        self._topics_by_bits: dict[int, tuple] = {}
         self.version = -1
         self.all_due_us = self.next_due_us = NEVER
 
     def summarize(self, due: Sequence[int], version: int) -> None:
         self.version = version
         self.all_due_us = max([due[t] for t in self.always_topics], default=0)
-        self.next_due_us = min([due[t] for t in self.periodic_topics], default=NEVER)
+        self.next_due_us = min([due[t] for t, _, _ in self.periodic_other], default=NEVER)
+
+    def entries_of(self, bits: int) -> tuple:
+        """The entries whose bit is in `bits` (the every-step ones being all in it), in plan order."""
+        hit = self._by_bits.get(bits)
+        if hit is None:
+            hit = self._by_bits[bits] = tuple(e for e in self.entries if bits & self._bit.get(id(e), 0))
+        return hit
+
+    def topics_of(self, bits: int) -> tuple:
+        """The topics of `entries_of(bits)`."""
+        hit = self._topics_by_bits.get(bits)
+        if hit is None:
+            hit = self._topics_by_bits[bits] = tuple(e[0] for e in self.entries_of(bits))
+        return hit
 
 
 class _Control(enum.Enum):
@@ -441,62 +465,94 @@ class Logger:
         """`_encode_step` for an int time with a `StepGroup`: the due topics are decided first
         (as the loop does, in plan order), the group's due topics are encoded in one kernel call,
         then every due topic's message goes out in plan order: the kernel's where it wrote one, the
-        per-topic way (fast builder, else readable) for the others."""
-        due, interval, last = self._step_due, self._step_interval_us, session.last_us
+        per-topic way (fast builder, else readable) for the others.
+
+        The usual step takes a shorter way to the same decisions (`_GroupSchedule`): while nothing
+        else wrote the due times, every topic of interval 0 is due once the step's time reaches
+        theirs, and when no topic outside the kernel is due yet, the due ones are those every-step
+        topics and the kernel's periodic topics whose time has come."""
+        due, last = self._step_due, session.last_us
         plan = group.schedule
         if plan is None:
-            plan = group.schedule = _GroupSchedule(entries, interval)
-        if (plan.version == self._due_version and plan.all_due_us <= t < plan.next_due_us
-                and t >= plan.latest(last)):
-            # the usual step: exactly the every-step topics are due (nothing else wrote `due` since
-            # the summary was made), none of them older than its last sample
-            todo, mask = plan.always, plan.always_mask
+            plan = group.schedule = _GroupSchedule(entries, self._step_interval_us, group.n_slots)
+        if plan.version == self._due_version and plan.all_due_us <= t and t >= max(plan.last_of(last)):
             for topic in plan.always_topics:
                 due[topic] = t  # interval 0
             plan.all_due_us = t
-        else:
-            todo = []
-            mask = 0
-            for entry in entries:
-                topic = entry[0]
-                if t < due[topic]:
-                    continue
-                due[topic] = t + interval[topic]
-                todo.append(entry)
-                if entry[3] >= 0 and t >= last[topic]:
-                    mask |= 1 << entry[3]
-            plan.summarize(due, self._due_version)
-        done = group.encode(t, args, mask) if mask else 0
+            due_bits = mask = plan.always_mask
+            for topic, interval_us, bit in plan.periodic_slotted:
+                if t >= due[topic]:
+                    due[topic] = t + interval_us
+                    due_bits |= bit
+                    if t >= last[topic]:  # else: older than its last sample, the per-topic way
+                        mask |= bit
+            if t >= plan.next_due_us:  # topics outside the kernel are due
+                following = NEVER
+                for topic, interval_us, bit in plan.periodic_other:
+                    at = due[topic]
+                    if t >= at:
+                        at = due[topic] = t + interval_us
+                        due_bits |= bit
+                    if at < following:
+                        following = at
+                plan.next_due_us = following
+            result = group.encode(t, args, mask)
+            if result & group.all_slots == due_bits:  # all in the kernel (the messages in plan order)
+                buf += group.view[:result >> group.n_slots]
+                for topic in plan.topics_of(due_bits):
+                    last[topic] = t
+                encoded = due_bits.bit_count()
+                session.samples += encoded
+                self._samples += encoded
+                if t > self._last_time_us:
+                    self._last_time_us = t
+                return
+            self._emit_group(session, buf, t, args, prepare, group, plan.entries_of(due_bits), result)
+            return
+        todo = []
+        mask = 0
+        interval = self._step_interval_us
+        for entry in entries:
+            topic = entry[0]
+            if t < due[topic]:
+                continue
+            due[topic] = t + interval[topic]
+            todo.append(entry)
+            if entry[3] >= 0 and t >= last[topic]:
+                mask |= 1 << entry[3]
+        plan.summarize(due, self._due_version)
+        self._emit_group(session, buf, t, args, prepare, group, todo, group.encode(t, args, mask) if mask else 0)
+
+    def _emit_group(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, prepare, group, todo,
+                    result: int) -> None:
+        """The due entries `todo` in plan order: the kernel's message where `result` (its return)
+        has it, the per-topic way for the others."""
+        last = session.last_us
+        done = result & group.all_slots
+        ends, view = group.ends.tolist(), group.view
+        prepared = missing = object()
         encoded = 0
-        if done and done == mask and len(todo) == done.bit_count():  # the usual step: all in the kernel
-            buf += group.view[:group.ends[-1]]
-            for entry in todo:
-                last[entry[0]] = t
-            encoded = len(todo)
-        else:
-            ends, view = group.ends.tolist(), group.view
-            prepared = missing = object()
-            for topic, fast, build, slot in todo:
-                if slot >= 0 and done >> slot & 1:
-                    buf += view[ends[slot - 1] if slot else 0:ends[slot]]
+        for topic, fast, build, slot in todo:
+            if slot >= 0 and done >> slot & 1:
+                buf += view[ends[slot - 1] if slot else 0:ends[slot]]
+                last[topic] = t
+                encoded += 1
+                continue
+            if fast is not None and t >= last[topic]:
+                if prepared is missing:
+                    prepared = prepare(args) if prepare is not None else None
+                try:
+                    msg = fast(t, args, prepared)
+                except Exception:  # an unexpected value: the readable way says what happens
+                    msg = False
+                if msg is None:  # nothing for this topic in this step
+                    continue
+                if msg is not False:
+                    buf += msg
                     last[topic] = t
                     encoded += 1
                     continue
-                if fast is not None and t >= last[topic]:
-                    if prepared is missing:
-                        prepared = prepare(args) if prepare is not None else None
-                    try:
-                        msg = fast(t, args, prepared)
-                    except Exception:  # an unexpected value: the readable way says what happens
-                        msg = False
-                    if msg is None:  # nothing for this topic in this step
-                        continue
-                    if msg is not False:
-                        buf += msg
-                        last[topic] = t
-                        encoded += 1
-                        continue
-                self._step_sample(session, buf, topic, build, t, args)
+            self._step_sample(session, buf, topic, build, t, args)
         session.samples += encoded
         self._samples += encoded
         if t > self._last_time_us:

@@ -101,7 +101,8 @@ def _f32s(out, o, v, n, st32, stb):
 def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, ref_us, eph, epv,
                  gx, gy, gz, ax, ay, az, dt, gain, outside, scheme):
     """Write the messages of the slots in `mask` into `out` from offset 0, in slot order, and
-    `tab[N_SLOTS, k]` = the end offset of slot k's message. Returns the mask of the slots written.
+    `tab[N_SLOTS, k]` = the end offset of slot k's message. Returns the mask of the slots written
+    plus (the bytes written) << N_SLOTS.
 
     out: the messages, then the templates (slot k's at out[tab[k, 0]:][:tab[k, 1]]); tab[k, 2:]:
     the offsets of slot k's `TOKENS`. geo: the origin's lat_deg, lon_deg, alt_amsl_m and
@@ -248,7 +249,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
             o += size
             done |= 1 << k
         ends[k] = o
-    return done
+    return done | (o << N_SLOTS)
 
 
 _ready = False

@@ -98,8 +98,10 @@ def compile_plan(plan: Sequence, session) -> tuple[Callable[[tuple], Any] | None
                 group = StepGroup(session, [topic for topic, fast, _ in entries if fast is not None])
             except Exception:  # pragma: no cover - a layout the kernel cannot take: the per-topic way
                 group = None
-            if group is not None and not group.slot_of:
-                group = None
+            if group is not None:
+                order = [group.slot_of[topic] for topic in topics if topic in group.slot_of]
+                if not order or order != sorted(order):  # the kernel writes its slots in plan order
+                    group = None
     slots = group.slot_of if group is not None else {}
     return (getattr(plan, "prepare", None), tuple((topic, fast, build, slots.get(topic, -1))
                                                   for topic, fast, build in entries), group)
@@ -208,6 +210,7 @@ def readable(topic: Topic, msg_id: int, build, context) -> Fast:
         if derive is None:
             return pack(t, *values)
         return pack(t, *values, *derive(values, context))
+    fast.plain = True  # does not read the step's `prepare` value
     return fast
 
 

@@ -539,10 +539,10 @@ class Logger:
                 encoded += 1
                 continue
             if fast is not None and t >= last[topic]:
-                if prepared is missing:
+                if prepared is missing and not hasattr(fast, "plain"):
                     prepared = prepare(args) if prepare is not None else None
                 try:
-                    msg = fast(t, args, prepared)
+                    msg = fast(t, args, None if prepared is missing else prepared)
                 except Exception:  # an unexpected value: the readable way says what happens
                     msg = False
                 if msg is None:  # nothing for this topic in this step

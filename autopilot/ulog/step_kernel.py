@@ -74,6 +74,29 @@ def _f64(out, o, x, s64, b64):
 
 
 @njit(cache=True, inline="always")
+def _atan2(y, x):
+    """CPython's `math.atan2` (Modules/mathmodule.c m_atan2): NaN (positive) for a NaN argument,
+    C99's values for the infinite and zero cases, else the libm function."""
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if math.isinf(y):
+        if math.isinf(x):
+            return math.copysign(0.25 * math.pi, y) if math.copysign(1.0, x) == 1.0 else \
+                math.copysign(0.75 * math.pi, y)
+        return math.copysign(0.5 * math.pi, y)
+    if math.isinf(x) or y == 0.0:
+        return math.copysign(0.0, y) if math.copysign(1.0, x) == 1.0 else math.copysign(math.pi, y)
+    return math.atan2(y, x)
+
+
+@njit(cache=True, inline="always")
+def _domain_error(r, x):
+    """Whether CPython's `math.sin` / `cos` / `asin` of x, giving r, raises ValueError (math_1: a NaN
+    from a number, or an infinity from a finite number)."""
+    return (math.isnan(r) and not math.isnan(x)) or (math.isinf(r) and not math.isinf(x) and not math.isnan(x))
+
+
+@njit(cache=True, inline="always")
 def _stage(st32, i, x):
     """st32[i] = float32(x); False when a finite x overflows (`struct.pack('<f', x)` raises)."""
     y = np.float32(x)
@@ -144,7 +167,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                 ok = False
             else:
                 w, qx, qy, qz = q[0], q[1], q[2], q[3]
-                heading = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+                heading = _atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
                 _u(out, o + c[3], t, 8)
                 _u(out, o + c[4], ref_us, 8)
                 _f64(out, o + c[5], geo[0], s64, b64)
@@ -173,14 +196,17 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                 cc = math.sqrt(x_rad * x_rad + y_rad * y_rad)
                 if cc > 0.0:
                     sin_c, cos_c = math.sin(cc), math.cos(cc)
-                    lat = math.asin(cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / cc)
-                    lon = lon0 + math.atan2(y_rad * sin_c, cc * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
+                    arg = cos_c * sin_lat0 + x_rad * sin_c * cos_lat0 / cc
+                    lat = math.asin(arg)
+                    lon = lon0 + _atan2(y_rad * sin_c, cc * cos_lat0 * cos_c - x_rad * sin_lat0 * sin_c)
+                    # where Python's math raises, the per-topic way (which then rejects the sample)
+                    ok = not (_domain_error(sin_c, cc) or _domain_error(cos_c, cc) or _domain_error(lat, arg))
                 else:
                     lat, lon = lat0, lon0
                 _u(out, o + c[3], t, 8)
                 _f64(out, o + c[4], lat * RAD_TO_DEG, s64, b64)
                 _f64(out, o + c[5], lon * RAD_TO_DEG, s64, b64)
-                ok = _f32(out, o + c[6], alt0_m - d_m, s32, b32)
+                ok = _f32(out, o + c[6], alt0_m - d_m, s32, b32) and ok
         elif k == 4:
             ok = _f32(out, o + c[3], gx, s32, b32)
             ok = _f32(out, o + c[3] + 4, gy, s32, b32) and ok
@@ -212,7 +238,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                 else:
                     p, qq, r = om[0], om[1], om[2]
                     w, x, y, z = w / nq, x / nq, y / nq, z / nq
-                    phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+                    phi = _atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
                     s = 2.0 * (w * y - z * x)
                     m = 1.0  # Python's max(-1.0, min(1.0, s))
                     if s < m:
@@ -221,9 +247,11 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, r
                     if m > lim:
                         lim = m
                     theta = math.asin(lim)
-                    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                    psi = _atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
                     sf, cf = math.sin(phi), math.cos(phi)
                     ct, tt = math.cos(theta), math.tan(theta)
+                    if ct == 0.0:  # Python's division raises: the per-topic way
+                        ok = False
                     xs = geo[GEO_VALUES + 2:GEO_VALUES + 14]
                     xs[0] = -vel[2]
                     xs[1] = -pos[2]

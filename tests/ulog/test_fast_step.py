@@ -178,3 +178,150 @@ def test_the_design_state_and_the_projection_are_the_controllers_and_the_frames_
                 0.0, StepContext(True, FlightMode.ALTCTL, origin=origin))
         expected = ulog.data(4, topic.pack(k, vt.global_position(args[0], origin)))
         assert fast(k, args, fast_step.state_floats(args)) == expected == ulog.data(4, topic.pack(k, build(*args)))
+
+
+# ---- the step kernel (autopilot/ulog/step_kernel.py, fast_step.StepGroup) ---------------------------
+
+def _spiked(rng: np.random.Generator, v: np.ndarray) -> np.ndarray:
+    """`v` with some entries NaN, +-inf, beyond float32 or -0.0."""
+    v = np.array(v, dtype=np.float64)
+    for i in range(len(v)):
+        if rng.random() < 0.15:
+            v[i] = rng.choice([math.nan, math.inf, -math.inf, 4e38, -1e39, -0.0, 3.4028235e38, 1e-46])
+    return v
+
+
+def _kernel_step(rng: np.random.Generator, k: int, t: int, armed: bool, spikes: bool) -> tuple:
+    state, sp, out, imu, health, compute_us, period_us, ctx = _step(rng, k, False)
+    if imu is not None and rng.random() < 0.9:  # Python floats, as the vehicle's (else the per-topic way)
+        imu = ImuSample(t, tuple(np.asarray(imu.accel_frd_m_s2).tolist()), tuple(np.asarray(imu.gyro_frd_rad_s).tolist()))
+    if ctx.origin is not None and rng.random() < 0.9:
+        o = ctx.origin
+        ctx = ctx._replace(origin=GeodeticOrigin(float(o.lat_deg), float(o.lon_deg), float(o.alt_amsl_m)))
+    if spikes and rng.random() < 0.3:
+        state = VehicleState(t, _spiked(rng, state.q_ned_frd), _spiked(rng, state.omega_frd_rad_s),
+                             _spiked(rng, state.pos_ned_m), _spiked(rng, state.vel_ned_m_s))
+    if out is not None and not isinstance(out, ControlOutput):
+        out = None  # the kernel's case is the vehicle's ControlOutput; extras are covered above
+    if armed and out is None:
+        out = ControlOutput(rng.uniform(0, 1100, 4), rng.uniform(0, 1100, 4), rng.normal(size=8), False,
+                            rng.normal(size=12))
+    if not armed:
+        out = None
+    elif spikes and rng.random() < 0.3:
+        out = ControlOutput(_spiked(rng, out.rotor_omega_cmd_rad_s), _spiked(rng, out.prefilter_input_rad_s),
+                            _spiked(rng, out.rho), out.rho_outside_box, _spiked(rng, out.x_ref))
+    if spikes and imu is not None and rng.random() < 0.2:
+        imu = ImuSample(t, tuple(_spiked(rng, imu.accel_frd_m_s2).tolist()), tuple(_spiked(rng, imu.gyro_frd_rad_s).tolist()))
+    if spikes and health is not None and rng.random() < 0.1:
+        health = EstimatorHealth(last_update_us=t, pos_horiz_accuracy_m=math.inf, pos_vert_accuracy_m=1e39)
+    if spikes and ctx.origin is not None and rng.random() < 0.05:
+        ctx = ctx._replace(origin=GeodeticOrigin(float(rng.uniform(-80, 80)), float(rng.uniform(-179, 179)), 1e39))
+    return state, sp, out, imu, health, compute_us, period_us, ctx
+
+
+def _flight(seed: int, n: int = 700):
+    """A flight's step entries: jittered and repeated times, one step back, runs of disarmed steps,
+    NaN / inf / float32-overflowing values in part of it; and a few samples of the kernel's topics
+    written on their own (`Logger.write`), some newer than the steps."""
+    rng = np.random.default_rng(seed)
+    steps, t, armed = [], 1_000_000, True
+    for k in range(n):
+        t += int(rng.choice([4000, 4000, 4000, 4000, 3999, 4001, 0, 12000])) if k != 300 else -9000
+        if rng.random() < 0.02:
+            armed = not armed
+        steps.append((t, _kernel_step(rng, k, t, armed, spikes=200 <= k < 450)))
+    extra = {int(k): (TopicId.VEHICLE_ATTITUDE if k % 2 else TopicId.LPV_REFERENCE) for k in rng.integers(0, n, 6)}
+    return steps, extra
+
+
+def _fly_log(root, fast: bool, steps, extra, profiles, toggle: bool = False):
+    logger = Logger(root, threaded=False, fast_steps=fast, clock=lambda: 0.0)
+    switch = len(steps) // len(profiles)
+    for k, (t, args) in enumerate(steps):
+        if k % switch == 0 and k // switch < len(profiles):
+            logger.start(t, utc_us=UTC + k, profile=profiles[k // switch])  # a profile change: a new file
+        if toggle and k % 97 == 0:
+            logger.fast_steps = not logger.fast_steps  # the readable way in between (same bytes)
+        logger.write_step(t, CONTROL_STEP_PLAN, *args)
+        if k in extra:
+            topic = extra[k]
+            logger.write(topic, t + 6000, _random_values(TOPICS[topic], random.Random(k)))
+        if k % 7 == 0:
+            logger.work()
+    logger.close()
+    return [log.path.read_bytes() for log in list_logs(root)], logger.stats()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_step_kernel_writes_the_readable_steps_bytes(tmp_path, monkeypatch, seed):
+    """Steps where only some topics are due, time jitter and a step back, profile changes, NaN, inf
+    and values beyond float32, disarmed steps without a ControlOutput, samples written on their own:
+    the files of the fast way (the kernel taken for most steps) equal the readable way's."""
+    results = []
+    real = fast_step.StepGroup.encode
+
+    def counted(self, t, args, mask):
+        result = real(self, t, args, mask)
+        results.append((mask, result & self.all_slots))
+        return result
+    monkeypatch.setattr(fast_step.StepGroup, "encode", counted)
+    steps, extra = _flight(seed)
+    profiles = [int(LogProfile.DEFAULT), ALL_PROFILES, int(LogProfile.DEFAULT | LogProfile.ESTIMATOR_REPLAY)]
+    fast, fast_stats = _fly_log(tmp_path / "fast", True, steps, extra, profiles)
+    readable, readable_stats = _fly_log(tmp_path / "readable", False, steps, extra, profiles)
+    assert len(fast) == len(readable) == 3
+    for a, b in zip(fast, readable):
+        assert a == b
+    assert fast_stats == readable_stats and fast_stats.rejected > 0  # the overflows were refused both ways
+    asked, written = (sum(bits.bit_count() for bits in column) for column in zip(*results))
+    assert written > asked // 2  # the kernel wrote most of the messages asked of it
+    assert any(done == mask for mask, done in results)  # whole steps among them
+    assert any(done != mask for mask, done in results)  # and left some (overflow, NaN quaternion) to the others
+    toggled, _ = _fly_log(tmp_path / "toggled", True, steps, extra, profiles, toggle=True)
+    assert toggled == fast
+
+
+def test_the_kernel_messages_equal_the_fast_builders(tmp_path):
+    """Each slot's message against its per-topic fast builder's (itself tested equal to the
+    readable one), on random values with NaN, inf, -0.0 and float32 overflows, with and without
+    an origin, IMU sample, health and ControlOutput."""
+    logger = Logger(tmp_path, threaded=False, clock=lambda: 0.0)
+    logger.start(0, utc_us=UTC, profile=ALL_PROFILES)
+    rng = np.random.default_rng(9)
+    logger.write_step(0, CONTROL_STEP_PLAN, *_kernel_step(rng, 0, 0, True, False))
+    logger.work()
+    (_, (prepare, entries, group)), = logger._compiled.values()
+    assert set(group.slot_of) == {TopicId.VEHICLE_ATTITUDE, TopicId.VEHICLE_ANGULAR_VELOCITY,
+                                  TopicId.VEHICLE_LOCAL_POSITION, TopicId.VEHICLE_GLOBAL_POSITION,
+                                  TopicId.SENSOR_COMBINED, TopicId.LPV_SCHEDULE, TopicId.LPV_REFERENCE}
+    slotted = [(topic, fast, slot) for topic, fast, _, slot in entries if slot >= 0]
+    written = refused = 0
+    for k in range(3000):
+        t = 4000 * k + int(rng.integers(0, 1000))
+        args = _kernel_step(rng, k, t, bool(rng.random() < 0.9), spikes=True)
+        every = sum(1 << slot for _, _, slot in slotted)
+        result = group.encode(t, args, every)
+        done, ends = result & group.all_slots, group.ends.tolist()
+        assert result >> group.n_slots == ends[-1]
+        f = prepare(args)
+        for topic, fast, slot in slotted:
+            try:
+                expected = fast(t, args, f)
+            except Exception:  # struct refuses a value: the kernel must have left it
+                expected = False
+            if done >> slot & 1:
+                got = bytes(group.view[ends[slot - 1] if slot else 0:ends[slot]])
+                assert got == expected, (TOPICS[topic].name, k)
+                written += 1
+            else:  # nothing to log, a value struct refuses, or not the kernel's types: the per-topic way
+                refused += 1
+    assert written > 10000 and refused > 100
+
+
+def test_math_degrees_is_the_kernels_product():
+    from autopilot.ulog import step_kernel
+
+    rng = np.random.default_rng(4)
+    for x in rng.normal(size=5000) * 10.0 ** rng.uniform(-8, 3, 5000):
+        assert math.degrees(float(x)) == float(x) * step_kernel.RAD_TO_DEG

@@ -15,11 +15,12 @@
 3. (`--encode`, or alone with `--encode-only`) The writer's encoding of one lockstep step: the
    real `Vehicle` of benchmarks/autopilot_step.py flies (EKF, hover), its `write_step` entries
    (CONTROL_STEP_PLAN on the step's real state, setpoint, ControlOutput, IMU sample, health) are
-   recorded, then replayed through `Logger(threaded=False).work()` with the fast builders
-   (`autopilot.ulog.fast_step`) and with the readable ones (`fast_steps=False`) in alternating
-   blocks of the same run, for SDLOG_PROFILE 1 (the default) and all groups; the two files must
-   be byte-identical. Then the same inside the flying vehicle: `logger.work()` as `service()`
-   calls it, fast and readable in alternating blocks of steps.
+   recorded, then replayed through `Logger(threaded=False).work()` three ways in alternating
+   blocks of the same run: with the step kernel (`autopilot.ulog.step_kernel`, the default), with
+   the per-topic fast builders alone (`autopilot.ulog.fast_step`, the logger before the kernel)
+   and with the readable builders (`fast_steps=False`), for SDLOG_PROFILE 1 (the default) and all
+   groups; the three files must be byte-identical. Then the same inside the flying vehicle:
+   `logger.work()` as `service()` calls it, the three ways in alternating blocks of steps.
 Prints median / p90 / p99 in µs. Figures, not assertions.
 """
 from __future__ import annotations
@@ -238,6 +239,19 @@ def bench_service(root: Path) -> None:
     rx.close()
 
 
+PATHS = (("kernel", "step kernel + fast builders"), ("fast", "fast builders, no kernel"),
+         ("readable", "readable builders (reference)"))
+
+
+def _use(logger: Logger, path: str) -> None:
+    """Encode `write_step` entries the `path` way: the step kernel (`autopilot.ulog.step_kernel`,
+    the default), the per-topic fast builders alone (`CONTROL_STEP_PLAN.group` off: the logger of
+    before the kernel), or the readable builders (`fast_steps=False`)."""
+    CONTROL_STEP_PLAN.group = path == "kernel"
+    logger.fast_steps = path != "readable"
+    logger._compiled = {}  # compiled again with (or without) the kernel
+
+
 def bench_encode(steps: int, blocks: int, root: Path) -> None:
     """Section 3 of the module docstring."""
     from benchmarks.autopilot_step import Bench
@@ -258,42 +272,45 @@ def bench_encode(steps: int, blocks: int, root: Path) -> None:
     print(f"encoding one lockstep step (the writer's work(), {len(recorded)} recorded steps of the flying vehicle, "
           f"{len(recorded[0][1])} topics in the plan), {blocks} alternating blocks per path, median / p90 / p99 [µs]:")
     for profile, label in ((1, "SDLOG_PROFILE 1 (default)"), (ALL_PROFILES, "all profile groups")):
-        times: dict[bool, list[int]] = {True: [], False: []}
-        files: dict[bool, bytes] = {}
+        times: dict[str, list[int]] = {path: [] for path, _ in PATHS}
+        files: dict[str, bytes] = {}
         for block in range(blocks):
-            for fast in (True, False):
-                directory = root / f"replay_{profile}_{block}_{int(fast)}"
-                replay = Logger(directory, threaded=False, fast_steps=fast)
+            for path, _ in PATHS:
+                directory = root / f"replay_{profile}_{block}_{path}"
+                replay = Logger(directory, threaded=False)
+                _use(replay, path)
                 replay.start(recorded[0][0], utc_us=1_700_000_000_000_000, profile=profile)
                 replay.work()
                 for time_us, plan, args in recorded:
                     replay.write_step(time_us, plan, *args)
-                    times[fast].append(_timed_work_of(replay.work))
+                    times[path].append(_timed_work_of(replay.work))
                 replay.close()
-                files[fast] = list_logs(directory)[0].path.read_bytes()
+                files[path] = list_logs(directory)[0].path.read_bytes()
                 samples = replay.stats().samples
-        fast_s, ref_s = (statistics.median(times[k]) for k in (True, False))
+        CONTROL_STEP_PLAN.group = True
+        medians = {path: statistics.median(times[path]) for path, _ in PATHS}
         print(f"  {label}: {samples / len(recorded):.1f} samples per step, files byte-identical: "
-              f"{files[True] == files[False]} ({len(files[True]) / 1e3:.0f} kB)")
-        print(f"    readable builders (reference)  {_stats([x / 1e9 for x in times[False]])}")
-        print(f"    fast builders                  {_stats([x / 1e9 for x in times[True]])}"
-              f"   readable / fast (medians): {ref_s / fast_s:.2f}")
-    inside: dict[bool, list[int]] = {True: [], False: []}
+              f"{files['kernel'] == files['fast'] == files['readable']} ({len(files['kernel']) / 1e3:.0f} kB)")
+        for path, name in PATHS:
+            print(f"    {name:31s}{_stats([x / 1e9 for x in times[path]])}"
+                  f"   / kernel (medians): {medians[path] / medians['kernel']:.2f}")
+    inside: dict[str, list[int]] = {path: [] for path, _ in PATHS}
     work = logger.work
     for _ in range(blocks):
-        for fast in (True, False):
-            logger.fast_steps = fast
-            timed = inside[fast]
+        for path, _ in PATHS:
+            _use(logger, path)
+            timed = inside[path]
             logger.work = lambda: timed.append(_timed_work_of(work))
             for _ in range(steps // 2):
                 bench.step()
     del logger.work
-    logger.fast_steps = True
+    _use(logger, "kernel")
     print(f"  inside the flying vehicle (service() -> logger.work(), default profile), {blocks} x {steps // 2} steps "
           f"per path:")
-    print(f"    readable builders (reference)  {_stats([x / 1e9 for x in inside[False]])}")
-    print(f"    fast builders                  {_stats([x / 1e9 for x in inside[True]])}"
-          f"   readable / fast (medians): {statistics.median(inside[False]) / statistics.median(inside[True]):.2f}")
+    base = statistics.median(inside["kernel"])
+    for path, name in PATHS:
+        print(f"    {name:31s}{_stats([x / 1e9 for x in inside[path]])}"
+              f"   / kernel (medians): {statistics.median(inside[path]) / base:.2f}")
 
 
 def _timed_work_of(work) -> int:

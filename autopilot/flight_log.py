@@ -70,6 +70,8 @@ class FlightLog:
         self._mode_since_us = 0
         self._armed_since_us = 0
         self._mode: FlightMode | None = None
+        self._scheme = int(params["LPV_SCHEME"])  # kept by `_param_changed` (ParamStore.set tells it)
+        params.add_listener(self._param_changed)
 
     @property
     def enabled(self) -> bool:
@@ -98,22 +100,27 @@ class FlightLog:
                 compute_us: float, armed: bool, mode: FlightMode, origin: GeodeticOrigin | None, period_us: float,
                 overruns: int, offboard: tuple[bool, bool]) -> None:
         """One control step's log (and the start/stop an arming change asks for)."""
-        self.armed_changed(armed, now_us)
+        if armed != self._armed:
+            self.armed_changed(armed, now_us)
         if not self.logger.logging or state is None:
             return
         if mode is not self._mode:
             self._mode, self._mode_since_us = mode, now_us
-        key = (armed, mode, origin, overruns, period_us, offboard, int(self.params["LPV_SCHEME"]))
+        key = (armed, mode, origin, overruns, period_us, offboard, self._scheme)
         if key != self._key:
             self._key = key
             self._ctx = StepContext(armed, mode, mode_since_us=self._mode_since_us,
-                                    armed_since_us=self._armed_since_us, scheme=int(self.params["LPV_SCHEME"]),
+                                    armed_since_us=self._armed_since_us, scheme=self._scheme,
                                     omega_max_rad_s=self._omega_max, origin=origin, nominal_period_us=period_us,
                                     overruns=overruns, imu_period_us=int(round(period_us)),
                                     offboard_attitude=offboard[0], offboard_altitude=offboard[1],
                                     system_id=self._ids[0], component_id=self._ids[1])
         self.logger.write_step(now_us, CONTROL_STEP_PLAN, state, setpoint, output, imu, health, compute_us,
                                period_us, self._ctx)
+
+    def _param_changed(self, spec: ParamSpec, value: float) -> None:
+        if spec.name == "LPV_SCHEME":
+            self._scheme = int(value)
 
     def on_position_target(self, now_us: int, z_ned_m: float, vz_ned_m_s: float, yaw_rad: float) -> None:
         if self.logger.logging:

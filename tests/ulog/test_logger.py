@@ -330,3 +330,23 @@ def test_parameters_ulog_cannot_hold_are_left_out_and_a_mapping_is_accepted(tmp_
     logger.pump()
     u = ULog(str(_one_log(tmp_path)))
     assert u.initial_parameters == {"GOOD": 1, "F": 0.5, "MAV_TYPE": 2} and u.changed_parameters == []
+
+
+def test_the_flight_logs_step_context_follows_lpv_scheme(tmp_path):
+    """FlightLog keeps LPV_SCHEME from ParamStore's notices instead of reading it every step."""
+    from autopilot.flight_log import FlightLog
+    from autopilot.params.store import ParamStore
+    from px4.modes import FlightMode
+    from quadrotor.state import VehicleState
+
+    params = ParamStore()
+    log = FlightLog(tmp_path, params, 1, 1, 1000.0, lambda *_: None, threaded=False)
+    state = VehicleState(0, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.zeros(3))
+    schemes = []
+    log.logger.write_step = lambda t, plan, *args: schemes.append(args[-1].scheme)
+    log.logger._logging = True
+    for k, scheme in enumerate((1, 3, 3, 2)):
+        assert params.set("LPV_SCHEME", scheme).spec is not None
+        log.on_step(4000 * k, state, None, None, None, None, 50.0, False, FlightMode.ALTCTL, None, 4000.0, 0,
+                    (False, False))
+    assert schemes == [1, 3, 3, 2]

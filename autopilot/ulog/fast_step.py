@@ -27,7 +27,10 @@ Two kinds of fast builders:
   layout the builder is written for; a topic whose layout differs (a registry change) gets
   `readable` instead.
 
-`compile_plan(plan, session)` binds the factories to one file's subscriptions (once per file).
+`compile_plan(plan, session)` binds the factories to one file's subscriptions (once per file), and
+for a plan with `group` set (`CONTROL_STEP_PLAN`) a `StepGroup`: the seven per-step topics that
+`autopilot.ulog.step_kernel` writes in one compiled call from the step's arrays, the fast
+builders above then being what the logger falls back on for a topic the kernel leaves out.
 tests/ulog/test_fast_step.py compares both ways byte for byte on random steps.
 """
 from __future__ import annotations

@@ -438,7 +438,7 @@ class StepGroup:
         sk.ready()
         self.kernel = sk.encode_group
         self.slot_of: dict[int, int] = {}
-        tab = np.zeros((sk.N_SLOTS + 1, sk.N_COLUMNS), np.int64)
+        tab = np.zeros((sk.TAB_ROWS, sk.N_COLUMNS), np.int64)
         templates = []
         box = session.start.box
         for topic, slot, signature in _GROUP_TOPICS:
@@ -478,6 +478,7 @@ class StepGroup:
         self.tab = tab
         self.view = memoryview(self.out)
         self.ends = tab[sk.N_SLOTS, :sk.N_SLOTS]
+        self.geo = tab[sk.N_SLOTS + 1:].view(np.float64).reshape(-1)  # the kernel's `geo`
         self.schedule: Any = None  # the logger's, for this file and plan
         self.n_slots, self.all_slots = sk.N_SLOTS, (1 << sk.N_SLOTS) - 1
         self._ctx: Any = None
@@ -485,20 +486,17 @@ class StepGroup:
         self._none = (_F64_ARRAY_1D,) * 4
 
     def _terms(self, ctx) -> tuple:
-        """What the kernel takes from a StepContext: (geo, ref_us, dt, scheme, the slots it rules
-        out), once per context (a NamedTuple: the vehicle builds a new one when a value changes;
-        an origin is frozen)."""
-        if ctx is self._ctx:
-            return self._ctx_terms
+        """What the kernel takes from a StepContext: (ref_us, dt, scheme, the slots it rules out),
+        its origin's values written into `geo`; once per context (a NamedTuple: the vehicle builds
+        a new one when a value changes; an origin is frozen)."""
         off = 0
         origin, ref_us = ctx.origin, 0
-        geo = np.full(sk.GEO_SIZE, NAN)
-        geo[8] = 0.0
+        values = [NAN] * 8 + [0.0]
         if origin is None:
             off |= 8  # no global position
         elif type(origin) is GeodeticOrigin and type(origin.lat_deg) is float and type(origin.lon_deg) is float \
                 and type(origin.alt_amsl_m) is float:
-            geo[:9] = [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m, *_origin_terms(origin), 1.0]
+            values = [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m, *_origin_terms(origin), 1.0]
             ref_us = int(ctx.origin_time_us)
             if not 0 <= ref_us < 1 << 63:
                 off |= 4
@@ -514,7 +512,8 @@ class StepGroup:
         if not 0 <= scheme <= 255:
             off |= 64
             scheme = 0
-        self._ctx, self._ctx_terms = ctx, (geo, ref_us, dt, scheme, off)
+        self.geo[:9] = values
+        self._ctx, self._ctx_terms = ctx, (ref_us, dt, scheme, off)
         return self._ctx_terms
 
     def encode(self, t: int, args: tuple, mask: int) -> int:
@@ -525,7 +524,7 @@ class StepGroup:
             state, sp, out, imu, health, compute_us, period_us, ctx = args
             if not 0 <= t < 1 << 63:
                 return 0
-            geo, ref_us, dt, scheme, off = self._terms(ctx)
+            ref_us, dt, scheme, off = self._ctx_terms if ctx is self._ctx else self._terms(ctx)
             mask &= ~off
             if health is None:
                 eph = epv = NAN
@@ -558,7 +557,7 @@ class StepGroup:
             if not mask:
                 return 0
             return self.kernel(self.out, self.tab, mask, t, state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m,
-                               state.vel_ned_m_s, rot, pre, rho, xref, geo, ref_us, eph, epv, gx, gy, gz, ax, ay, az,
+                               state.vel_ned_m_s, rot, pre, rho, xref, ref_us, eph, epv, gx, gy, gz, ax, ay, az,
                                dt, NAN, outside, scheme)
         except Exception:  # not the kernel's types: the per-topic way says what happens
             return 0

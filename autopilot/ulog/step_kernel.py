@@ -45,6 +45,8 @@ TOKENS = (
 N_COLUMNS = 2 + max(len(t) for t in TOKENS)
 GEO_VALUES = 9
 GEO_SIZE = GEO_VALUES + 34  # 9 values, then scratch: 2, the 12 of lpv_reference's x, 40 float32
+GEO_ROWS = -(-GEO_SIZE // N_COLUMNS)  # rows of `tab` that hold it
+TAB_ROWS = N_SLOTS + 1 + GEO_ROWS
 
 
 @njit(cache=True, inline="always")
@@ -121,16 +123,17 @@ def _f32s(out, o, v, n, st32, stb):
 
 
 @njit(cache=True)
-def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, geo, ref_us, eph, epv,
+def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us, eph, epv,
                  gx, gy, gz, ax, ay, az, dt, gain, outside, scheme):
     """Write the messages of the slots in `mask` into `out` from offset 0, in slot order, and
     `tab[N_SLOTS, k]` = the end offset of slot k's message. Returns the mask of the slots written
     plus (the bytes written) << N_SLOTS.
 
     out: the messages, then the templates (slot k's at out[tab[k, 0]:][:tab[k, 1]]); tab[k, 2:]:
-    the offsets of slot k's `TOKENS`. geo: the origin's lat_deg, lon_deg, alt_amsl_m and
+    the offsets of slot k's `TOKENS`; rows N_SLOTS + 1 on: `geo` (float64), the origin's lat_deg, lon_deg, alt_amsl_m and
     `fast_step._origin_terms` (lat0, lon0, sin lat0, cos lat0, alt0), NaN and known = geo[8] == 0
     without one, then scratch; gx..az: the IMU sample."""
+    geo = tab[N_SLOTS + 1:].view(np.float64).reshape(GEO_ROWS * N_COLUMNS)
     s32 = geo[GEO_VALUES:GEO_VALUES + 1].view(np.float32)[:1]
     b32 = s32.view(np.uint8)
     s64 = geo[GEO_VALUES + 1:GEO_VALUES + 2]
@@ -296,7 +299,7 @@ def ready() -> None:
 def warm_up() -> None:
     """Compile (or load from the cache) the kernel."""
     z = np.zeros
-    tab = z((N_SLOTS + 1, N_COLUMNS), np.int64)
+    tab = z((TAB_ROWS, N_COLUMNS), np.int64)
     tab[:N_SLOTS, 0], tab[:N_SLOTS, 1] = 1024, 200
     encode_group(z(2048, np.uint8), tab, (1 << N_SLOTS) - 1, 1, np.array([1.0, 0, 0, 0]), z(3), z(3), z(3), z(4),
-                 z(4), z(8), z(12), z(GEO_SIZE), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, False, 1)
+                 z(4), z(8), z(12), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, False, 1)

@@ -28,7 +28,7 @@ Two kinds of fast builders:
   `readable` instead.
 
 `compile_plan(plan, session)` binds the factories to one file's subscriptions (once per file), and
-for a plan with `group` set (`CONTROL_STEP_PLAN`) a `StepGroup`: the seven per-step topics that
+for a plan with `group` set (`CONTROL_STEP_PLAN`) a `StepGroup`: the eight frequent topics that
 `autopilot.ulog.step_kernel` writes in one compiled call from the step's arrays, the fast
 builders above then being what the logger falls back on for a topic the kernel leaves out.
 tests/ulog/test_fast_step.py compares both ways byte for byte on random steps.
@@ -387,18 +387,22 @@ CONTROL_STEP_FAST: dict[int, Factory] = {
 # ---- the whole step's per-step topics in one compiled call (`autopilot.ulog.step_kernel`) -----------
 
 _GROUP_TOPICS = (  # (topic, slot, the wire layout the kernel is written for: the factory's signature)
-    (TopicId.VEHICLE_ATTITUDE, 0, attitude.signature),
-    (TopicId.VEHICLE_ANGULAR_VELOCITY, 1, angular_velocity.signature),
-    (TopicId.VEHICLE_LOCAL_POSITION, 2, local_position.signature),
-    (TopicId.VEHICLE_GLOBAL_POSITION, 3, global_position.signature),
-    (TopicId.SENSOR_COMBINED, 4, sensor_combined.signature),
-    (TopicId.LPV_SCHEDULE, 5, lpv_schedule.signature),
-    (TopicId.LPV_REFERENCE, 6, lpv_reference.signature),
+    (TopicId.VEHICLE_ATTITUDE, sk.ATTITUDE, attitude.signature),
+    (TopicId.VEHICLE_RATES_SETPOINT, sk.RATES_SETPOINT, "timestamp roll pitch yaw thrust_body *"),
+    (TopicId.VEHICLE_ANGULAR_VELOCITY, sk.ANGULAR_VELOCITY, angular_velocity.signature),
+    (TopicId.VEHICLE_LOCAL_POSITION, sk.LOCAL_POSITION, local_position.signature),
+    (TopicId.VEHICLE_GLOBAL_POSITION, sk.GLOBAL_POSITION, global_position.signature),
+    (TopicId.SENSOR_COMBINED, sk.SENSOR_COMBINED, sensor_combined.signature),
+    (TopicId.LPV_SCHEDULE, sk.LPV_SCHEDULE, lpv_schedule.signature),
+    (TopicId.LPV_REFERENCE, sk.LPV_REFERENCE, lpv_reference.signature),
 )
+_ATT, _RATES, _ANG, _LOCAL, _GLOBAL, _SENSOR, _SCHEDULE, _REFERENCE = (1 << k for k in range(sk.N_SLOTS))
+_NAN3 = np.full(3, NAN)
 _TRUE4 = (True,) * 4
 _CONSECUTIVE = {  # slot: (field, next field, floats in the first) that the kernel writes as one run
-    5: (("rho", "gain_norm", 8),),
-    6: (("x_ref", "x", 12), ("x", "error", 12), ("error", "w_rad_s", 12)),
+    sk.RATES_SETPOINT: (("roll", "pitch", 1), ("pitch", "yaw", 1), ("yaw", "thrust_body", 1)),
+    sk.LPV_SCHEDULE: (("rho", "gain_norm", 8),),
+    sk.LPV_REFERENCE: (("x_ref", "x", 12), ("x", "error", 12), ("error", "w_rad_s", 12)),
 }
 _OUTPUT_EXTRAS = {f.name for f in dataclasses.fields(ControlOutput)} & {"x_aug", "error", "gain_norm"}
 _F64_ARRAY_1D = np.zeros(1)  # a stand-in for arrays a step does not have (no ControlOutput)
@@ -450,7 +454,7 @@ class StepGroup:
                 ws = wire_struct(t, msg_id)
             except UlogEncodeError:
                 continue
-            if ws.signature != signature or (slot == 3 and sk.EARTH_RADIUS_M != EARTH_RADIUS_M):
+            if ws.signature != signature or (slot == sk.GLOBAL_POSITION and sk.EARTH_RADIUS_M != EARTH_RADIUS_M):
                 continue
             constants: dict[str, Any] = {"ax": NAN, "ay": NAN, "az": NAN, "eph": NAN, "epv": NAN}
             constants.update(dict(zip(("xy_valid", "z_valid", "v_xy_valid", "v_z_valid"), _TRUE4)))
@@ -491,28 +495,33 @@ class StepGroup:
         a new one when a value changes; an origin is frozen)."""
         off = 0
         origin, ref_us = ctx.origin, 0
-        values = [NAN] * 8 + [0.0]
+        values = [NAN] * 8 + [0.0, NAN]
         if origin is None:
-            off |= 8  # no global position
+            off |= _GLOBAL  # no global position
         elif type(origin) is GeodeticOrigin and type(origin.lat_deg) is float and type(origin.lon_deg) is float \
                 and type(origin.alt_amsl_m) is float:
-            values = [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m, *_origin_terms(origin), 1.0]
+            values = [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m, *_origin_terms(origin), 1.0, NAN]
             ref_us = int(ctx.origin_time_us)
             if not 0 <= ref_us < 1 << 63:
-                off |= 4
+                off |= _LOCAL
                 ref_us = 0
         else:
-            off |= 12
+            off |= _LOCAL | _GLOBAL
         period = ctx.imu_period_us
         dt = int(period) if period > 0 else 0
         if not 0 <= dt < 1 << 32:
-            off |= 16
+            off |= _SENSOR
             dt = 0
         scheme = int(ctx.scheme)
         if not 0 <= scheme <= 255:
-            off |= 64
+            off |= _REFERENCE
             scheme = 0
-        self.geo[:9] = values
+        omega_max = ctx.omega_max_rad_s
+        if type(omega_max) is float:
+            values[9] = omega_max
+        else:
+            off |= _RATES
+        self.geo[:sk.GEO_VALUES] = values
         self._ctx, self._ctx_terms = ctx, (ref_us, dt, scheme, off)
         return self._ctx_terms
 
@@ -531,33 +540,43 @@ class StepGroup:
             else:
                 eph, epv = health.pos_horiz_accuracy_m, health.pos_vert_accuracy_m
                 if not (type(eph) is float and type(epv) is float):
-                    mask &= ~4
+                    mask &= ~_LOCAL
                     eph = epv = NAN
             gx = gy = gz = ax = ay = az = 0.0
             if imu is None:
-                mask &= ~16
-            elif mask & 16:
+                mask &= ~_SENSOR
+            elif mask & _SENSOR:
                 gyro, accel = imu.gyro_frd_rad_s, imu.accel_frd_m_s2
                 if type(gyro) is tuple and type(accel) is tuple and len(gyro) == 3 == len(accel):
                     gx, gy, gz = gyro
                     ax, ay, az = accel
                     if not (type(gx) is float and type(gy) is float and type(gz) is float and type(ax) is float
                             and type(ay) is float and type(az) is float):
-                        mask &= ~16
+                        mask &= ~_SENSOR
                         gx = gy = gz = ax = ay = az = 0.0
                 else:
-                    mask &= ~16
-            outside = False
+                    mask &= ~_SENSOR
+            outside = has_output = False
             if type(out) is ControlOutput and not _OUTPUT_EXTRAS:
                 rot, pre, rho, xref = out.rotor_omega_cmd_rad_s, out.prefilter_input_rad_s, out.rho, out.x_ref
-                outside = bool(out.rho_outside_box)
-            else:  # None while disarmed, or an output with x_aug / error: the per-topic way
-                mask &= ~96
+                outside, has_output = bool(out.rho_outside_box), True
+            else:  # None while disarmed (the rates setpoint's collective is NaN then), or x_aug / error
+                if out is not None:
+                    mask &= ~_RATES
+                mask &= ~(_SCHEDULE | _REFERENCE)
                 rot, pre, rho, xref = self._none
+            rates = _NAN3
+            if mask & _RATES:
+                rates = sp.body_rate_ff_rad_s
+                if rates is None:
+                    rates = _NAN3
+                elif type(rates) is not np.ndarray or rates.dtype is not _F64:
+                    mask &= ~_RATES
+                    rates = _NAN3
             if not mask:
                 return 0
             return self.kernel(self.out, self.tab, mask, t, state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m,
-                               state.vel_ned_m_s, rot, pre, rho, xref, ref_us, eph, epv, gx, gy, gz, ax, ay, az,
-                               dt, NAN, outside, scheme)
+                               state.vel_ned_m_s, rot, pre, rho, xref, rates, ref_us, eph, epv, gx, gy, gz, ax, ay,
+                               az, dt, NAN, outside, scheme, has_output)
         except Exception:  # not the kernel's types: the per-topic way says what happens
             return 0

@@ -1,8 +1,8 @@
 """The per-step topics of `CONTROL_STEP_PLAN` encoded in one compiled call (docs/logs.md,
 "Encoding cost per step").
 
-`encode_group` writes the complete 'D' messages of up to seven topics (vehicle_attitude,
-vehicle_angular_velocity, vehicle_local_position, vehicle_global_position, sensor_combined,
+`encode_group` writes the complete 'D' messages of up to eight topics (vehicle_attitude,
+vehicle_rates_setpoint, vehicle_angular_velocity, vehicle_local_position, vehicle_global_position, sensor_combined,
 lpv_schedule with an unknown box, lpv_reference without x_aug / error) into one byte buffer, in
 plan order, from the step's arrays as they are (no `tolist()`, no Python float per value). Each
 message starts from a template (the header, the fixed runs and the constant fields packed once per
@@ -29,11 +29,13 @@ from quadrotor.frames import EARTH_RADIUS_M
 RAD_TO_DEG = 180.0 / math.pi  # math.degrees(x) is x * (180 / pi) (tested)
 
 # slots (bit k of the mask), in plan order
-ATTITUDE, ANGULAR_VELOCITY, LOCAL_POSITION, GLOBAL_POSITION, SENSOR_COMBINED, LPV_SCHEDULE, LPV_REFERENCE = range(7)
-N_SLOTS = 7
+(ATTITUDE, RATES_SETPOINT, ANGULAR_VELOCITY, LOCAL_POSITION, GLOBAL_POSITION, SENSOR_COMBINED, LPV_SCHEDULE,
+ LPV_REFERENCE) = range(8)
+N_SLOTS = 8
 # the live tokens of each slot, in the column order of the offset table (`tab[slot, 2 + i]`)
 TOKENS = (
     ("timestamp", "timestamp_sample", "q"),
+    ("timestamp", "roll", "pitch", "yaw", "thrust_body"),
     ("timestamp", "timestamp_sample", "xyz"),
     ("timestamp", "timestamp_sample", "ref_timestamp", "ref_lat", "ref_lon", "x", "y", "z", "vx", "vy", "vz",
      "z_deriv", "heading", "ref_alt", "eph", "epv", "xy_global", "z_global"),
@@ -43,8 +45,8 @@ TOKENS = (
     ("timestamp", "x_ref", "x", "error", "w_rad_s", "scheme"),
 )
 N_COLUMNS = 2 + max(len(t) for t in TOKENS)
-GEO_VALUES = 9
-GEO_SIZE = GEO_VALUES + 34  # 9 values, then scratch: 2, the 12 of lpv_reference's x, 40 float32
+GEO_VALUES = 10
+GEO_SIZE = GEO_VALUES + 34  # 10 values, then scratch: 2, the 12 of lpv_reference's x, 40 float32
 GEO_ROWS = -(-GEO_SIZE // N_COLUMNS)  # rows of `tab` that hold it
 TAB_ROWS = N_SLOTS + 1 + GEO_ROWS
 
@@ -123,8 +125,8 @@ def _f32s(out, o, v, n, st32, stb):
 
 
 @njit(cache=True)
-def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us, eph, epv,
-                 gx, gy, gz, ax, ay, az, dt, gain, outside, scheme):
+def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, rates, ref_us, eph, epv,
+                 gx, gy, gz, ax, ay, az, dt, gain, outside, scheme, has_output):
     """Write the messages of the slots in `mask` into `out` from offset 0, in slot order, and
     `tab[N_SLOTS, k]` = the end offset of slot k's message. Returns the mask of the slots written
     plus (the bytes written) << N_SLOTS.
@@ -132,7 +134,9 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us
     out: the messages, then the templates (slot k's at out[tab[k, 0]:][:tab[k, 1]]); tab[k, 2:]:
     the offsets of slot k's `TOKENS`; rows N_SLOTS + 1 on: `geo` (float64), the origin's lat_deg, lon_deg, alt_amsl_m and
     `fast_step._origin_terms` (lat0, lon0, sin lat0, cos lat0, alt0), NaN and known = geo[8] == 0
-    without one, then scratch; gx..az: the IMU sample."""
+    without one, the rotor speed of command 1.0 (geo[9]), then scratch; gx..az: the IMU sample;
+    rates: the setpoint's body-rate feed-forward (NaN: none); has_output: a ControlOutput (rot ..
+    xref are its arrays, else stand-ins)."""
     geo = tab[N_SLOTS + 1:].view(np.float64).reshape(GEO_ROWS * N_COLUMNS)
     s32 = geo[GEO_VALUES:GEO_VALUES + 1].view(np.float32)[:1]
     b32 = s32.view(np.uint8)
@@ -153,19 +157,41 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us
         c = tab[k]
         ok = True
         _u(out, o + c[2], t, 8)
-        if k == 0:
+        if k == ATTITUDE:
             if q.size != 4:
                 ok = False
             else:
                 _u(out, o + c[3], t, 8)
                 ok = _f32s(out, o + c[4], q, 4, st32, stb)
-        elif k == 1:
+        elif k == RATES_SETPOINT:
+            # step_plan's rates setpoint: the feed-forward, thrust_body = (0, 0, -collective), the
+            # collective the mean of rotor speed / omega_max (Python's sum from 0, then / count)
+            coll = math.nan
+            if rates.size != 3:
+                ok = False
+            elif has_output:
+                n, omax = rot.size, geo[9]
+                if n == 0 or omax == 0.0:  # Python's division raises: the per-topic way
+                    ok = False
+                else:
+                    acc = 0.0
+                    for i in range(n):
+                        acc += rot[i] / omax
+                    coll = acc / n
+            if ok:
+                for i in range(3):
+                    ok = _stage(st32, i, rates[i]) and ok
+                ok = _stage(st32, 3, 0.0) and ok
+                ok = _stage(st32, 4, 0.0) and ok
+                ok = _stage(st32, 5, -coll) and ok
+                _put(out, o + c[3], stb, 6)
+        elif k == ANGULAR_VELOCITY:
             if om.size != 3:
                 ok = False
             else:
                 _u(out, o + c[3], t, 8)
                 ok = _f32s(out, o + c[4], om, 3, st32, stb)
-        elif k == 2:
+        elif k == LOCAL_POSITION:
             if q.size != 4 or pos.size != 3 or vel.size != 3:
                 ok = False
             else:
@@ -189,7 +215,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us
                 known = 1 if geo[8] != 0.0 else 0
                 out[o + c[18]] = known
                 out[o + c[19]] = known
-        elif k == 3:
+        elif k == GLOBAL_POSITION:
             if pos.size != 3:
                 ok = False
             else:
@@ -210,7 +236,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us
                 _f64(out, o + c[4], lat * RAD_TO_DEG, s64, b64)
                 _f64(out, o + c[5], lon * RAD_TO_DEG, s64, b64)
                 ok = _f32(out, o + c[6], alt0_m - d_m, s32, b32) and ok
-        elif k == 4:
+        elif k == SENSOR_COMBINED:
             ok = _f32(out, o + c[3], gx, s32, b32)
             ok = _f32(out, o + c[3] + 4, gy, s32, b32) and ok
             ok = _f32(out, o + c[3] + 8, gz, s32, b32) and ok
@@ -219,7 +245,7 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, ref_us
             ok = _f32(out, o + c[5] + 4, ay, s32, b32) and ok
             ok = _f32(out, o + c[5] + 8, az, s32, b32) and ok
             _u(out, o + c[6], dt, 4)
-        elif k == 5:
+        elif k == LPV_SCHEDULE:
             if rho.size != 8:
                 ok = False
             else:
@@ -302,4 +328,4 @@ def warm_up() -> None:
     tab = z((TAB_ROWS, N_COLUMNS), np.int64)
     tab[:N_SLOTS, 0], tab[:N_SLOTS, 1] = 1024, 200
     encode_group(z(2048, np.uint8), tab, (1 << N_SLOTS) - 1, 1, np.array([1.0, 0, 0, 0]), z(3), z(3), z(3), z(4),
-                 z(4), z(8), z(12), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, False, 1)
+                 z(4), z(8), z(12), z(3), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, False, 1, True)

@@ -213,6 +213,9 @@ def _kernel_step(rng: np.random.Generator, k: int, t: int, armed: bool, spikes: 
                             _spiked(rng, out.rho), out.rho_outside_box, _spiked(rng, out.x_ref))
     if spikes and imu is not None and rng.random() < 0.2:
         imu = ImuSample(t, tuple(_spiked(rng, imu.accel_frd_m_s2).tolist()), tuple(_spiked(rng, imu.gyro_frd_rad_s).tolist()))
+    if spikes and rng.random() < 0.2:
+        sp = AttitudeAltitudeSetpoint(sp.phi_rad, sp.theta_rad, sp.psi_rad, 5.0,
+                                      body_rate_ff_rad_s=_spiked(rng, rng.normal(size=3) * 10.0 ** rng.uniform(-3, 40)))
     if spikes and health is not None and rng.random() < 0.1:
         health = EstimatorHealth(last_update_us=t, pos_horiz_accuracy_m=math.inf, pos_vert_accuracy_m=1e39)
     if spikes and ctx.origin is not None and rng.random() < 0.05:
@@ -292,7 +295,7 @@ def test_the_kernel_messages_equal_the_fast_builders(tmp_path):
     logger.write_step(0, CONTROL_STEP_PLAN, *_kernel_step(rng, 0, 0, True, False))
     logger.work()
     (_, (prepare, entries, group)), = logger._compiled.values()
-    assert set(group.slot_of) == {TopicId.VEHICLE_ATTITUDE, TopicId.VEHICLE_ANGULAR_VELOCITY,
+    assert set(group.slot_of) == {TopicId.VEHICLE_ATTITUDE, TopicId.VEHICLE_RATES_SETPOINT, TopicId.VEHICLE_ANGULAR_VELOCITY,
                                   TopicId.VEHICLE_LOCAL_POSITION, TopicId.VEHICLE_GLOBAL_POSITION,
                                   TopicId.SENSOR_COMBINED, TopicId.LPV_SCHEDULE, TopicId.LPV_REFERENCE}
     slotted = [(topic, fast, slot) for topic, fast, _, slot in entries if slot >= 0]

@@ -63,9 +63,12 @@ class _GroupSchedule:
     latter due from `next_due_us` on, when each is checked. A set of `bits` names the due entries
     (`entries_of`). Valid while `version` is the logger's `_due_version` (nothing else wrote the
     due times since `summarize`), and only when every topic of interval 0 is one of the kernel's
-    (else `last_of` gives NEVER and the loop decides every step)."""
+    (else `last_of` gives NEVER and the loop decides every step). Topics the file does not log
+    are never due (their due time is NEVER) and are left out."""
 
-    def __init__(self, entries: tuple, interval_us: Sequence[int], n_slots: int) -> None:
+    def __init__(self, entries: tuple, interval_us: Sequence[int], n_slots: int, subscribed) -> None:
+        self.entries = entries
+        entries = tuple(e for e in entries if e[0] in subscribed)  # the others are never due (t < NEVER)
         self.always_topics = tuple(e[0] for e in entries if interval_us[e[0]] == 0)
         self.always_mask = sum(1 << e[3] for e in entries if interval_us[e[0]] == 0 and e[3] >= 0)
         self.periodic_slotted = tuple((e[0], interval_us[e[0]], 1 << e[3]) for e in entries
@@ -74,7 +77,6 @@ class _GroupSchedule:
         self.periodic_other = tuple((e[0], interval_us[e[0]], 1 << (n_slots + j)) for j, e in enumerate(others))
         self._bit = {id(e): (1 << e[3] if e[3] >= 0 else 1 << (n_slots + others.index(e))) for e in entries
                      if e[3] >= 0 or e in others}
-        self.entries = entries
         every = [e for e in entries if interval_us[e[0]] == 0]
         if every and all(e[3] >= 0 for e in every):
             self.last_of = operator.itemgetter(*self.always_topics, self.always_topics[0])  # a tuple
@@ -474,8 +476,9 @@ class Logger:
         due, last = self._step_due, session.last_us
         plan = group.schedule
         if plan is None:
-            plan = group.schedule = _GroupSchedule(entries, self._step_interval_us, group.n_slots)
-        if plan.version == self._due_version and plan.all_due_us <= t and t >= max(plan.last_of(last)):
+            plan = group.schedule = _GroupSchedule(entries, self._step_interval_us, group.n_slots, session.msg_ids)
+        if (plan.version == self._due_version and plan.all_due_us <= t < NEVER
+                and t >= max(plan.last_of(last))):
             for topic in plan.always_topics:
                 due[topic] = t  # interval 0
             plan.all_due_us = t

@@ -9,7 +9,7 @@ wait would have to absorb; `make setup` runs this once instead, so every process
 the cache (about a second). Kernels: the plant (`sitl.fast_physics`, `sitl.fast_lockstep`), the
 EKF (`autopilot.estimation.ekf_fast`), the rotor and IMU monitors (`autopilot.estimation.
 rotor_health`, `imu_health`), the controller and the position loop (`autopilot.control.fast_kernel`,
-`autopilot.control.fast_position`).
+`autopilot.control.fast_position`), the flight log's per-step topics (`autopilot.ulog.step_kernel`).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ import time
 
 MODULES = ("sitl.fast_physics", "sitl.fast_lockstep", "autopilot.estimation.ekf_fast",
            "autopilot.estimation.rotor_health", "autopilot.estimation.imu_health",
-           "autopilot.control.fast_kernel", "autopilot.control.fast_position")
+           "autopilot.control.fast_kernel", "autopilot.control.fast_position", "autopilot.ulog.step_kernel")
 
 
 def warm_all() -> dict[str, float]:

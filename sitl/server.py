@@ -19,8 +19,6 @@ ground station's, docs/safety.md) starts or ends a failure in `sampler.failures`
 by COMMAND_ACK (ACCEPTED, or UNSUPPORTED for a failure the plant does not simulate); a motor
 failure scales the rotor command the plant flies.
 
-Every wait is a `select` with a short timeout, so SIGINT/SIGTERM (which set `stop`) end the
-loop within ~0.1 s.
 Every wait is bounded by POLL_S, so SIGINT/SIGTERM (which set `stop`) end the loop within ~0.1 s:
 in lockstep a blocking `recvfrom` with a kernel receive timeout (SO_RCVTIMEO; one system call per
 datagram, no select), in real time a `select` with a timeout. A datagram that is exactly one valid

@@ -15,9 +15,20 @@ import numpy as np
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from quadrotor.state import VehicleState
 
+_F8 = np.dtype(np.float64)  # native: `is` tells it from any other dtype in one comparison
+_FOUR = (4,)
+
 
 def normalised_controls(omega_rad_s, omega_max_rad_s: float) -> list[float]:
     """clip(nan_to_num(omega, nan=0) / omega_max, 0, 1) in plain floats (NaN -> 0, ±inf -> 1 / 0)."""
+    if type(omega_rad_s) is np.ndarray and omega_rad_s.dtype is _F8 and omega_rad_s.shape == _FOUR:
+        a, b, c, d = omega_rad_s.tolist()  # Python floats already: the unrolled branch below without float()
+        a = a / omega_max_rad_s if a == a else 0.0
+        b = b / omega_max_rad_s if b == b else 0.0
+        c = c / omega_max_rad_s if c == c else 0.0
+        d = d / omega_max_rad_s if d == d else 0.0
+        return [0.0 if a < 0.0 else 1.0 if a > 1.0 else a, 0.0 if b < 0.0 else 1.0 if b > 1.0 else b,
+                0.0 if c < 0.0 else 1.0 if c > 1.0 else c, 0.0 if d < 0.0 else 1.0 if d > 1.0 else d]
     values = omega_rad_s.tolist() if type(omega_rad_s) is np.ndarray else np.asarray(omega_rad_s, float).tolist()
     if len(values) == 4:  # the quadrotor's four, unrolled (the loop below, value for value)
         a, b, c, d = values
@@ -59,7 +70,9 @@ class ControlStep:
         return self.rho_outside_steps / self.armed_steps if self.armed_steps else 0.0
 
     def run(self, now_us: int, state: VehicleState | None, armed: bool,
-            setpoint: Callable[[], AttitudeAltitudeSetpoint], mode_name: str, landed: bool = False) -> None:
+            setpoint: Callable[[], AttitudeAltitudeSetpoint], mode_name: Any, landed: bool = False) -> None:
+        """One period (class docstring). `mode_name` is the flight mode's name for the flight log,
+        or the mode itself (an enum member: its `.name` is read only when a line is logged)."""
         if armed and state is not None and self.controller is not None:
             sp = setpoint()
             if not self._was_flying:
@@ -80,8 +93,8 @@ class ControlStep:
             self.controls = [0.0] * 4
             self._was_flying = False
 
-    def _log(self, now: int, mode: str, s: VehicleState, sp: AttitudeAltitudeSetpoint, omega: np.ndarray) -> None:
-        row = {"t_us": now, "mode": mode,
+    def _log(self, now: int, mode: Any, s: VehicleState, sp: AttitudeAltitudeSetpoint, omega: np.ndarray) -> None:
+        row = {"t_us": now, "mode": mode if isinstance(mode, str) else mode.name,
                "sp": [sp.phi_rad, sp.theta_rad, sp.psi_rad, sp.altitude_m, sp.climb_rate_m_s,
                       list(sp.body_rate_ff_rad_s) if sp.body_rate_ff_rad_s is not None else None],
                "q": [float(v) for v in s.q_ned_frd], "pos": [float(v) for v in s.pos_ned_m],

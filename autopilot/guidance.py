@@ -66,15 +66,25 @@ class HorizontalLoopParams:
     def __init__(self, params: Mapping[str, float]) -> None:
         self._value = DerivedParams(params, lambda p: (PositionGains.from_params(p), PositionLimits.from_params(p),
                                                        1.0 / p["LPV_RATE_HZ"]))
+        self._last: HorizontalLoop | None = None
 
     def current(self) -> tuple[PositionGains, PositionLimits, float]:
         """(gains, limits, dt_s) of the parameters in force."""
         return self._value()
 
     def loop(self, controller: PositionController, state: VehicleState | None) -> HorizontalLoop:
-        """The `HorizontalLoop` of one control step with the parameters in force."""
+        """The `HorizontalLoop` of one control step with the parameters in force (`command` None).
+        The previous call's loop object is reused when its controller, gains, limits and period
+        are the same (valid until the next call, as a control step uses it)."""
         gains, limits, dt_s = self.current()
-        return HorizontalLoop(controller, state, gains, limits, dt_s)
+        last = self._last
+        if (last is not None and last.controller is controller and last.gains is gains and last.limits is limits
+                and last.dt_s == dt_s):
+            last.state = state
+            last.command = None
+            return last
+        self._last = last = HorizontalLoop(controller, state, gains, limits, dt_s)
+        return last
 
 
 def _fresh(t_us: int | None, now_us: int, timeout_us: int) -> bool:

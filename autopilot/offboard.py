@@ -19,6 +19,7 @@ from autopilot.mavlink.position_targets import PositionTargetMessage, parse_posi
 from autopilot.mavlink.setpoints import (POS_IGNORE_VZ, POS_IGNORE_Z, OffboardLimits, OffboardSetpoint, ParseResult,
                                          parse_attitude_target, parse_position_target)
 from autopilot.offboard_trajectory import OffboardTrajectory
+from autopilot.params.derived import DerivedParams
 from quadrotor.frames import GeodeticOrigin
 from quadrotor.state import VehicleState
 
@@ -38,6 +39,9 @@ class OffboardIntake:
                  origin: Callable[[], GeodeticOrigin | None] = lambda: None,
                  home_up_m: Callable[[], float] = lambda: 0.0) -> None:
         self._params = params
+        # read every control step: derived once per parameter change (autopilot/params/derived.py)
+        self._trajectory_mode = DerivedParams(params, lambda p: int(p["LPV_OFB_TRAJ"]) == 1)
+        self._timeout_us = DerivedParams(params, lambda p: int(p["COM_OF_LOSS_T"] * 1e6))
         self._commander = commander
         self._faults = faults
         self._now_us = now_us
@@ -61,7 +65,16 @@ class OffboardIntake:
         return self._attitude_in_use and self.setpoint.horizontal is None, self.setpoint.altitude_m is not None
 
     def trajectory_mode(self) -> bool:
-        return int(self._params["LPV_OFB_TRAJ"]) == 1
+        """LPV_OFB_TRAJ = 1: accepted setpoints are samples of a smooth trajectory."""
+        return self._trajectory_mode()
+
+    def step_trajectory(self) -> OffboardTrajectory | None:
+        """The trajectory a control step hands to `compose_setpoint`: None unless `trajectory_mode()`."""
+        return self.trajectory if self._trajectory_mode() else None
+
+    def timeout_us(self) -> int:
+        """The offboard setpoint's freshness window, COM_OF_LOSS_T [µs] (int(seconds * 1e6))."""
+        return self._timeout_us()
 
     def attitude_target(self, q: tuple[float, ...], body_rates: tuple[float, float, float], thrust: float,
                         type_mask: int, time_boot_ms: int = 0) -> None:
@@ -104,7 +117,7 @@ class OffboardIntake:
         COM_OF_LOSS_T of vehicle time, else its arrival. A gap longer than COM_OF_LOSS_T since the
         previous sample starts a new trajectory (the old samples are dropped)."""
         now = self._now_us()
-        window = int(self._params["COM_OF_LOSS_T"] * 1e6)
+        window = self._timeout_us()
         t = int(time_boot_ms) * 1000
         if abs(t - now) > window:
             t = now

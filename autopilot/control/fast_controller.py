@@ -49,6 +49,7 @@ _SP_PACKED = fk.SP_PACKED
 _F_MEASURED, _F_STATUS_SHIFT, _F_HOLD = fk.F_MEASURED, fk.F_STATUS_SHIFT, fk.F_HOLD
 _CODE_SP_ACCEPTED, _CODE_OUTSIDE, _CODE_SCHED_OUTSIDE = fk.CODE_SP_ACCEPTED, fk.CODE_OUTSIDE, fk.CODE_SCHED_OUTSIDE
 _CODE_INV_SAT, _CODE_FROZEN = fk.CODE_INV_SAT, fk.CODE_FROZEN
+_ROT, _PRE, _RHO, _XREF = slice(0, 4), slice(4, 8), slice(8, 16), slice(16, 28)  # ControlOutput's views of out
 
 
 class _Slot:
@@ -168,6 +169,7 @@ class _Compiled:
         self._none3 = np.zeros(3)
         self._none4 = np.zeros(4)
         self._n_int = len(channels)
+        self._unpack_int = _INT_STATE[self._n_int].unpack_from
 
     def _use_tables(self, kr: np.ndarray, sym: np.ndarray) -> None:
         """Step with the gain tables (kr, sym): the buffer sized for them, the state kept."""
@@ -228,8 +230,8 @@ class _Compiled:
             sched.polytope.clip_count += 1
         self.inverse.saturated = bool(code & _CODE_INV_SAT)
         o = self._out.copy()
-        return ControlOutput(o[0:4], o[4:8], o[8:16], outside, o[16:28],
-                             _INT_STATE[self._n_int].unpack_from(B, _INT_OFFSET), bool(code & _CODE_FROZEN))
+        return ControlOutput(o[_ROT], o[_PRE], o[_RHO], outside, o[_XREF], self._unpack_int(B, _INT_OFFSET),
+                             bool(code & _CODE_FROZEN))
 
     # -- helpers --------------------------------------------------------------------------------
     def _measure_any(self, state: VehicleState, arrays) -> None:

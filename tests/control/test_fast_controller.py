@@ -268,6 +268,8 @@ def test_normalised_controls_of_four_equal_the_loop_on_random_values():
         om[k % om.size] = specials[k % 6] if k % 2 else om[k % om.size]
         got = normalised_controls(om, 800.0)
         assert repr(got) == repr(ref(om)), k
+        for other in (om.astype(">f8"), np.repeat(om, 2)[::2]):  # not the float64 fast path (or strided)
+            assert repr(normalised_controls(other, 800.0)) == repr(ref(other.ravel())), k
 
 
 def test_setpoint_values_struct_does_not_pack_are_read_as_float_reads_them():

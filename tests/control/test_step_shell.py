@@ -41,3 +41,36 @@ def test_offboard_trajectory_mode_and_timeout_follow_the_parameters():
     assert intake.trajectory_mode() and intake.timeout_us() == 500000
     plain["LPV_OFB_TRAJ"], plain["COM_OF_LOSS_T"] = 0.0, 2.0
     assert not intake.trajectory_mode() and intake.timeout_us() == 2000000
+
+
+def test_the_flight_log_line_is_the_same_for_the_mode_and_its_name(tmp_path):
+    import numpy as np
+
+    from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
+    from autopilot.control_step import ControlStep
+    from px4.modes import FlightMode
+    from quadrotor.state import VehicleState
+
+    class Stub:
+        def reset(self, state, sp):
+            pass
+
+        def hold_integrators(self, hold):
+            pass
+
+        def step(self, state, sp):
+            return ControlOutput(np.array([100.0, np.nan, 900.0, 400.0]), np.zeros(4), np.zeros(8), False)
+
+    s = VehicleState(time_us=4000, q_ned_frd=np.array([1.0, 0.0, 0.0, 0.0]), omega_frd_rad_s=np.zeros(3),
+                     pos_ned_m=np.array([0.0, 0.0, -2.0]), vel_ned_m_s=np.zeros(3))
+    sp = AttitudeAltitudeSetpoint(0.1, -0.2, 0.3, 2.0, 0.0)
+    lines = []
+    for k, mode in enumerate((FlightMode.AUTO_LOITER, FlightMode.AUTO_LOITER.name)):
+        path = tmp_path / f"log{k}.jsonl"
+        step = ControlStep(800.0, path)
+        step.controller = Stub()
+        step.run(4000, s, True, lambda: sp, mode)
+        step.close()
+        lines.append(path.read_text())
+        assert step.controls == [0.125, 0.0, 1.0, 0.5]
+    assert lines[0] == lines[1] and '"mode": "AUTO_LOITER"' in lines[0]

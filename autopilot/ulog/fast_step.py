@@ -48,6 +48,7 @@ from autopilot.ulog import vehicle_topics as vt
 from autopilot.ulog.format import UlogEncodeError
 from autopilot.ulog.registry import N_DOMINANT_VERTICES, TopicId
 from autopilot.control.interface import ControlOutput
+from autopilot.estimation.interface import EstimatorHealth, StatusFlag
 from autopilot.ulog.topic import DATA_TYPE, FieldKind, Topic, WireStruct
 from quadrotor.frames import EARTH_RADIUS_M, GeodeticOrigin
 
@@ -369,6 +370,104 @@ def lpv_reference(ws, build, topic, context) -> Fast:
     return fast
 
 
+def attitude_setpoint(topic: Topic, msg_id: int, build, context) -> Fast:
+    """`step_plan._attitude_setpoint`: `quadrotor.frames.quat_from_euler_zyx` written out (its
+    operations in its order, on Python floats instead of an array: the same doubles) and the
+    collective of `step_plan._collective` (the same list, `sum` and division)."""
+    if topic.derive is not None:  # pragma: no cover - a layout this builder is not written for
+        return readable(topic, msg_id, build, context)
+    pack, cos, sin, nan = data_packer(topic, msg_id), math.cos, math.sin, NAN
+
+    def fast(t, args, f):
+        sp, out = args[1], args[2]
+        phi, theta, psi = sp.phi_rad, sp.theta_rad, sp.psi_rad
+        cr, sr = cos(0.5 * phi), sin(0.5 * phi)
+        cp, sp_ = cos(0.5 * theta), sin(0.5 * theta)
+        cy, sy = cos(0.5 * psi), sin(0.5 * psi)
+        rates = sp.body_rate_ff_rad_s
+        yaw_ff = rates[2] if rates is not None else 0.0
+        if out is None:
+            collective = nan
+        else:
+            omega_max = args[7].omega_max_rad_s
+            c = [w / omega_max for w in out.rotor_omega_cmd_rad_s.tolist()]
+            collective = sum(c) / len(c)
+        return pack(t, float(phi), float(theta), float(psi), float(yaw_ff), cr * cp * cy + sr * sp_ * sy,
+                    sr * cp * cy - cr * sp_ * sy, cr * sp_ * cy + sr * cp * sy, cr * cp * sy - sr * sp_ * cy,
+                    0.0, 0.0, -float(collective))
+    fast.plain = True
+    return fast
+
+
+_FLAG_BITS = tuple(int(b) for b in (  # EstimatorHealth.flags's (field, bits), as plain ints
+    StatusFlag.ATTITUDE, StatusFlag.VELOCITY_HORIZ, StatusFlag.VELOCITY_VERT,
+    StatusFlag.POS_HORIZ_REL | StatusFlag.PRED_POS_HORIZ_REL, StatusFlag.POS_HORIZ_ABS | StatusFlag.PRED_POS_HORIZ_ABS,
+    StatusFlag.POS_VERT_ABS, StatusFlag.GPS_GLITCH, StatusFlag.CONST_POS_MODE))
+
+
+def estimator_status(topic: Topic, msg_id: int, build, context) -> Fast:
+    """`vehicle_topics.estimator_status(health)` with `EstimatorHealth.flags` computed on ints
+    (the same bits OR-ed, without `enum.IntFlag`'s arithmetic); another health type the readable way."""
+    plain = readable(topic, msg_id, build, context)
+    if topic.derive is not None:  # pragma: no cover - a layout this builder is not written for
+        return plain
+    pack = data_packer(topic, msg_id)
+    b_att, b_vh, b_vv, b_ph, b_pg, b_pv, b_glitch, b_const = _FLAG_BITS
+
+    def fast(t, args, f):
+        h = args[4]
+        if type(h) is not EstimatorHealth:
+            return plain(t, args, f)  # None, or another type: its own `flags`
+        flags = 0
+        if h.attitude_ok:
+            flags |= b_att
+        if h.velocity_horiz_ok:
+            flags |= b_vh
+        if h.velocity_vert_ok:
+            flags |= b_vv
+        if h.position_horiz_ok:
+            flags |= b_ph
+        if h.global_position_ok:
+            flags |= b_pg
+        if h.position_vert_ok:
+            flags |= b_pv
+        if h.gps_glitch:
+            flags |= b_glitch
+        if h.const_pos_mode:
+            flags |= b_const
+        return pack(t, float(h.pos_horiz_accuracy_m), float(h.pos_vert_accuracy_m), float(h.mag_ratio),
+                    float(h.vel_ratio), float(h.pos_horiz_ratio), float(h.pos_vert_ratio), flags & 0xFFFF)
+    fast.plain = True
+    return fast
+
+
+def estimator_innovations(topic: Topic, msg_id: int, build, context) -> Fast:
+    """The readable builder's values kept while `health.innovations` is the same tuple (the EKF
+    hands the same object until a value changes; a tuple of (str, float) pairs cannot change)."""
+    if topic.derive is not None:  # pragma: no cover - a layout this builder is not written for
+        return readable(topic, msg_id, build, context)
+    pack = data_packer(topic, msg_id)
+    cache: list = [None, None]  # the innovations tuple, the builder's values for it
+
+    def fast(t, args, f):
+        h = args[4]
+        if h is None:
+            return None
+        innovations = h.innovations
+        if innovations is not cache[0] or cache[0] is None:
+            values = build(*args)
+            if type(values) is not tuple and type(values) is not list:
+                raise TypeError("not a tuple")  # the readable way decides what it is
+            immutable = type(innovations) is tuple and all(
+                type(p) is tuple and len(p) == 2 and type(p[0]) is str and type(p[1]) is float for p in innovations)
+            if not immutable:
+                return pack(t, *values)
+            cache[0], cache[1] = innovations, tuple(values)
+        return pack(t, *cache[1])
+    fast.plain = True
+    return fast
+
+
 CONTROL_STEP_FAST: dict[int, Factory] = {
     TopicId.VEHICLE_ATTITUDE: attitude,
     TopicId.VEHICLE_ANGULAR_VELOCITY: angular_velocity,
@@ -377,10 +476,12 @@ CONTROL_STEP_FAST: dict[int, Factory] = {
     TopicId.SENSOR_COMBINED: sensor_combined,
     TopicId.LPV_SCHEDULE: lpv_schedule,
     TopicId.LPV_REFERENCE: lpv_reference,
+    TopicId.VEHICLE_ATTITUDE_SETPOINT: attitude_setpoint,
+    TopicId.ESTIMATOR_STATUS: estimator_status,
+    TopicId.ESTIMATOR_INNOVATIONS: estimator_innovations,
     **{topic: readable for topic in (
-        TopicId.VEHICLE_ATTITUDE_SETPOINT, TopicId.VEHICLE_RATES_SETPOINT, TopicId.ACTUATOR_MOTORS,
-        TopicId.ACTUATOR_OUTPUTS, TopicId.VEHICLE_STATUS, TopicId.ESTIMATOR_STATUS,
-        TopicId.ESTIMATOR_INNOVATIONS, TopicId.OFFBOARD_CONTROL_MODE, TopicId.LPV_LOOP)},
+        TopicId.VEHICLE_RATES_SETPOINT, TopicId.ACTUATOR_MOTORS, TopicId.ACTUATOR_OUTPUTS, TopicId.VEHICLE_STATUS,
+        TopicId.OFFBOARD_CONTROL_MODE, TopicId.LPV_LOOP)},
 }
 
 

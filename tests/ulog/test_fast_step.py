@@ -328,3 +328,99 @@ def test_math_degrees_is_the_kernels_product():
     rng = np.random.default_rng(4)
     for x in rng.normal(size=5000) * 10.0 ** rng.uniform(-8, 3, 5000):
         assert math.degrees(float(x)) == float(x) * step_kernel.RAD_TO_DEG
+
+
+# ---- the per-topic fast builders of the seldom topics (attitude setpoint, estimator status and innovations)
+
+class _Health(EstimatorHealth):
+    """Another health type: its own `flags` (the fast builder leaves it to the readable one)."""
+
+    @property
+    def flags(self):
+        return 0x7FFF
+
+
+def _odd_angle(rng: np.random.Generator):
+    kind = rng.integers(0, 8)
+    if kind == 0:
+        return float(rng.choice([math.nan, math.inf, -math.inf, 1e300, -0.0, 0.0]))
+    if kind == 1:
+        return np.float32(rng.normal())
+    if kind == 2:
+        return np.float64(rng.normal())
+    if kind == 3:
+        return int(rng.integers(-3, 4))
+    return float(rng.normal() * 10.0 ** rng.uniform(-6, 2))
+
+
+def _seldom_args(rng: np.random.Generator, k: int, innovations: tuple) -> tuple:
+    state, sp, out, imu, health, compute_us, period_us, ctx = _step(rng, k, False)
+    rates = None if rng.random() < 0.3 else _spiked(rng, rng.normal(size=3))
+    sp = AttitudeAltitudeSetpoint(_odd_angle(rng), _odd_angle(rng), _odd_angle(rng), 5.0, body_rate_ff_rad_s=rates)
+    if out is not None and rng.random() < 0.3:
+        out = ControlOutput(_spiked(rng, out.rotor_omega_cmd_rad_s), out.prefilter_input_rad_s, out.rho,
+                            out.rho_outside_box, out.x_ref)
+    if rng.random() < 0.1:
+        ctx = ctx._replace(omega_max_rad_s=float(rng.choice([0.0, math.inf, math.nan, 1e-300])))
+    if rng.random() > 0.1:
+        flags = {name: bool(rng.random() < 0.5) for name in (
+            "attitude_ok", "velocity_horiz_ok", "velocity_vert_ok", "position_horiz_ok", "position_vert_ok",
+            "global_position_ok", "gps_glitch", "const_pos_mode")}
+        floats = {name: float(rng.choice([rng.uniform(0, 3), math.nan, math.inf, 1e39])) if rng.random() < 0.2
+                  else float(rng.uniform(0, 3)) for name in (
+            "pos_horiz_accuracy_m", "pos_vert_accuracy_m", "mag_ratio", "vel_ratio", "pos_horiz_ratio",
+            "pos_vert_ratio")}
+        kind = _Health if rng.random() < 0.1 else EstimatorHealth
+        health = kind(last_update_us=k, innovations=innovations, **flags, **floats)
+    else:
+        health = None
+    return state, sp, out, imu, health, compute_us, period_us, ctx
+
+
+def test_the_seldom_topics_fast_builders_equal_the_readable_ones():
+    """vehicle_attitude_setpoint (the quaternion written out), estimator_status (flags on ints) and
+    estimator_innovations (kept while the innovations are the same tuple) against the readable
+    builder and `SessionEncoder.sample`'s packing, on random values with NaN, inf, float32, ints,
+    float32 overflows, no ControlOutput, no health, another health type, innovations shared by many
+    steps and changed."""
+    rng = np.random.default_rng(21)
+    builds = dict(CONTROL_STEP_PLAN)
+    topics = (TopicId.VEHICLE_ATTITUDE_SETPOINT, TopicId.ESTIMATOR_STATUS, TopicId.ESTIMATOR_INNOVATIONS)
+    fasts = {topic: fast_step.CONTROL_STEP_FAST[topic](TOPICS[topic], 3, builds[topic], None) for topic in topics}
+    assert not any(f.__qualname__.startswith("readable") for f in fasts.values())
+    innovations = ()
+    compared = failed = 0
+    for k in range(4000):
+        if rng.random() < 0.1:
+            names = rng.choice(TOPICS[TopicId.ESTIMATOR_INNOVATIONS].live_names + ("unknown",),
+                               size=int(rng.integers(0, 5)))
+            innovations = tuple((str(n), float(rng.normal())) for n in names)
+        args = _seldom_args(rng, k, innovations if rng.random() < 0.9 else tuple(innovations))
+        t = 4000 * k
+        for topic in topics:
+            try:
+                values = builds[topic](*args)
+                expected = None if values is None else ulog.data(3, TOPICS[topic].pack(t, values))
+            except Exception:
+                expected = False  # the readable way rejects it
+            try:
+                got = fasts[topic](t, args, None)
+            except Exception:
+                got = False  # the logger then takes the readable way
+            assert got == expected, (TOPICS[topic].name, k)
+            compared += expected is not False
+            failed += expected is False
+    assert compared > 10000 and failed > 50
+
+
+def test_the_estimator_flags_are_the_intflags_value():
+    """Every combination of the eight health bits."""
+    fast = fast_step.estimator_status(TOPICS[TopicId.ESTIMATOR_STATUS], 3, dict(CONTROL_STEP_PLAN)[TopicId.ESTIMATOR_STATUS],
+                                      None)
+    for bits in range(256):
+        names = ("attitude_ok", "velocity_horiz_ok", "velocity_vert_ok", "position_horiz_ok", "global_position_ok",
+                 "position_vert_ok", "gps_glitch", "const_pos_mode")
+        health = EstimatorHealth(**{n: bool(bits >> i & 1) for i, n in enumerate(names)})
+        args = (None, None, None, None, health, 0.0, 0.0, None)
+        expected = ulog.data(3, TOPICS[TopicId.ESTIMATOR_STATUS].pack(5, vt.estimator_status(health)))
+        assert fast(5, args, None) == expected

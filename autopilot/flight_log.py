@@ -107,7 +107,8 @@ class FlightLog:
         """One control step's log (and the start/stop an arming change asks for)."""
         if armed != self._armed:
             self.armed_changed(armed, now_us)
-        if not self.logger.logging or state is None:
+        logger = self.logger
+        if not logger._logging or state is None:  # `logger.logging`, without the property call
             return
         if mode is not self._mode:
             self._mode, self._mode_since_us = mode, now_us
@@ -120,8 +121,8 @@ class FlightLog:
                                     overruns=overruns, imu_period_us=int(round(period_us)),
                                     offboard_attitude=offboard[0], offboard_altitude=offboard[1],
                                     system_id=self._ids[0], component_id=self._ids[1])
-        self.logger.write_step(now_us, CONTROL_STEP_PLAN, state, setpoint, output, imu, health, compute_us,
-                               period_us, self._ctx)
+        logger.write_step(now_us, CONTROL_STEP_PLAN, state, setpoint, output, imu, health, compute_us, period_us,
+                          self._ctx)
 
     def _param_changed(self, spec: ParamSpec, value: float) -> None:
         if spec.name == "LPV_SCHEME":

@@ -587,12 +587,12 @@ class StepGroup:
         self.schedule: Any = None  # the logger's, for this file and plan
         self.n_slots, self.all_slots = sk.N_SLOTS, (1 << sk.N_SLOTS) - 1
         self._ctx: Any = None
-        self._ctx_terms: tuple = ()
+        self._ctx_off = 0
         self._none = (_F64_ARRAY_1D,) * 4
 
     def _terms(self, ctx) -> tuple:
-        """What the kernel takes from a StepContext: (ref_us, dt, scheme, the slots it rules out),
-        its origin's values written into `geo`; once per context (a NamedTuple: the vehicle builds
+        """What the kernel takes from a StepContext: the slots it rules out; its origin's values
+        written into `geo`, ref_us, dt and the scheme into `tab` (`step_kernel.TERMS`); once per context (a NamedTuple: the vehicle builds
         a new one when a value changes; an origin is frozen)."""
         off = 0
         origin, ref_us = ctx.origin, 0
@@ -623,8 +623,9 @@ class StepGroup:
         else:
             off |= _RATES
         self.geo[:sk.GEO_VALUES] = values
-        self._ctx, self._ctx_terms = ctx, (ref_us, dt, scheme, off)
-        return self._ctx_terms
+        self.tab[sk.N_SLOTS, sk.TERMS:sk.TERMS + 3] = ref_us, dt, scheme
+        self._ctx, self._ctx_off = ctx, off
+        return off
 
     def encode(self, t: int, args: tuple, mask: int) -> int:
         """`step_kernel.encode_group`'s result for the slots in `mask`: the mask of those written
@@ -634,8 +635,7 @@ class StepGroup:
             state, sp, out, imu, health, compute_us, period_us, ctx = args
             if not 0 <= t < 1 << 63:
                 return 0
-            ref_us, dt, scheme, off = self._ctx_terms if ctx is self._ctx else self._terms(ctx)
-            mask &= ~off
+            mask &= ~(self._ctx_off if ctx is self._ctx else self._terms(ctx))
             if health is None:
                 eph = epv = NAN
             else:
@@ -677,7 +677,7 @@ class StepGroup:
             if not mask:
                 return 0
             return self.kernel(self.out, self.tab, mask, t, state.q_ned_frd, state.omega_frd_rad_s, state.pos_ned_m,
-                               state.vel_ned_m_s, rot, pre, rho, xref, rates, ref_us, eph, epv, gx, gy, gz, ax, ay,
-                               az, dt, NAN, outside, scheme, has_output)
+                               state.vel_ned_m_s, rot, pre, rho, xref, rates, eph, epv, gx, gy, gz, ax, ay, az,
+                               outside, has_output)
         except Exception:  # not the kernel's types: the per-topic way says what happens
             return 0

@@ -45,6 +45,8 @@ TOKENS = (
     ("timestamp", "x_ref", "x", "error", "w_rad_s", "scheme"),
 )
 N_COLUMNS = 2 + max(len(t) for t in TOKENS)
+TERMS = N_SLOTS  # tab[N_SLOTS, TERMS:TERMS + 3]: ref_us, dt, scheme (after the N_SLOTS end offsets)
+assert TERMS + 3 <= N_COLUMNS
 GEO_VALUES = 10
 GEO_SIZE = GEO_VALUES + 34  # 10 values, then scratch: 2, the 12 of lpv_reference's x, 40 float32
 GEO_ROWS = -(-GEO_SIZE // N_COLUMNS)  # rows of `tab` that hold it
@@ -125,14 +127,15 @@ def _f32s(out, o, v, n, st32, stb):
 
 
 @njit(cache=True)
-def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, rates, ref_us, eph, epv,
-                 gx, gy, gz, ax, ay, az, dt, gain, outside, scheme, has_output):
+def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, rates, eph, epv,
+                 gx, gy, gz, ax, ay, az, outside, has_output):
     """Write the messages of the slots in `mask` into `out` from offset 0, in slot order, and
     `tab[N_SLOTS, k]` = the end offset of slot k's message. Returns the mask of the slots written
     plus (the bytes written) << N_SLOTS.
 
     out: the messages, then the templates (slot k's at out[tab[k, 0]:][:tab[k, 1]]); tab[k, 2:]:
-    the offsets of slot k's `TOKENS`; rows N_SLOTS + 1 on: `geo` (float64), the origin's lat_deg, lon_deg, alt_amsl_m and
+    the offsets of slot k's `TOKENS`; tab[N_SLOTS, TERMS:TERMS + 3]: the step context's origin time
+    ref_us, IMU period dt and scheme (written once per context); rows N_SLOTS + 1 on: `geo` (float64), the origin's lat_deg, lon_deg, alt_amsl_m and
     `fast_step._origin_terms` (lat0, lon0, sin lat0, cos lat0, alt0), NaN and known = geo[8] == 0
     without one, the rotor speed of command 1.0 (geo[9]), then scratch; gx..az: the IMU sample;
     rates: the setpoint's body-rate feed-forward (NaN: none); has_output: a ControlOutput (rot ..
@@ -145,6 +148,8 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, rates,
     st32 = geo[GEO_VALUES + 14:GEO_SIZE].view(np.float32)  # 40 float32 staged for one copy
     stb = st32.view(np.uint8)
     ends = tab[N_SLOTS]
+    ref_us, dt, scheme = ends[TERMS], ends[TERMS + 1], ends[TERMS + 2]
+    gain = math.nan  # lpv_schedule's gain_norm: the kernel takes no ControlOutput that has one
     o = 0
     done = 0
     for k in range(N_SLOTS):
@@ -328,4 +333,4 @@ def warm_up() -> None:
     tab = z((TAB_ROWS, N_COLUMNS), np.int64)
     tab[:N_SLOTS, 0], tab[:N_SLOTS, 1] = 1024, 200
     encode_group(z(2048, np.uint8), tab, (1 << N_SLOTS) - 1, 1, np.array([1.0, 0, 0, 0]), z(3), z(3), z(3), z(4),
-                 z(4), z(8), z(12), z(3), 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0.0, False, 1, True)
+                 z(4), z(8), z(12), z(3), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, True)

@@ -176,7 +176,7 @@ class Logger:
         self.fast_steps = fast_steps  # False: every step plan the readable way (the reference); may change
         self._plan_session: SessionEncoder | None = None  # the file `_compiled` was made for
         self._compiled: dict[int, tuple] = {}  # id(plan) -> (plan, compile_plan(plan, session))
-        self._hot: tuple | None = None  # (plan, session, *compiled) of the last group step: no look-up
+        self._hot: tuple | None = None  # (plan, session, _compiled, *its entry) of the last group step
         self._closed = False
         self._thread: threading.Thread | None = None
         if threaded:
@@ -413,9 +413,10 @@ class Logger:
         same bytes either way. A due topic's fast builder gives its 'D' message; a topic without
         one, or whose fast builder raises, or whose time went backwards, goes the readable way
         (`_step_sample`), which logs it or counts it as it always did."""
-        hot = self._hot  # the last plan that took the group way, for this file
-        if hot is not None and hot[0] is plan and hot[1] is session and type(t) is int and self.fast_steps:
-            self._encode_step_group(session, buf, t, args, hot[2], hot[3], hot[4])
+        hot = self._hot  # the last plan that took the group way, with this file's compiled plans
+        if (hot is not None and hot[0] is plan and hot[1] is session and hot[2] is self._compiled and type(t) is int
+                and self.fast_steps):
+            self._encode_step_group(session, buf, t, args, hot[3], hot[4], hot[5])
             return
         compiled = self._compiled.get(id(plan)) if self.fast_steps and session is self._plan_session else None
         if compiled is None or compiled[0] is not plan:
@@ -435,7 +436,7 @@ class Logger:
         prepare, entries, group = compiled[1]
         due, interval, last = self._step_due, self._step_interval_us, session.last_us
         if group is not None and type(t) is int:
-            self._hot = (plan, session, prepare, entries, group)
+            self._hot = (plan, session, self._compiled, prepare, entries, group)
             self._encode_step_group(session, buf, t, args, prepare, entries, group)
             return
         self._due_version += 1

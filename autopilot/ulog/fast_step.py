@@ -590,10 +590,11 @@ class StepGroup:
         self._ctx_off = 0
         self._none = (_F64_ARRAY_1D,) * 4
 
-    def _terms(self, ctx) -> tuple:
-        """What the kernel takes from a StepContext: the slots it rules out; its origin's values
-        written into `geo`, ref_us, dt and the scheme into `tab` (`step_kernel.TERMS`); once per context (a NamedTuple: the vehicle builds
-        a new one when a value changes; an origin is frozen)."""
+    def _terms(self, ctx) -> int:
+        """What the kernel takes from a StepContext: the mask of the slots it rules out; its
+        origin's values written into `geo`, ref_us, dt and the scheme into `tab`
+        (`step_kernel.TERMS`); once per context (a NamedTuple: the vehicle builds a new one when a
+        value changes; an origin is frozen)."""
         off = 0
         origin, ref_us = ctx.origin, 0
         values = [NAN] * 8 + [0.0, NAN]

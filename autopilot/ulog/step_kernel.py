@@ -135,7 +135,8 @@ def encode_group(out, tab, mask, t, q, om, pos, vel, rot, pre, rho, xref, rates,
 
     out: the messages, then the templates (slot k's at out[tab[k, 0]:][:tab[k, 1]]); tab[k, 2:]:
     the offsets of slot k's `TOKENS`; tab[N_SLOTS, TERMS:TERMS + 3]: the step context's origin time
-    ref_us, IMU period dt and scheme (written once per context); rows N_SLOTS + 1 on: `geo` (float64), the origin's lat_deg, lon_deg, alt_amsl_m and
+    ref_us, IMU period dt and scheme (written once per context); rows N_SLOTS + 1 on: `geo`
+    (float64), the origin's lat_deg, lon_deg, alt_amsl_m and
     `fast_step._origin_terms` (lat0, lon0, sin lat0, cos lat0, alt0), NaN and known = geo[8] == 0
     without one, the rotor speed of command 1.0 (geo[9]), then scratch; gx..az: the IMU sample;
     rates: the setpoint's body-rate feed-forward (NaN: none); has_output: a ControlOutput (rot ..

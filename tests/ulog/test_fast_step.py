@@ -415,8 +415,8 @@ def test_the_seldom_topics_fast_builders_equal_the_readable_ones():
 
 def test_the_estimator_flags_are_the_intflags_value():
     """Every combination of the eight health bits."""
-    fast = fast_step.estimator_status(TOPICS[TopicId.ESTIMATOR_STATUS], 3, dict(CONTROL_STEP_PLAN)[TopicId.ESTIMATOR_STATUS],
-                                      None)
+    build = dict(CONTROL_STEP_PLAN)[TopicId.ESTIMATOR_STATUS]
+    fast = fast_step.estimator_status(TOPICS[TopicId.ESTIMATOR_STATUS], 3, build, None)
     for bits in range(256):
         names = ("attitude_ok", "velocity_horiz_ok", "velocity_vert_ok", "position_horiz_ok", "global_position_ok",
                  "position_vert_ok", "gps_glitch", "const_pos_mode")

@@ -274,14 +274,15 @@ class Vehicle:
         now = self.now_us()
         self._step_time_us = now
         t0 = time.perf_counter_ns()
-        offboard_timeout_us = int(self.params["COM_OF_LOSS_T"] * 1e6)
-        trajectory = self.offboard.trajectory if self.offboard.trajectory_mode() else None
+        offboard = self.offboard
+        offboard_timeout_us = offboard.timeout_us()  # int(COM_OF_LOSS_T * 1e6), derived once per change
+        trajectory = offboard.step_trajectory()
         state, armed, mode = self.state(), self.commander.armed, self.commander.mode
         loop = self._loop_params.loop(self.position, state)
         self.control.run(now, state, armed,
-                         lambda: compose_setpoint(self.commander.guidance(), self.offboard.setpoint, now,
+                         lambda: compose_setpoint(self.commander.guidance(), offboard.setpoint, now,
                                                   offboard_timeout_us, trajectory, loop),
-                         mode.name, landed=not self.commander.in_air)  # landed_state ON_GROUND
+                         mode, landed=not self.commander.in_air)  # landed_state ON_GROUND
         if loop.command is None:  # no horizontal control this step: the next one starts afresh
             self.position.reset()
         self._compute_us = (time.perf_counter_ns() - t0) / 1000.0

@@ -30,13 +30,28 @@ class VehicleClock(Protocol):
 
 
 class LockstepClock:
+    """`now` is called several times per control step: it compares the wall time with one stored
+    bound (the last sample's wall time plus the plant timeout, kept current by `on_sensor` and
+    `set_plant_timeout_us`) instead of recomputing it."""
+
     def __init__(self, wall_us: int, plant_timeout_us: int) -> None:
         self._now_us = 0
         self._offset_us = 0
         self._last_sensor_wall_us: int | None = None
+        self._follow_until_wall_us: float = float("-inf")  # no sample yet: free-running
         self._anchor_wall_us = wall_us  # wall time at which _anchor_us was vehicle time
         self._anchor_us = 0
-        self.plant_timeout_us = plant_timeout_us
+        self._plant_timeout_us = plant_timeout_us
+
+    @property
+    def plant_timeout_us(self) -> int:
+        return self._plant_timeout_us
+
+    @plant_timeout_us.setter
+    def plant_timeout_us(self, timeout_us: int) -> None:
+        self._plant_timeout_us = timeout_us
+        if self._last_sensor_wall_us is not None:
+            self._follow_until_wall_us = self._last_sensor_wall_us + timeout_us
 
     def set_plant_timeout_us(self, timeout_us: int) -> None:
         self.plant_timeout_us = int(timeout_us)
@@ -49,6 +64,7 @@ class LockstepClock:
             t = self._now_us
         self._now_us = t
         self._last_sensor_wall_us = wall_us
+        self._follow_until_wall_us = wall_us + self._plant_timeout_us
         self._anchor_wall_us, self._anchor_us = wall_us, t
         return t
 
@@ -56,9 +72,19 @@ class LockstepClock:
         return int(sensor_time_us) + self._offset_us
 
     def now(self, wall_us: int) -> int:
-        if self._last_sensor_wall_us is not None and wall_us - self._last_sensor_wall_us <= self.plant_timeout_us:
+        # following the plant: wall_us - last sample's wall time <= plant_timeout_us
+        if wall_us <= self._follow_until_wall_us:
             return self._now_us
         # free-running: no plant (yet, or any more)
+        t = self._anchor_us + (wall_us - self._anchor_wall_us)
+        if t > self._now_us:
+            self._now_us = t
+        return self._now_us
+
+    def now_reference(self, wall_us: int) -> int:
+        """The readable `now` (tests/autopilot/test_setpoints_streams_clock.py compares the two)."""
+        if self._last_sensor_wall_us is not None and wall_us - self._last_sensor_wall_us <= self.plant_timeout_us:
+            return self._now_us
         self._now_us = max(self._now_us, self._anchor_us + (wall_us - self._anchor_wall_us))
         return self._now_us
 

@@ -168,9 +168,11 @@ class PlantLink:
         link = self.link
         transport, counters, handlers = link.transport, link.counters, self._frame_handlers
         steps = 0
+        adopt = getattr(transport, "follow_sender", True)
+        read = transport.read
         for _ in range(max_chunks):
             try:
-                data = transport.read()
+                data = read()
             except OSError:
                 counters.bad_frames += 1
                 break
@@ -186,7 +188,9 @@ class PlantLink:
                     steps += self._on_message(msg, step)
                 continue
             counters.frames_in += 1
-            transport.adopt_sender()
+            if adopt:  # until a partner is adopted (then `adopt_sender` does nothing)
+                transport.adopt_sender()
+                adopt = getattr(transport, "follow_sender", True)
             if entry[1](values) and self.lockstep:
                 step()
                 steps += 1
@@ -244,7 +248,9 @@ class PlantLink:
         return False
 
     def _on_hil_sensor_values(self, v: tuple) -> bool:
-        self._use_imu(imu_sample_from_hil_sensor_values(v, self._sensor_time(v[0])), v[14], (v[7], v[8], v[9]), v[12])
+        wall = self._wall_us()  # one wall reading serves the clock and the keepalive's silence timer
+        self._use_imu(imu_sample_from_hil_sensor_values(v, self._sensor_time(v[0], wall)), v[14], (v[7], v[8], v[9]),
+                      v[12], wall)
         return True
 
     # shared by both paths
@@ -271,22 +277,24 @@ class PlantLink:
             return
         self.on_battery(reading)
 
-    def _sensor_time(self, raw: int) -> int:
-        """The vehicle time of a HIL_SENSOR stamped `raw` (and the plant's lockstep step)."""
+    def _sensor_time(self, raw: int, wall_us: int | None = None) -> int:
+        """The vehicle time of a HIL_SENSOR stamped `raw` arriving at `wall_us` (None: read the
+        wall clock now), and the plant's lockstep step."""
         if raw > self._sensor_time_raw_us:  # the plant's lockstep step (a restart goes backwards)
             self.plant_step_us = raw - self._sensor_time_raw_us
         self._sensor_time_raw_us = raw
-        return self._vehicle_time_us(raw)
+        return self.clock.on_sensor(int(raw), self._wall_us() if wall_us is None else wall_us)
 
     def _use_imu(self, sample: ImuSample, fields: int, mag_gauss: tuple[float, float, float],
-                 pressure_alt_m: float) -> bool:
+                 pressure_alt_m: float, wall_us: int | None = None) -> bool:
         """One HIL_SENSOR: the IMU monitor sees it; the estimator only when accel and gyro are
-        both flagged (a failed sensor's plant clears its bits, docs/safety.md)."""
+        both flagged (a failed sensor's plant clears its bits, docs/safety.md). `wall_us`: the
+        sample's arrival (the fast path reads the wall clock once per sample; None: read it now)."""
         self.samples_in += 1
         accel_ok = fields & HIL_SENSOR_ACCEL == HIL_SENSOR_ACCEL
         gyro_ok = fields & HIL_SENSOR_GYRO == HIL_SENSOR_GYRO
         self.imu_monitor.update(accel_ok, sample.accel_frd_m_s2, gyro_ok, sample.gyro_frd_rad_s)
-        self._last_sensor_wall_us = self._wall_us()
+        self._last_sensor_wall_us = self._wall_us() if wall_us is None else wall_us
         if not (accel_ok and gyro_ok):
             self.faults.record(InputFault.BAD_PLANT_SAMPLE, "HIL_SENSOR without accel or gyro")
             return False

@@ -63,23 +63,30 @@ class LoopMeter:
         self.period_us = float(period_us)
 
     def record(self, t_us: int, compute_us: float) -> None:
-        """One control step at vehicle time `t_us` that took `compute_us` of wall time."""
-        if self.last_step_us is not None:
-            self.jitter_max_us = max(self.jitter_max_us, abs((t_us - self.last_step_us) - self.period_us))
+        """One control step at vehicle time `t_us` that took `compute_us` of wall time (once per
+        step: plain comparisons instead of `max`, and the lockstep window's own short path)."""
+        last = self.last_step_us
+        if last is not None:
+            j = (t_us - last) - self.period_us
+            if j < 0:
+                j = -j
+            if j > self.jitter_max_us:
+                self.jitter_max_us = j
         else:
             self.window_start_us = t_us
         self.last_step_us = t_us
         self.steps += 1
-        self.window_steps += 1
+        n = self.window_steps + 1
         if t_us - self.window_start_us >= STATS_WINDOW_US:
-            self.rate_hz = (self.window_steps - 1) * 1e6 / (t_us - self.window_start_us) if self.window_steps > 1 else 0.0
-            self.window_start_us, self.window_steps = t_us, 1
+            self.rate_hz = (n - 1) * 1e6 / (t_us - self.window_start_us) if n > 1 else 0.0
+            self.window_start_us, n = t_us, 1
+        self.window_steps = n
         self.compute_sum_us += compute_us
         self.compute_n += 1
-        self.compute_max_us = max(self.compute_max_us, compute_us)
+        if compute_us > self.compute_max_us:
+            self.compute_max_us = compute_us
         if self.window is not None:
-            t_ns = t_us * 1000
-            self.window.record(t_ns, t_ns, t_ns + int(compute_us * 1000), False)
+            self.window.record_served(t_us * 1000, int(compute_us * 1000))
 
     def publish(self, overruns: int, missed_slots: int, summary: TimingSummary | None = None) -> None:
         """The scheduler's figures: deadline overruns and skipped slots so far, and (when refreshed)

@@ -114,6 +114,34 @@ class TimingWindow:
             self._hist_jitter[j_us if j_us < HIST_MAX_US else HIST_MAX_US] += 1
         self._last_start = start_ns
 
+    def record_served(self, start_ns: int, compute_ns: int) -> None:
+        """Hot path of a lockstep step, served at its own deadline: exactly
+        `record(start_ns, start_ns, start_ns + compute_ns, False)` (lateness 0, no overrun), with
+        fewer operations (tests/timing compares the two)."""
+        self.steps += 1
+        c_us = compute_ns // 1000
+        self._hist_compute[c_us if c_us < HIST_MAX_US else HIST_MAX_US] += 1
+        if compute_ns > self._max_compute_ns:
+            self._max_compute_ns = compute_ns
+        last = self._last_start
+        self._last_start = start_ns
+        if last is not None:
+            i = self._i
+            period = start_ns - last
+            self._period[i] = period
+            self._lateness[i] = 0
+            self._compute[i] = compute_ns
+            self._i = i + 1 if i + 1 < self.window else 0
+            self._n_period += 1
+            self._period_sum_ns += period
+            j = period - self.nominal_ns
+            if j < 0:
+                j = -j
+            if j > self._max_jitter_ns:
+                self._max_jitter_ns = j
+            j_us = j // 1000
+            self._hist_jitter[j_us if j_us < HIST_MAX_US else HIST_MAX_US] += 1
+
     def summary(self) -> TimingSummary:
         """Off the hot path: percentiles over the window and the whole run."""
         n = min(self._n_period, self.window)

@@ -123,3 +123,27 @@ def test_lockstep_clock_follows_sensor_time_and_free_runs_without_plant():
     assert c.now(10 + 1_000_000) > 1000  # plant lost: wall time
     t = c.now(10 + 1_000_000)
     assert c.on_sensor(0, 10 + 1_000_001) >= t  # plant restarted at 0: never backwards
+
+
+def test_lockstep_clock_now_equals_its_reference_on_random_sequences():
+    import random
+
+    rng = random.Random(11)
+    for _ in range(50):
+        start = rng.randrange(0, 10**6)
+        a, b = LockstepClock(start, 500_000), LockstepClock(start, 500_000)
+        wall, sensor = start, rng.randrange(0, 10**4)
+        for _ in range(400):
+            wall += rng.choice([0, 1, 4000, 499_999, 500_000, 500_001, 2_000_000])
+            r = rng.random()
+            if r < 0.4:
+                sensor = rng.choice([sensor + 4000, 0, sensor])  # steady, restarted, repeated
+                assert a.on_sensor(sensor, wall) == b.on_sensor(sensor, wall)
+            elif r < 0.45:
+                timeout = rng.choice([0, 1000, 500_000, 3_000_000])
+                a.set_plant_timeout_us(timeout)
+                b.set_plant_timeout_us(timeout)
+            elif r < 0.47:
+                a.plant_timeout_us = b.plant_timeout_us = rng.choice([0, 500_000])
+            assert a.now(wall) == b.now_reference(wall)
+            assert a._now_us == b._now_us

@@ -57,3 +57,25 @@ def test_overruns_and_huge_values_are_counted_not_lost():
 def test_empty_stats_are_zero():
     s = TimingWindow(1000 * US).summary()
     assert s.steps == 0 and s.jitter_p99_us == 0.0 and s.rate_hz == 0.0
+
+
+def _state(w):
+    return (w.steps, w.overruns, w.missed_slots, w._i, w._n_period, w._last_start, w._max_jitter_ns,
+            w._max_compute_ns, w._period_sum_ns, list(w._period), list(w._lateness), list(w._compute),
+            list(w._hist_jitter), list(w._hist_compute))
+
+
+def test_record_served_equals_record_at_the_deadline_on_random_steps():
+    rng = np.random.default_rng(7)
+    a, b = TimingWindow(4000 * US, window=16), TimingWindow(4000 * US, window=16)
+    t = 0
+    for k in range(500):
+        t += int(rng.choice([4000 * US, 4000 * US, 3999 * US, 8000 * US, 40_000_000 * US]))
+        compute = int(rng.choice([0, 999, 1000, 37_123, 25_000_000 * US]))
+        a.record(t, t, t + compute, False)
+        b.record_served(t, compute)
+        if k == 250:
+            a.set_nominal(2000 * US)
+            b.set_nominal(2000 * US)
+        assert _state(a) == _state(b)
+    assert a.summary() == b.summary()

@@ -11,7 +11,7 @@ Both implement `VehicleClock`, so the shell never asks which one it has.
 """
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Callable, Protocol
 
 
 class VehicleClock(Protocol):
@@ -27,6 +27,9 @@ class VehicleClock(Protocol):
 
     def set_plant_timeout_us(self, timeout_us: int) -> None:
         """How long without samples before the clock stops following them (lockstep)."""
+
+    def reader(self, wall_us: Callable[[], int]) -> Callable[[], int]:
+        """A zero-argument `now(wall_us())`: the current vehicle time [µs]."""
 
 
 class LockstepClock:
@@ -81,6 +84,16 @@ class LockstepClock:
             self._now_us = t
         return self._now_us
 
+    def reader(self, wall_us: Callable[[], int]) -> Callable[[], int]:
+        """`lambda: self.now(wall_us())` in one frame (the vehicle asks for its time several times
+        per control step)."""
+        def now_us() -> int:
+            w = wall_us()
+            if w <= self._follow_until_wall_us:
+                return self._now_us
+            return self.now(w)
+        return now_us
+
     def now_reference(self, wall_us: int) -> int:
         """The readable `now` (tests/autopilot/test_setpoints_streams_clock.py compares the two)."""
         if self._last_sensor_wall_us is not None and wall_us - self._last_sensor_wall_us <= self.plant_timeout_us:
@@ -101,6 +114,11 @@ class RealtimeClock:
 
     def sample_time_us(self, sensor_time_us: int, wall_us: int) -> int:  # noqa: ARG002
         return self.now(wall_us)
+
+    def reader(self, wall_us: Callable[[], int]) -> Callable[[], int]:
+        """`lambda: self.now(wall_us())` in one frame."""
+        t0 = self._t0
+        return lambda: wall_us() - t0
 
     def set_plant_timeout_us(self, timeout_us: int) -> None:  # noqa: ARG002 - nothing to follow
         return None

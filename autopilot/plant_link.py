@@ -138,14 +138,15 @@ class PlantLink:
     def poll(self, step: Callable[[], None], max_chunks: int = MAX_CHUNKS) -> int:
         """Read plant messages; in lockstep call `step()` (the control step, which sends the
         answer) once per HIL_SENSOR. Returns the steps run."""
-        link = self.link
-        steps = 0
-        before = link.counters.bad_frames
+        counters = self.link.counters
+        before = counters.bad_frames
         if self.fast:
             steps = self._poll_datagrams(step, max_chunks)
         else:
-            steps = sum(self._on_message(msg, step) for msg in link.poll(max_chunks))
-        self.faults.record(InputFault.BAD_FRAME, n=link.counters.bad_frames - before)
+            steps = sum(self._on_message(msg, step) for msg in self.link.poll(max_chunks))
+        bad = counters.bad_frames - before
+        if bad > 0:  # (`record` ignores n <= 0)
+            self.faults.record(InputFault.BAD_FRAME, n=bad)
         return steps
 
     def _on_message(self, msg, step: Callable[[], None]) -> int:

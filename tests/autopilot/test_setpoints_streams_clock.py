@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.clock import LockstepClock
+from autopilot.clock import LockstepClock, RealtimeClock
 from autopilot.mavlink.link import LinkMode
 from autopilot.mavlink.setpoints import (OffboardLimits, OffboardSetpoint, Rejection, Sanitised,
                                          parse_attitude_target, parse_position_target)
@@ -131,19 +131,31 @@ def test_lockstep_clock_now_equals_its_reference_on_random_sequences():
     rng = random.Random(11)
     for _ in range(50):
         start = rng.randrange(0, 10**6)
-        a, b = LockstepClock(start, 500_000), LockstepClock(start, 500_000)
+        a, b, c = LockstepClock(start, 500_000), LockstepClock(start, 500_000), LockstepClock(start, 500_000)
+        cell = [start]
+        read_c = c.reader(lambda: cell[0])
         wall, sensor = start, rng.randrange(0, 10**4)
         for _ in range(400):
             wall += rng.choice([0, 1, 4000, 499_999, 500_000, 500_001, 2_000_000])
             r = rng.random()
             if r < 0.4:
                 sensor = rng.choice([sensor + 4000, 0, sensor])  # steady, restarted, repeated
-                assert a.on_sensor(sensor, wall) == b.on_sensor(sensor, wall)
+                assert a.on_sensor(sensor, wall) == b.on_sensor(sensor, wall) == c.on_sensor(sensor, wall)
             elif r < 0.45:
                 timeout = rng.choice([0, 1000, 500_000, 3_000_000])
-                a.set_plant_timeout_us(timeout)
-                b.set_plant_timeout_us(timeout)
+                for clock in (a, b, c):
+                    clock.set_plant_timeout_us(timeout)
             elif r < 0.47:
-                a.plant_timeout_us = b.plant_timeout_us = rng.choice([0, 500_000])
-            assert a.now(wall) == b.now_reference(wall)
-            assert a._now_us == b._now_us
+                a.plant_timeout_us = b.plant_timeout_us = c.plant_timeout_us = rng.choice([0, 500_000])
+            cell[0] = wall
+            assert a.now(wall) == b.now_reference(wall) == read_c()
+            assert a._now_us == b._now_us == c._now_us
+
+
+def test_realtime_clock_reader_equals_now():
+    c = RealtimeClock(1234)
+    cell = [1234]
+    read = c.reader(lambda: cell[0])
+    for w in (1234, 1235, 10**9, 5):
+        cell[0] = w
+        assert read() == c.now(w)

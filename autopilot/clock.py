@@ -11,7 +11,7 @@ Both implement `VehicleClock`, so the shell never asks which one it has.
 """
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Callable, Protocol
 
 
 class VehicleClock(Protocol):
@@ -28,15 +28,33 @@ class VehicleClock(Protocol):
     def set_plant_timeout_us(self, timeout_us: int) -> None:
         """How long without samples before the clock stops following them (lockstep)."""
 
+    def reader(self, wall_us: Callable[[], int]) -> Callable[[], int]:
+        """A zero-argument `now(wall_us())`: the current vehicle time [µs]."""
+
 
 class LockstepClock:
+    """`now` is called several times per control step: it compares the wall time with one stored
+    bound (the last sample's wall time plus the plant timeout, kept current by `on_sensor` and
+    `set_plant_timeout_us`) instead of recomputing it."""
+
     def __init__(self, wall_us: int, plant_timeout_us: int) -> None:
         self._now_us = 0
         self._offset_us = 0
         self._last_sensor_wall_us: int | None = None
+        self._follow_until_wall_us: float = float("-inf")  # no sample yet: free-running
         self._anchor_wall_us = wall_us  # wall time at which _anchor_us was vehicle time
         self._anchor_us = 0
-        self.plant_timeout_us = plant_timeout_us
+        self._plant_timeout_us = plant_timeout_us
+
+    @property
+    def plant_timeout_us(self) -> int:
+        return self._plant_timeout_us
+
+    @plant_timeout_us.setter
+    def plant_timeout_us(self, timeout_us: int) -> None:
+        self._plant_timeout_us = timeout_us
+        if self._last_sensor_wall_us is not None:
+            self._follow_until_wall_us = self._last_sensor_wall_us + timeout_us
 
     def set_plant_timeout_us(self, timeout_us: int) -> None:
         self.plant_timeout_us = int(timeout_us)
@@ -49,6 +67,7 @@ class LockstepClock:
             t = self._now_us
         self._now_us = t
         self._last_sensor_wall_us = wall_us
+        self._follow_until_wall_us = wall_us + self._plant_timeout_us
         self._anchor_wall_us, self._anchor_us = wall_us, t
         return t
 
@@ -56,9 +75,29 @@ class LockstepClock:
         return int(sensor_time_us) + self._offset_us
 
     def now(self, wall_us: int) -> int:
-        if self._last_sensor_wall_us is not None and wall_us - self._last_sensor_wall_us <= self.plant_timeout_us:
+        # following the plant: wall_us - last sample's wall time <= plant_timeout_us
+        if wall_us <= self._follow_until_wall_us:
             return self._now_us
         # free-running: no plant (yet, or any more)
+        t = self._anchor_us + (wall_us - self._anchor_wall_us)
+        if t > self._now_us:
+            self._now_us = t
+        return self._now_us
+
+    def reader(self, wall_us: Callable[[], int]) -> Callable[[], int]:
+        """`lambda: self.now(wall_us())` in one frame (the vehicle asks for its time several times
+        per control step)."""
+        def now_us() -> int:
+            w = wall_us()
+            if w <= self._follow_until_wall_us:
+                return self._now_us
+            return self.now(w)
+        return now_us
+
+    def now_reference(self, wall_us: int) -> int:
+        """The readable `now` (tests/autopilot/test_setpoints_streams_clock.py compares the two)."""
+        if self._last_sensor_wall_us is not None and wall_us - self._last_sensor_wall_us <= self.plant_timeout_us:
+            return self._now_us
         self._now_us = max(self._now_us, self._anchor_us + (wall_us - self._anchor_wall_us))
         return self._now_us
 
@@ -75,6 +114,11 @@ class RealtimeClock:
 
     def sample_time_us(self, sensor_time_us: int, wall_us: int) -> int:  # noqa: ARG002
         return self.now(wall_us)
+
+    def reader(self, wall_us: Callable[[], int]) -> Callable[[], int]:
+        """`lambda: self.now(wall_us())` in one frame."""
+        t0 = self._t0
+        return lambda: wall_us() - t0
 
     def set_plant_timeout_us(self, timeout_us: int) -> None:  # noqa: ARG002 - nothing to follow
         return None

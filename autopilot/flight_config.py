@@ -85,6 +85,7 @@ class FlightConfiguration:
                  estimator_factory: EstimatorFactory = default_estimator_factory) -> None:
         self.params = params
         self._design_key = DerivedParams(params, DesignKey.from_params)  # the design the parameters ask for
+        self._gains_verified_for: tuple | None = None  # (key, manager, active key, active design, verified)
         self.vehicle = vehicle
         self.designs = designs
         self._armed = armed
@@ -134,7 +135,17 @@ class FlightConfiguration:
         return err or (self.controller_error or None)
 
     def gains_verified(self) -> bool:
-        return self.designs.verified_for(self._design_key())
+        """`designs.verified_for(the parameters' design key)`, asked every observation: the answer
+        is kept until the key (a new object after a parameter change) or the manager's active
+        design (replaced, never mutated) is another object."""
+        key, d = self._design_key(), self.designs
+        cached = self._gains_verified_for
+        if (cached is not None and cached[0] is key and cached[1] is d and cached[2] is d.active_key
+                and cached[3] is d.active_design):
+            return cached[4]
+        verified = d.verified_for(key)
+        self._gains_verified_for = (key, d, d.active_key, d.active_design, verified)
+        return verified
 
     def poll_designs(self) -> None:
         """A background design finished: swap it in (if it is still the one asked for) and say so."""

@@ -21,7 +21,7 @@ from typing import Callable
 from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
-from autopilot.commander.types import Observation
+from autopilot.commander.types import Observation, observation_from_fields
 from autopilot.control_step import ControlStep
 from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
@@ -41,6 +41,7 @@ from autopilot.mavlink.streams import StreamScheduler
 from autopilot.navigation.mission import MissionStore
 from autopilot.navigation.position_control import PositionController
 from autopilot.offboard import OffboardIntake
+from autopilot.params.derived import DerivedParams
 from autopilot.params.store import ParamStore
 from autopilot.plant_link import PlantLink
 from autopilot.rotor_watch import RotorWatch
@@ -52,6 +53,12 @@ from quadrotor.airframe import VehicleParams
 
 # Default geodetic origin when the plant gives none (PX4 SITL's default home).
 DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+
+
+def _observe_params(params) -> tuple[int, float]:
+    """What the observation derives from parameters: (the plant data timeout LPV_PLANT_TO [µs],
+    the LPV period [µs], which a lockstep plant's step must equal)."""
+    return int(params["LPV_PLANT_TO"] * 1e6), 1e6 / params["LPV_RATE_HZ"]
 
 
 @dataclass
@@ -111,6 +118,8 @@ class Vehicle:
         self._step_armed, self._step_mode = False, None
         self._health = EstimatorHealth()
         self._health_inputs: int | None = None  # plant samples seen when `_health` was computed
+        # what the observation derives from parameters: (plant timeout [µs], LPV period [µs])
+        self._observe_params = DerivedParams(params, _observe_params)
         self.log = FlightLog(config.log_dir, params, config.sysid, config.compid,
                              config.vehicle_params.omega_max_rad_s, self.gcs.statustext, threaded=not config.lockstep)
         self.gcs.on_statustext(self.log.on_statustext)
@@ -195,22 +204,34 @@ class Vehicle:
 
     def plant_alive(self, now_us: int, health: EstimatorHealth | None = None) -> bool:
         last = (health or self.estimator_health()).last_update_us
-        return last is not None and now_us - last <= int(self.params["LPV_PLANT_TO"] * 1e6)
+        return last is not None and now_us - last <= self._observe_params()[0]
 
     def plant_rate_ok(self) -> bool:
         """Lockstep: one control step per HIL_SENSOR, so the plant's step must be the LPV period
         (else the controller integrates with the wrong dt). Unknown until two samples arrived."""
         if not self.config.lockstep or self.plant is None or self.plant.plant_step_us is None:
             return True
-        return abs(self.plant.plant_step_us - 1e6 / self.params["LPV_RATE_HZ"]) <= 1.0
+        return abs(self.plant.plant_step_us - self._observe_params()[1]) <= 1.0
 
     def observe(self, now_us: int) -> None:
         """The commander's observation of the period (docs/architecture.md): the estimate, its
-        health, the links, the monitors; the commander then runs its time-driven transitions."""
-        s = self.state()
-        h = self.estimator_health()
-        alive = self.plant_alive(now_us, h)
+        health, the links, the monitors; the commander then runs its time-driven transitions.
+
+        Per-step code: `estimator_health`, `plant_alive` and `plant_rate_ok` are inlined (same
+        tests, parameters derived once per change), the observation built by
+        `observation_from_fields` (the dataclass's values without its `__init__`)."""
+        plant = self.plant
+        estimator = self.flight.estimator
+        timeout_us, period_us = self._observe_params()
+        inputs = plant.samples_in if plant is not None else 0  # estimator_health()
+        if inputs != self._health_inputs:
+            self._health = estimator.health()
+            self._health_inputs = inputs
+        h = self._health
+        last = h.last_update_us  # plant_alive()
+        alive = last is not None and now_us - last <= timeout_us
         commander = self.commander
+        s = estimator.state
         if s is None:
             alt = climb = phi = theta = psi = 0.0
             pos_ne = vel_ne = (0.0, 0.0)
@@ -223,15 +244,24 @@ class Vehicle:
             failing = not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok) or h.pos_vert_ratio > 1.0
             valid = alive and h.converged
             horizontal_ok = alive and h.position_horiz_ok and h.velocity_horiz_ok
-        imu = self.plant.imu_monitor.health if self.plant is not None else None
-        failed_motor, motor_loss = self.rotors.failure() if commander.armed else (None, 0.0)
-        commander.observe(Observation(alt, climb, psi, alive, valid, self.flight.gains_verified(),
-                                      self.control.controller is not None, self.plant_rate_ok(), failing, phi, theta,
-                                      pos_ne, vel_ne, horizontal_ok, self.flight.estimator.origin,
-                                      battery=self.battery.current(now_us).state,
-                                      failed_motor=failed_motor, motor_loss=motor_loss,
-                                      imu_fault=None if imu is None or imu.ok else imu.describe(),
-                                      thrust_of_hover=self.rotors.thrust_of_hover()))
+        if plant is None:
+            imu_fault, rate_ok = None, True
+        else:
+            imu = plant.imu_monitor.health
+            imu_fault = None if imu.ok else imu.describe()
+            step_us = plant.plant_step_us  # plant_rate_ok()
+            rate_ok = not self.config.lockstep or step_us is None or abs(step_us - period_us) <= 1.0
+        rotors = self.rotors
+        failed_motor, motor_loss = rotors.failure() if commander.armed else (None, 0.0)
+        commander.observe(observation_from_fields({
+            "altitude_m": alt, "climb_rate_m_s": climb, "psi_rad": psi, "plant_alive": alive,
+            "estimator_valid": valid, "gains_verified": self.flight.gains_verified(),
+            "controller_ready": self.control.controller is not None, "plant_rate_ok": rate_ok,
+            "estimator_failing": failing, "roll_rad": phi, "pitch_rad": theta, "pos_ne_m": pos_ne,
+            "vel_ne_m_s": vel_ne, "horizontal_ok": horizontal_ok, "origin": estimator.origin,
+            "battery": self.battery.current(now_us).state, "failed_motor": failed_motor, "motor_loss": motor_loss,
+            "imu_fault": imu_fault, "thrust_of_hover": rotors.thrust_of_hover(),
+        }))
 
     def watch_rotors(self) -> None:
         """The rotor monitor's sample (docs/safety.md, "Motor failures"): once per new IMU sample

@@ -167,3 +167,18 @@ class Observation:
     motor_loss: float = 0.0  # that motor's thrust-loss estimate, 0..1
     imu_fault: str | None = None  # the IMU monitor's finding, e.g. "gyro stuck" (None: healthy)
     thrust_of_hover: float = 1.0  # the collective thrust last commanded, as a fraction of hover thrust
+
+
+_OBSERVATION_FIELDS = tuple(f.name for f in dataclasses.fields(Observation))
+_new, _set = object.__new__, object.__setattr__
+
+
+def observation_from_fields(values: dict) -> Observation:
+    """`Observation(**values)` for a dict holding every field in field order (the vehicle's
+    per-step observation), without calling `__init__`: the instance's `__dict__` is `values`,
+    exactly what `fast_frozen_init`'s `__init__` would have stored (so equality, `repr` and
+    `dataclasses.replace` are unchanged; tests/commander/test_types.py). The caller hands the dict
+    over and keeps no reference to it (the instance stays frozen)."""
+    obs = _new(Observation)
+    _set(obs, "__dict__", values)
+    return obs

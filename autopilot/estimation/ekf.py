@@ -278,28 +278,31 @@ class Ekf:
         return None
 
     def health(self) -> EstimatorHealth:
+        # once per sample: the constants' products are the module's `_HEALTH_*` (the same values)
         if not self._aligned:
             return EstimatorHealth(last_update_us=self._t_last_us, rejected_samples=self._rejected)
         p0, p1, p2, p3, p4, _, p6, p7, p8, *_ = self._p_diag.tolist()
         t = self._t_ekf_us
-        gps = self._t_gps_fused is not None and t - self._t_gps_fused < GPS_LOST_S * 1e6  # _gps_in_use()
-        baro = self._t_baro_fused is not None and t - self._t_baro_fused < GPS_LOST_S * 1e6
-        tilt_sd = math.sqrt(max(p0, p1))
-        vel_sd = math.sqrt(max(p3, p4))
-        hgt_sd = math.sqrt(p8)
-        recent_fail = self._t_ratio_fail is not None and t - self._t_ratio_fail < RATIO_MEMORY_S * 1e6
-        converged = (tilt_sd < CONV_TILT_RAD and math.sqrt(p2) < CONV_YAW_RAD and hgt_sd < CONV_HGT_M
+        t_gps, t_baro, t_fail = self._t_gps_fused, self._t_baro_fused, self._t_ratio_fail
+        gps = t_gps is not None and t - t_gps < GPS_LOST_US  # _gps_in_use()
+        baro = t_baro is not None and t - t_baro < GPS_LOST_US
+        sqrt = _sqrt
+        tilt_sd = sqrt(max(p0, p1))
+        vel_sd = sqrt(max(p3, p4))
+        hgt_sd = sqrt(p8)
+        recent_fail = t_fail is not None and t - t_fail < _HEALTH_RATIO_MEMORY_US
+        converged = (tilt_sd < CONV_TILT_RAD and sqrt(p2) < CONV_YAW_RAD and hgt_sd < CONV_HGT_M
                      and (vel_sd < CONV_VEL_M_S or not gps) and not recent_fail)
         r = self._ratios
         innovations = self._innov_sorted
         if innovations is None:
             innovations = self._innov_sorted = tuple(sorted(self._innov.items()))
         return _estimator_health({
-            "last_update_us": self._t_last_us, "attitude_ok": tilt_sd < 3 * CONV_TILT_RAD, "velocity_horiz_ok": gps,
-            "velocity_vert_ok": baro or gps, "position_horiz_ok": gps, "position_vert_ok": baro,
-            "global_position_ok": gps and self._origin is not None, "converged": converged,
+            "last_update_us": self._t_last_us, "attitude_ok": tilt_sd < _HEALTH_ATTITUDE_OK_RAD,
+            "velocity_horiz_ok": gps, "velocity_vert_ok": baro or gps, "position_horiz_ok": gps,
+            "position_vert_ok": baro, "global_position_ok": gps and self._origin is not None, "converged": converged,
             "vel_ratio": r["vel"], "pos_horiz_ratio": r["pos"], "pos_vert_ratio": r["hgt"], "mag_ratio": r["mag"],
-            "pos_horiz_accuracy_m": math.sqrt(max(p6, p7)), "pos_vert_accuracy_m": hgt_sd,
+            "pos_horiz_accuracy_m": sqrt(max(p6, p7)), "pos_vert_accuracy_m": hgt_sd,
             "innovations": innovations, "rejected_samples": self._rejected,
             "gps_glitch": self._gps_glitch, "const_pos_mode": self._const_pos,
         })
@@ -698,6 +701,9 @@ def _vehicle_state(t_us: int, xo: np.ndarray, p: float, q: float, r: float) -> V
 
 
 _HEALTH_FIELDS = tuple(f.name for f in dataclasses.fields(EstimatorHealth))
+_HEALTH_RATIO_MEMORY_US = RATIO_MEMORY_S * 1e6  # health(): the products it compares against
+_HEALTH_ATTITUDE_OK_RAD = 3 * CONV_TILT_RAD
+_sqrt = math.sqrt
 if getattr(EstimatorHealth, "__post_init__", None) is not None or hasattr(EstimatorHealth, "__slots__"):
     raise ImportError("ekf._estimator_health assumes EstimatorHealth's plain dataclass __init__")  # pragma: no cover
 

@@ -107,3 +107,117 @@ def test_sys_status_reports_ready_only_once_the_estimator_has_converged_and_uses
     f.received.clear()
     ack = f.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+
+
+# ---- the per-step observation (Vehicle.observe) against its readable reference ----------------
+def _reference_observation(v, now_us):
+    """Vehicle.observe's observation as first written: every value read afresh (the parameters,
+    the estimator's health, the design check) and built by the dataclass's constructor."""
+    import dataclasses
+
+    from autopilot.commander.types import Observation
+    from autopilot.gains import DesignKey
+    from quadrotor.frames import euler_zyx_from_quat_wxyz
+    s, h = v.flight.estimator.state, v.flight.estimator.health()
+    last = h.last_update_us
+    alive = last is not None and now_us - last <= int(v.params["LPV_PLANT_TO"] * 1e6)
+    if s is None:
+        alt = climb = phi = theta = psi = 0.0
+        pos_ne = vel_ne = (0.0, 0.0)
+        failing = valid = horizontal_ok = False
+    else:
+        n, e, d = s.pos_ned_m.tolist()
+        vn, ve, vd = s.vel_ned_m_s.tolist()
+        alt, climb, pos_ne, vel_ne = -d, -vd, (n, e), (vn, ve)
+        phi, theta, psi = euler_zyx_from_quat_wxyz(*s.q_ned_frd.tolist())
+        failing = not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok) or h.pos_vert_ratio > 1.0
+        valid = alive and h.converged
+        horizontal_ok = alive and h.position_horiz_ok and h.velocity_horiz_ok
+    step = v.plant.plant_step_us
+    rate_ok = step is None or abs(step - 1e6 / v.params["LPV_RATE_HZ"]) <= 1.0
+    imu = v.plant.imu_monitor.health
+    failed_motor, motor_loss = v.rotors.failure() if v.commander.armed else (None, 0.0)
+    obs = Observation(alt, climb, psi, alive, valid, v.flight.designs.verified_for(DesignKey.from_params(v.params)),
+                      v.control.controller is not None, rate_ok, failing, phi, theta, pos_ne, vel_ne, horizontal_ok,
+                      v.flight.estimator.origin, battery=v.battery.current(now_us).state, failed_motor=failed_motor,
+                      motor_loss=motor_loss, imu_fault=None if imu.ok else imu.describe(),
+                      thrust_of_hover=v.rotors.thrust_of_hover())
+    return obs, [f.name for f in dataclasses.fields(Observation)]
+
+
+def _spy_observations(f):
+    """Check every observation the vehicle hands its commander against the reference."""
+    v = f.vehicle
+    real = v.observe
+    checked = []
+
+    def spy(now_us):
+        want, names = _reference_observation(v, now_us)
+        real(now_us)
+        got = v.commander.observation
+        assert list(vars(got)) == names  # every field, in field order (repr, astuple alike)
+        assert got == want and repr(got) == repr(want), (got, want)
+        checked.append(now_us)
+    v.observe = spy
+    return checked
+
+
+def test_observation_equals_the_reference_through_a_flight_and_parameter_changes():
+    f = InMemoryFlight(params={"MIS_TAKEOFF_ALT": 2.0})
+    checked = _spy_observations(f)
+    f.step(20)
+    assert f.arm().result == mavlink.MAV_RESULT_ACCEPTED
+    assert f.command(mavlink.MAV_CMD_NAV_TAKEOFF, *NAN7).result == mavlink.MAV_RESULT_ACCEPTED
+    f.step(250)
+    assert f.params.set("LPV_PLANT_TO", 0.05).ok  # a runtime change: the cached timeout follows
+    f.step(50)
+    v = f.vehicle
+    obs = v.commander.observation
+    assert obs.gains_verified and obs.controller_ready and obs.plant_alive and obs.plant_rate_ok
+    assert len(checked) > 500
+
+
+def test_observation_follows_the_plant_timeout_and_the_plant_step():
+    f = InMemoryFlight()
+    checked = _spy_observations(f)
+    f.step(300)
+    v = f.vehicle
+    last = v.estimator_health().last_update_us
+    assert v.commander.observation.plant_alive
+    v.observe(last + 60_000)  # 60 ms without data: alive under the default 0.5 s
+    assert v.commander.observation.plant_alive and v.plant_alive(last + 60_000)
+    assert f.params.set("LPV_PLANT_TO", 0.05).ok
+    v.observe(last + 60_000)  # ... stale under 50 ms
+    assert not v.commander.observation.plant_alive and not v.plant_alive(last + 60_000)
+    assert f.params.set("LPV_PLANT_TO", 10.0).ok
+    v.observe(last + 60_000)
+    assert v.commander.observation.plant_alive
+    v.plant.plant_step_us += 2  # a plant stepping 2 µs off the LPV period
+    v.observe(last)
+    assert not v.commander.observation.plant_rate_ok and not v.plant_rate_ok()
+    v.plant.plant_step_us -= 2
+    v.observe(last)
+    assert v.commander.observation.plant_rate_ok and v.plant_rate_ok()
+    assert len(checked) == 300 + 5
+
+
+def test_gains_verified_follows_the_design_manager():
+    f = InMemoryFlight()
+    flight = f.vehicle.flight
+    assert flight.gains_verified()
+    designs = flight.designs
+    active = designs.active_design
+    designs.active_design = None  # the design manager drops its design: the cached answer does not stick
+    assert not flight.gains_verified()
+    designs.active_design = active
+    assert flight.gains_verified()
+    key = designs.active_key
+    designs.active_key = dataclasses_replace(key, alpha=key.alpha + 1.0)  # another key is active
+    assert not flight.gains_verified()
+    designs.active_key = key
+    assert flight.gains_verified()
+
+
+def dataclasses_replace(obj, **changes):
+    import dataclasses
+    return dataclasses.replace(obj, **changes)

@@ -61,3 +61,18 @@ def test_refused_where_it_cannot_be_the_same():
     for cls in (WithFactory, WithPostInit):
         with pytest.raises(TypeError):
             fast_frozen_init(cls)
+
+
+def test_observation_from_fields_is_the_constructed_observation():
+    from autopilot.commander.types import observation_from_fields
+    rng = random.Random(5)
+    names = [f.name for f in dataclasses.fields(Observation)]
+    for _ in range(200):
+        values = {n: rng.choice([0.5, -1.25, True, False, None, (1.0, 2.0), ChargeState.LOW, "gyro stuck"])
+                  for n in names}
+        a, b = observation_from_fields(dict(values)), Observation(**values)
+        assert type(a) is Observation and a == b and hash(a) == hash(b) and repr(a) == repr(b)
+        assert vars(a) == vars(b) and list(vars(a)) == list(vars(b))
+        assert dataclasses.replace(a, altitude_m=3.0) == dataclasses.replace(b, altitude_m=3.0)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            a.altitude_m = 1.0

@@ -145,6 +145,7 @@ class Ekf:
         self._res = w[ekf_fast.W_RES:ekf_fast.W_RES + 7]
         self._p = np.zeros((15, 15))
         self._p_diag = self._p.diagonal()  # a read-only view: P's variances, for health()
+        self._p_diag9 = self._p_diag[:9]  # the variances health() reads (attitude, velocity, position)
         self._idx = np.zeros(3, dtype=np.int64)
         self._h = w[ekf_fast.W_H:ekf_fast.W_H + 3]
         self._baro_q: deque = deque()
@@ -278,10 +279,11 @@ class Ekf:
         return None
 
     def health(self) -> EstimatorHealth:
-        # once per sample: the constants' products are the module's `_HEALTH_*` (the same values)
+        # once per sample: the constants' products are the module's `_HEALTH_*` (the same values);
+        # the instance is built as `_estimator_health` builds it
         if not self._aligned:
             return EstimatorHealth(last_update_us=self._t_last_us, rejected_samples=self._rejected)
-        p0, p1, p2, p3, p4, _, p6, p7, p8, *_ = self._p_diag.tolist()
+        p0, p1, p2, p3, p4, _, p6, p7, p8 = self._p_diag9.tolist()
         t = self._t_ekf_us
         t_gps, t_baro, t_fail = self._t_gps_fused, self._t_baro_fused, self._t_ratio_fail
         gps = t_gps is not None and t - t_gps < GPS_LOST_US  # _gps_in_use()
@@ -297,7 +299,8 @@ class Ekf:
         innovations = self._innov_sorted
         if innovations is None:
             innovations = self._innov_sorted = tuple(sorted(self._innov.items()))
-        return _estimator_health({
+        health = _new(EstimatorHealth)  # _estimator_health(values), inlined
+        _set(health, "__dict__", {
             "last_update_us": self._t_last_us, "attitude_ok": tilt_sd < _HEALTH_ATTITUDE_OK_RAD,
             "velocity_horiz_ok": gps, "velocity_vert_ok": baro or gps, "position_horiz_ok": gps,
             "position_vert_ok": baro, "global_position_ok": gps and self._origin is not None, "converged": converged,
@@ -306,6 +309,7 @@ class Ekf:
             "innovations": innovations, "rejected_samples": self._rejected,
             "gps_glitch": self._gps_glitch, "const_pos_mode": self._const_pos,
         })
+        return health
 
     # -- internals --------------------------------------------------------------------------
     def _refuse(self, why: SampleRejection) -> SampleRejection:
@@ -703,7 +707,7 @@ def _vehicle_state(t_us: int, xo: np.ndarray, p: float, q: float, r: float) -> V
 _HEALTH_FIELDS = tuple(f.name for f in dataclasses.fields(EstimatorHealth))
 _HEALTH_RATIO_MEMORY_US = RATIO_MEMORY_S * 1e6  # health(): the products it compares against
 _HEALTH_ATTITUDE_OK_RAD = 3 * CONV_TILT_RAD
-_sqrt = math.sqrt
+_sqrt, _new, _set = math.sqrt, object.__new__, object.__setattr__
 if getattr(EstimatorHealth, "__post_init__", None) is not None or hasattr(EstimatorHealth, "__slots__"):
     raise ImportError("ekf._estimator_health assumes EstimatorHealth's plain dataclass __init__")  # pragma: no cover
 

@@ -149,6 +149,32 @@ def _faulty_flight_hook(rng, duration_s):
     return hook
 
 
+def _reference_health(f):
+    """`Ekf.health` as first written (the constants' products computed inline, the dataclass's
+    own constructor)."""
+    from autopilot.estimation import ekf as E
+    from autopilot.estimation.interface import EstimatorHealth
+    if not f._aligned:
+        return EstimatorHealth(last_update_us=f._t_last_us, rejected_samples=f._rejected)
+    p0, p1, p2, p3, p4, _, p6, p7, p8, *_ = f._p.diagonal().tolist()
+    t = f._t_ekf_us
+    gps = f._t_gps_fused is not None and t - f._t_gps_fused < E.GPS_LOST_S * 1e6
+    baro = f._t_baro_fused is not None and t - f._t_baro_fused < E.GPS_LOST_S * 1e6
+    tilt_sd, vel_sd, hgt_sd = math.sqrt(max(p0, p1)), math.sqrt(max(p3, p4)), math.sqrt(p8)
+    recent_fail = f._t_ratio_fail is not None and t - f._t_ratio_fail < E.RATIO_MEMORY_S * 1e6
+    converged = (tilt_sd < E.CONV_TILT_RAD and math.sqrt(p2) < E.CONV_YAW_RAD and hgt_sd < E.CONV_HGT_M
+                 and (vel_sd < E.CONV_VEL_M_S or not gps) and not recent_fail)
+    r = f._ratios
+    return EstimatorHealth(
+        last_update_us=f._t_last_us, attitude_ok=tilt_sd < 3 * E.CONV_TILT_RAD, velocity_horiz_ok=gps,
+        velocity_vert_ok=baro or gps, position_horiz_ok=gps, position_vert_ok=baro,
+        global_position_ok=gps and f._origin is not None, converged=converged, vel_ratio=r["vel"],
+        pos_horiz_ratio=r["pos"], pos_vert_ratio=r["hgt"], mag_ratio=r["mag"],
+        pos_horiz_accuracy_m=math.sqrt(max(p6, p7)), pos_vert_accuracy_m=hgt_sd,
+        innovations=tuple(sorted(f._innov.items())), rejected_samples=f._rejected, gps_glitch=f._gps_glitch,
+        const_pos_mode=f._const_pos)
+
+
 class _Twin:
     """Feeds two filters the same samples and asserts after each that they agree bit for bit."""
 
@@ -170,6 +196,8 @@ class _Twin:
                 assert va.tobytes() == vb.tobytes(), name
         assert repr(fa.health()) == repr(fb.health())
         assert fa.health() == fb.health()
+        ref = _reference_health(fa)  # Ekf.health's fast path against its readable reference
+        assert repr(fa.health()) == repr(ref) and list(vars(fa.health())) == list(vars(ref))
         assert fa._x.tobytes() == fb._x.tobytes() and fa._p.tobytes() == fb._p.tobytes()
         assert fa._xo.tobytes() == fb._xo.tobytes() and fa._prev.tobytes() == fb._prev.tobytes()
         self.samples += 1

@@ -21,7 +21,7 @@ from typing import Callable
 from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
-from autopilot.commander.types import Observation, observation_from_fields
+from autopilot.commander.types import Observation
 from autopilot.control_step import ControlStep
 from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
@@ -59,6 +59,9 @@ def _observe_params(params) -> tuple[int, float]:
     """What the observation derives from parameters: (the plant data timeout LPV_PLANT_TO [µs],
     the LPV period [µs], which a lockstep plant's step must equal)."""
     return int(params["LPV_PLANT_TO"] * 1e6), 1e6 / params["LPV_RATE_HZ"]
+
+
+_new, _set = object.__new__, object.__setattr__  # observe(): `observation_from_fields`, inlined
 
 
 @dataclass
@@ -218,8 +221,8 @@ class Vehicle:
         health, the links, the monitors; the commander then runs its time-driven transitions.
 
         Per-step code: `estimator_health`, `plant_alive` and `plant_rate_ok` are inlined (same
-        tests, parameters derived once per change), the observation built by
-        `observation_from_fields` (the dataclass's values without its `__init__`)."""
+        tests, parameters derived once per change), the observation built as
+        `observation_from_fields` builds it (the dataclass's values without its `__init__`)."""
         plant = self.plant
         estimator = self.flight.estimator
         timeout_us, period_us = self._observe_params()
@@ -253,7 +256,8 @@ class Vehicle:
             rate_ok = not self.config.lockstep or step_us is None or abs(step_us - period_us) <= 1.0
         rotors = self.rotors
         failed_motor, motor_loss = rotors.failure() if commander.armed else (None, 0.0)
-        commander.observe(observation_from_fields({
+        obs = _new(Observation)  # observation_from_fields(values), inlined: the values are its __dict__
+        _set(obs, "__dict__", {
             "altitude_m": alt, "climb_rate_m_s": climb, "psi_rad": psi, "plant_alive": alive,
             "estimator_valid": valid, "gains_verified": self.flight.gains_verified(),
             "controller_ready": self.control.controller is not None, "plant_rate_ok": rate_ok,
@@ -261,7 +265,8 @@ class Vehicle:
             "vel_ne_m_s": vel_ne, "horizontal_ok": horizontal_ok, "origin": estimator.origin,
             "battery": self.battery.current(now_us).state, "failed_motor": failed_motor, "motor_loss": motor_loss,
             "imu_fault": imu_fault, "thrust_of_hover": rotors.thrust_of_hover(),
-        }))
+        })
+        commander.observe(obs)
 
     def watch_rotors(self) -> None:
         """The rotor monitor's sample (docs/safety.md, "Motor failures"): once per new IMU sample

@@ -130,13 +130,19 @@ class Commander:
         now = self._clock()
         # each monitor below is called only when it has something to do: the skipped calls would
         # return at their first test (plant data alive and no failsafe to clear; not in OFFBOARD;
-        # not armed on the ground)
+        # not armed on the ground); the failure monitors and the land detector are called here,
+        # their (rare) findings handled by `_on_failure_monitors` and `_on_land_change`
         if not obs.plant_alive or self._failsafes:
             self._update_plant_failsafe()
-        self._update_failure_monitors(now)
-        self._update_land_detector(now)
-        self._update_safety_failsafes(now)
         land = self._land
+        axis, estimator_failed = self._monitors.update(obs.roll_rad, obs.pitch_rad, obs.estimator_failing,
+                                                       self._armed and land.in_air, now)
+        if axis is not None or estimator_failed:
+            self._on_failure_monitors(axis, estimator_failed)
+        change = land.update(self._armed, obs.altitude_m, obs.climb_rate_m_s, now, obs.thrust_of_hover)
+        if change is not None:
+            self._on_land_change(change, now)
+        self._update_safety_failsafes(now)
         for event in self.navigator.update(self._mode, obs, self._armed, land.in_air):
             self._on_navigation(event)
         if self._mode is _OFFBOARD:
@@ -294,15 +300,13 @@ class Commander:
             self._failsafes.discard(_PLANT_LOSS)
             self._notify(Severity.INFO, "Plant data regained")
 
-    def _update_failure_monitors(self, now: int) -> None:
-        """The failure detector, then the estimator failsafe (one call into their monitors).
+    def _on_failure_monitors(self, axis: str | None, estimator_failed: bool) -> None:
+        """What the failure monitors found (`observe` calls them: the failed axis or None, whether
+        the estimator failsafe's condition has held).
 
         Failure detector: motors off when it trips (the vehicle is lost; stopping is the safe end).
         Estimator failsafe: land when the attitude or height estimate has been unusable for
         COM_EKF_FAIL_T in the air (not judged in the air after the failure detector tripped)."""
-        obs = self._obs
-        axis, estimator_failed = self._monitors.update(obs.roll_rad, obs.pitch_rad, obs.estimator_failing,
-                                                       self._armed and self._land.in_air, now)
         if axis is not None:
             self._failsafes.add(_ATTITUDE)
             self._land.reset_on_ground()
@@ -313,9 +317,8 @@ class Commander:
             self._enter(_AUTO_LAND)
             self._notify(Severity.CRITICAL, "Failsafe: estimator failed, landing")
 
-    def _update_land_detector(self, now: int) -> None:
-        obs = self._obs
-        change = self._land.update(self._armed, obs.altitude_m, obs.climb_rate_m_s, now, obs.thrust_of_hover)
+    def _on_land_change(self, change: str, now: int) -> None:
+        """The land detector's change ("liftoff" or "landed") at `now`."""
         if change == "liftoff":
             self._took_off_since_arm = True
         elif change == "landed":

@@ -2,6 +2,7 @@
 transports; `tests/autopilot/in_memory.py`): lockstep answers, a takeoff, requested messages after
 their ACK, bad plant data contained. Deterministic and seconds long; the UDP process tests cover
 the same paths over real sockets."""
+import dataclasses
 import math
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -113,8 +114,6 @@ def test_sys_status_reports_ready_only_once_the_estimator_has_converged_and_uses
 def _reference_observation(v, now_us):
     """Vehicle.observe's observation as first written: every value read afresh (the parameters,
     the estimator's health, the design check) and built by the dataclass's constructor."""
-    import dataclasses
-
     from autopilot.commander.types import Observation
     from autopilot.gains import DesignKey
     from quadrotor.frames import euler_zyx_from_quat_wxyz
@@ -212,12 +211,7 @@ def test_gains_verified_follows_the_design_manager():
     designs.active_design = active
     assert flight.gains_verified()
     key = designs.active_key
-    designs.active_key = dataclasses_replace(key, alpha=key.alpha + 1.0)  # another key is active
+    designs.active_key = dataclasses.replace(key, alpha=key.alpha + 1.0)  # another key is active
     assert not flight.gains_verified()
     designs.active_key = key
     assert flight.gains_verified()
-
-
-def dataclasses_replace(obj, **changes):
-    import dataclasses
-    return dataclasses.replace(obj, **changes)

@@ -43,6 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from autopilot.estimation.kernel_entry import entry_point
+
 OFF_SAMPLES = 5
 STUCK_SAMPLES = 25  # 0.1 s at 250 Hz
 ACCEL_MOTION_M_S2 = 0.01  # a BMI088's noise alone spreads 25 samples over ~0.08 m/s^2
@@ -192,16 +194,7 @@ def _imu_step(s, accel_present, a0, a1, a2, accel_same, gyro_present, g0, g1, g2
     return 4 * _sensor_judge(s, g, gyro_stuck) + _sensor_judge(s, a, accel_stuck)
 
 
-def _entry_point(kernel):
-    """The compiled function's own entry point: `kernel` called without the dispatcher's per-call
-    resolution of the argument types (about 0.35 µs of a 10-argument call), for the one caller
-    that passes exactly the compiled types (a C-contiguous float64 array, floats, bools). Falls
-    back to the dispatcher where numba does not expose it."""
-    overloads = list(getattr(kernel, "overloads", {}).values())
-    return getattr(overloads[0], "entry_point", kernel) if len(overloads) == 1 else kernel
-
-
-_imu_step_entry = _entry_point(_imu_step)
+_imu_step_entry = entry_point(_imu_step)
 
 
 def warm_up() -> None:

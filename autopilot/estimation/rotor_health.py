@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from autopilot.estimation.kernel_entry import entry_point
 from quadrotor.airframe import VehicleParams
 
 
@@ -212,16 +213,7 @@ def _rotor_step(s, u0, u1, u2, u3, command_scale, w0, w1, w2, fz):
     return failed
 
 
-def _entry_point(kernel):
-    """The compiled function's own entry point: `kernel` called without the dispatcher's per-call
-    resolution of the argument types (about 0.35 µs of a 10-argument call), for the one caller
-    that passes exactly the compiled types (a C-contiguous float64 array, floats, bools). Falls
-    back to the dispatcher where numba does not expose it."""
-    overloads = list(getattr(kernel, "overloads", {}).values())
-    return getattr(overloads[0], "entry_point", kernel) if len(overloads) == 1 else kernel
-
-
-_rotor_step_entry = _entry_point(_rotor_step)
+_rotor_step_entry = entry_point(_rotor_step)
 
 
 def warm_up() -> None:

@@ -21,7 +21,7 @@ from typing import Callable
 from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
 from autopilot.commander.commander import Commander
-from autopilot.commander.types import Observation
+from autopilot.commander.types import observation_from_fields
 from autopilot.control_step import ControlStep
 from autopilot.failure_injection import FailureRelay
 from autopilot.estimation.interface import EstimatorHealth
@@ -59,9 +59,6 @@ def _observe_params(params) -> tuple[int, float]:
     """What the observation derives from parameters: (the plant data timeout LPV_PLANT_TO [µs],
     the LPV period [µs], which a lockstep plant's step must equal)."""
     return int(params["LPV_PLANT_TO"] * 1e6), 1e6 / params["LPV_RATE_HZ"]
-
-
-_new, _set = object.__new__, object.__setattr__  # observe(): `observation_from_fields`, inlined
 
 
 @dataclass
@@ -218,22 +215,12 @@ class Vehicle:
 
     def observe(self, now_us: int) -> None:
         """The commander's observation of the period (docs/architecture.md): the estimate, its
-        health, the links, the monitors; the commander then runs its time-driven transitions.
-
-        Per-step code: `estimator_health`, `plant_alive` and `plant_rate_ok` are inlined (same
-        tests, parameters derived once per change), the observation built as
-        `observation_from_fields` builds it (the dataclass's values without its `__init__`)."""
-        plant = self.plant
-        estimator = self.flight.estimator
-        timeout_us, period_us = self._observe_params()
-        inputs = plant.samples_in if plant is not None else 0  # estimator_health()
-        if inputs != self._health_inputs:
-            self._health = estimator.health()
-            self._health_inputs = inputs
-        h = self._health
-        last = h.last_update_us  # plant_alive()
-        alive = last is not None and now_us - last <= timeout_us
-        commander = self.commander
+        health, the links, the monitors; the commander then runs its time-driven transitions. The
+        observation is built by `observation_from_fields` (the dataclass's values without its
+        `__init__`: per-step code)."""
+        h = self.estimator_health()
+        alive = self.plant_alive(now_us, h)
+        estimator, commander, rotors = self.flight.estimator, self.commander, self.rotors
         s = estimator.state
         if s is None:
             alt = climb = phi = theta = psi = 0.0
@@ -247,26 +234,18 @@ class Vehicle:
             failing = not (h.attitude_ok and h.velocity_vert_ok and h.position_vert_ok) or h.pos_vert_ratio > 1.0
             valid = alive and h.converged
             horizontal_ok = alive and h.position_horiz_ok and h.velocity_horiz_ok
-        if plant is None:
-            imu_fault, rate_ok = None, True
-        else:
-            imu = plant.imu_monitor.health
-            imu_fault = None if imu.ok else imu.describe()
-            step_us = plant.plant_step_us  # plant_rate_ok()
-            rate_ok = not self.config.lockstep or step_us is None or abs(step_us - period_us) <= 1.0
-        rotors = self.rotors
+        imu = self.plant.imu_monitor.health if self.plant is not None else None
         failed_motor, motor_loss = rotors.failure() if commander.armed else (None, 0.0)
-        obs = _new(Observation)  # observation_from_fields(values), inlined: the values are its __dict__
-        _set(obs, "__dict__", {
+        commander.observe(observation_from_fields({
             "altitude_m": alt, "climb_rate_m_s": climb, "psi_rad": psi, "plant_alive": alive,
             "estimator_valid": valid, "gains_verified": self.flight.gains_verified(),
-            "controller_ready": self.control.controller is not None, "plant_rate_ok": rate_ok,
+            "controller_ready": self.control.controller is not None, "plant_rate_ok": self.plant_rate_ok(),
             "estimator_failing": failing, "roll_rad": phi, "pitch_rad": theta, "pos_ne_m": pos_ne,
             "vel_ne_m_s": vel_ne, "horizontal_ok": horizontal_ok, "origin": estimator.origin,
             "battery": self.battery.current(now_us).state, "failed_motor": failed_motor, "motor_loss": motor_loss,
-            "imu_fault": imu_fault, "thrust_of_hover": rotors.thrust_of_hover(),
-        })
-        commander.observe(obs)
+            "imu_fault": None if imu is None or imu.ok else imu.describe(),
+            "thrust_of_hover": rotors.thrust_of_hover(),
+        }))
 
     def watch_rotors(self) -> None:
         """The rotor monitor's sample (docs/safety.md, "Motor failures"): once per new IMU sample

@@ -41,6 +41,17 @@ class StatusFlag(enum.IntFlag):
     ACCEL_ERROR = 2048
 
 
+# EstimatorHealth's fields behind each ESTIMATOR_STATUS flag (the bits as plain ints)
+_FLAG_FIELDS = (
+    ("attitude_ok", int(StatusFlag.ATTITUDE)), ("velocity_horiz_ok", int(StatusFlag.VELOCITY_HORIZ)),
+    ("velocity_vert_ok", int(StatusFlag.VELOCITY_VERT)),
+    ("position_horiz_ok", int(StatusFlag.POS_HORIZ_REL | StatusFlag.PRED_POS_HORIZ_REL)),
+    ("global_position_ok", int(StatusFlag.POS_HORIZ_ABS | StatusFlag.PRED_POS_HORIZ_ABS)),
+    ("position_vert_ok", int(StatusFlag.POS_VERT_ABS)), ("gps_glitch", int(StatusFlag.GPS_GLITCH)),
+    ("const_pos_mode", int(StatusFlag.CONST_POS_MODE)),
+)
+
+
 @dataclass(frozen=True)
 class EstimatorHealth:
     """What the rest of the vehicle needs to know about the estimate.
@@ -84,16 +95,16 @@ class EstimatorHealth:
     @property
     def flags(self) -> StatusFlag:
         """ESTIMATOR_STATUS `flags`."""
-        f = StatusFlag(0)
-        for ok, bit in ((self.attitude_ok, StatusFlag.ATTITUDE), (self.velocity_horiz_ok, StatusFlag.VELOCITY_HORIZ),
-                        (self.velocity_vert_ok, StatusFlag.VELOCITY_VERT),
-                        (self.position_horiz_ok, StatusFlag.POS_HORIZ_REL | StatusFlag.PRED_POS_HORIZ_REL),
-                        (self.global_position_ok, StatusFlag.POS_HORIZ_ABS | StatusFlag.PRED_POS_HORIZ_ABS),
-                        (self.position_vert_ok, StatusFlag.POS_VERT_ABS), (self.gps_glitch, StatusFlag.GPS_GLITCH),
-                        (self.const_pos_mode, StatusFlag.CONST_POS_MODE)):
-            if ok:
-                f |= bit
-        return f
+        return StatusFlag(self.flag_bits)
+
+    @property
+    def flag_bits(self) -> int:
+        """`flags` as a plain int, without `enum.IntFlag`'s arithmetic (the flight log's builder)."""
+        bits = 0
+        for name, bit in _FLAG_FIELDS:
+            if getattr(self, name):
+                bits |= bit
+        return bits
 
 
 class Estimator(Protocol):

@@ -48,7 +48,7 @@ from autopilot.ulog import vehicle_topics as vt
 from autopilot.ulog.format import UlogEncodeError
 from autopilot.ulog.registry import N_DOMINANT_VERTICES, TopicId
 from autopilot.control.interface import ControlOutput
-from autopilot.estimation.interface import EstimatorHealth, StatusFlag
+from autopilot.estimation.interface import EstimatorHealth
 from autopilot.ulog.topic import DATA_TYPE, FieldKind, Topic, WireStruct
 from quadrotor.frames import EARTH_RADIUS_M, GeodeticOrigin
 
@@ -399,42 +399,19 @@ def attitude_setpoint(topic: Topic, msg_id: int, build, context) -> Fast:
     return fast
 
 
-_FLAG_BITS = tuple(int(b) for b in (  # EstimatorHealth.flags's (field, bits), as plain ints
-    StatusFlag.ATTITUDE, StatusFlag.VELOCITY_HORIZ, StatusFlag.VELOCITY_VERT,
-    StatusFlag.POS_HORIZ_REL | StatusFlag.PRED_POS_HORIZ_REL, StatusFlag.POS_HORIZ_ABS | StatusFlag.PRED_POS_HORIZ_ABS,
-    StatusFlag.POS_VERT_ABS, StatusFlag.GPS_GLITCH, StatusFlag.CONST_POS_MODE))
-
-
 def estimator_status(topic: Topic, msg_id: int, build, context) -> Fast:
-    """`vehicle_topics.estimator_status(health)` with `EstimatorHealth.flags` computed on ints
-    (the same bits OR-ed, without `enum.IntFlag`'s arithmetic); another health type the readable way."""
+    """`vehicle_topics.estimator_status(health)` with the flags as `EstimatorHealth.flag_bits` (the
+    same bits, without `enum.IntFlag`'s arithmetic); another health type the readable way."""
     plain = readable(topic, msg_id, build, context)
     if topic.derive is not None:  # pragma: no cover - a layout this builder is not written for
         return plain
     pack = data_packer(topic, msg_id)
-    b_att, b_vh, b_vv, b_ph, b_pg, b_pv, b_glitch, b_const = _FLAG_BITS
 
     def fast(t, args, f):
         h = args[4]
         if type(h) is not EstimatorHealth:
             return plain(t, args, f)  # None, or another type: its own `flags`
-        flags = 0
-        if h.attitude_ok:
-            flags |= b_att
-        if h.velocity_horiz_ok:
-            flags |= b_vh
-        if h.velocity_vert_ok:
-            flags |= b_vv
-        if h.position_horiz_ok:
-            flags |= b_ph
-        if h.global_position_ok:
-            flags |= b_pg
-        if h.position_vert_ok:
-            flags |= b_pv
-        if h.gps_glitch:
-            flags |= b_glitch
-        if h.const_pos_mode:
-            flags |= b_const
+        flags = h.flag_bits
         return pack(t, float(h.pos_horiz_accuracy_m), float(h.pos_vert_accuracy_m), float(h.mag_ratio),
                     float(h.vel_ratio), float(h.pos_horiz_ratio), float(h.pos_vert_ratio), flags & 0xFFFF)
     fast.plain = True

@@ -54,3 +54,24 @@ def test_heading_innovation_is_the_heading_error_and_tilt_uncertainty_widens_it(
     _, _, _, var_tilted = heading_model(q_est.tolist(), m, math.radians(2.5), 0.05, ((1e-4, 0.0), (0.0, 1e-4)))
     assert var_tilted > var
     assert heading_model(q_est.tolist(), (0.0, 0.0, 0.01), 0.0, 0.05) is None  # no horizontal field
+
+
+def test_the_health_flags_are_the_or_of_the_status_flags_of_the_true_fields():
+    """`EstimatorHealth.flag_bits` (plain ints, the flight log's builder) and `flags` are the
+    IntFlag OR of each true field's ESTIMATOR_STATUS flags, for every combination."""
+    from autopilot.estimation.interface import EstimatorHealth, StatusFlag
+    meaning = (("attitude_ok", StatusFlag.ATTITUDE), ("velocity_horiz_ok", StatusFlag.VELOCITY_HORIZ),
+               ("velocity_vert_ok", StatusFlag.VELOCITY_VERT),
+               ("position_horiz_ok", StatusFlag.POS_HORIZ_REL | StatusFlag.PRED_POS_HORIZ_REL),
+               ("global_position_ok", StatusFlag.POS_HORIZ_ABS | StatusFlag.PRED_POS_HORIZ_ABS),
+               ("position_vert_ok", StatusFlag.POS_VERT_ABS), ("gps_glitch", StatusFlag.GPS_GLITCH),
+               ("const_pos_mode", StatusFlag.CONST_POS_MODE))
+    for bits in range(256):
+        values = {name: bool(bits >> i & 1) for i, (name, _) in enumerate(meaning)}
+        expected = StatusFlag(0)
+        for name, flag in meaning:
+            if values[name]:
+                expected |= flag
+        health = EstimatorHealth(**values)
+        assert health.flags == expected and type(health.flags) is StatusFlag, bits
+        assert health.flag_bits == int(expected) and type(health.flag_bits) is int, bits

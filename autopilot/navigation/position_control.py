@@ -42,6 +42,16 @@ _UNPACK_OUTPUT = struct.Struct(f"{fp.B_LEN - fp.O_OK}d")
 _OUTPUT_OFFSET = fp.O_OK * 8
 
 
+def _flag_and_pair(pair) -> tuple[float, float, float]:
+    """A target's optional (north, east) pair as the kernel's inputs: (1, n, e), or (0, nan, nan)
+    when absent; TypeError for anything but a 2-tuple (the caller then takes the readable way)."""
+    if pair is None:
+        return 0.0, _NAN, _NAN
+    if type(pair) is not tuple or len(pair) != 2:
+        raise TypeError
+    return 1.0, pair[0], pair[1]
+
+
 class _ListSlot:
     """A 2-list attribute stored at `_B[index:index + 2]`."""
 
@@ -177,24 +187,9 @@ class PositionController:
         B = self._B
         p, v, a = target.pos_ne_m, target.vel_ne_m_s, target.acc_ne_m_s2
         try:
-            if p is None:
-                hp, p0, p1 = 0.0, _NAN, _NAN
-            elif type(p) is not tuple or len(p) != 2:
-                raise TypeError
-            else:
-                hp, (p0, p1) = 1.0, p
-            if v is None:
-                hv, v0, v1 = 0.0, _NAN, _NAN
-            elif type(v) is not tuple or len(v) != 2:
-                raise TypeError
-            else:
-                hv, (v0, v1) = 1.0, v
-            if a is None:
-                ha, a0, a1 = 0.0, _NAN, _NAN
-            elif type(a) is not tuple or len(a) != 2:
-                raise TypeError
-            else:
-                ha, (a0, a1) = 1.0, a
+            hp, p0, p1 = _flag_and_pair(p)
+            hv, v0, v1 = _flag_and_pair(v)
+            ha, a0, a1 = _flag_and_pair(a)
             try:  # numbers: one C call
                 _PACK_INPUT.pack_into(B, 0, pn, pe, vn, ve, psi_rad, dt_s, acc_up_m_s2, hp, p0, p1, hv, v0, v1,
                                       ha, a0, a1)

@@ -434,7 +434,7 @@ class Logger:
             self._encode_step_readable(session, buf, t, args, plan)
             return
         prepare, entries, group = compiled[1]
-        due, interval, last = self._step_due, self._step_interval_us, session.last_us
+        due, interval = self._step_due, self._step_interval_us
         if group is not None and type(t) is int:
             self._hot = (plan, session, self._compiled, prepare, entries, group)
             self._encode_step_group(session, buf, t, args, prepare, entries, group)
@@ -447,19 +447,7 @@ class Logger:
                 if t < due[topic]:
                     continue
                 due[topic] = t + interval[topic]
-                if fast is not None and t >= last[topic]:
-                    try:
-                        msg = fast(t, args, prepared)
-                    except Exception:  # an unexpected value: the readable way says what happens
-                        msg = False
-                    if msg is None:  # nothing for this topic in this step
-                        continue
-                    if msg is not False:
-                        buf += msg
-                        last[topic] = t
-                        encoded += 1
-                        continue
-                self._step_sample(session, buf, topic, build, t, args)
+                encoded += self._topic_sample(session, buf, topic, fast, build, t, args, prepared)
         except (TypeError, ValueError, IndexError):  # no usable time
             self._rejected += 1
             return
@@ -548,25 +536,33 @@ class Logger:
                 last[topic] = t
                 encoded += 1
                 continue
-            if fast is not None and t >= last[topic]:
-                if prepared is missing and not hasattr(fast, "plain"):
-                    prepared = prepare(args) if prepare is not None else None
-                try:
-                    msg = fast(t, args, None if prepared is missing else prepared)
-                except Exception:  # an unexpected value: the readable way says what happens
-                    msg = False
-                if msg is None:  # nothing for this topic in this step
-                    continue
-                if msg is not False:
-                    buf += msg
-                    last[topic] = t
-                    encoded += 1
-                    continue
-            self._step_sample(session, buf, topic, build, t, args)
+            if prepared is missing and fast is not None and t >= last[topic] and not hasattr(fast, "plain"):
+                prepared = prepare(args) if prepare is not None else None
+            encoded += self._topic_sample(session, buf, topic, fast, build, t, args,
+                                          None if prepared is missing else prepared)
         session.samples += encoded
         self._samples += encoded
         if t > self._last_time_us:
             self._last_time_us = t
+
+    def _topic_sample(self, session: SessionEncoder, buf: bytearray, topic, fast, build, t: int, args: tuple,
+                      prepared) -> int:
+        """One due topic the per-topic way: its fast builder's message (returns 1), nothing when
+        the builder says the step has none (0), else the readable builder's (`_step_sample`, which
+        counts its own; 0)."""
+        if fast is not None and t >= session.last_us[topic]:
+            try:
+                msg = fast(t, args, prepared)
+            except Exception:  # an unexpected value: the readable way says what happens
+                msg = False
+            if msg is None:  # nothing for this topic in this step
+                return 0
+            if msg is not False:
+                buf += msg
+                session.last_us[topic] = t
+                return 1
+        self._step_sample(session, buf, topic, build, t, args)
+        return 0
 
     def _encode_step_readable(self, session: SessionEncoder, buf: bytearray, t: int, args: tuple, plan) -> None:
         """`_encode_step` with the plan's readable builders (the reference)."""

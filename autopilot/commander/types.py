@@ -8,34 +8,10 @@ import enum
 from dataclasses import dataclass
 
 from autopilot.battery import ChargeState
+from autopilot.frozen_init import fast_frozen_init
 from autopilot.navigation.types import HorizontalTarget, Vec2
 from px4.wire import Severity
 from quadrotor.frames import GeodeticOrigin
-
-
-def fast_frozen_init(cls):
-    """Give the frozen dataclass `cls` an `__init__` that fills the instance's dict in one go.
-
-    The generated one calls `object.__setattr__` once per field (frozen): about 2 µs for an
-    `Observation`'s 20 fields, built every control step. The replacement has the same signature
-    and defaults and stores the same values; the instances stay frozen (assigning still raises),
-    and equality, hashing, `repr` and `dataclasses.replace` are the dataclass's own. Only for
-    dataclasses without slots, default factories, keyword-only fields or `__post_init__`."""
-    fields = dataclasses.fields(cls)
-    if (hasattr(cls, "__slots__") or hasattr(cls, "__post_init__")
-            or any(f.default_factory is not dataclasses.MISSING or not f.init or f.kw_only for f in fields)):
-        raise TypeError(f"{cls.__name__}: fast_frozen_init needs plain fields")
-    names = [f.name for f in fields]
-    params = ", ".join(f.name if f.default is dataclasses.MISSING else f"{f.name}=_default_{f.name}" for f in fields)
-    src = (f"def __init__(self, {params}):\n"
-           f"    self.__dict__.update({{{', '.join(f'{n!r}: {n}' for n in names)}}})\n")
-    namespace = {f"_default_{f.name}": f.default for f in fields if f.default is not dataclasses.MISSING}
-    exec(src, namespace)  # noqa: S102 - generated from the field names, as dataclasses does
-    init = namespace["__init__"]
-    init.__qualname__ = f"{cls.__qualname__}.__init__"
-    init.__doc__ = cls.__init__.__doc__
-    cls.__init__ = init
-    return cls
 
 
 class Verdict(enum.Enum):

@@ -10,7 +10,7 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.control.slots_init import fast_slots_init
+from autopilot.frozen_init import fast_slots_init
 from quadrotor.state import VehicleState
 
 

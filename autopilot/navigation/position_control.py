@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control import fast_position as fp
-from autopilot.control.slots_init import fast_slots_init
+from autopilot.frozen_init import fast_slots_init
 from autopilot.navigation.types import HorizontalTarget, PositionGains, PositionLimits, Vec2
 
 _NAN2 = (math.nan, math.nan)

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
-from autopilot.control.slots_init import fast_slots_init
+from autopilot.frozen_init import fast_slots_init
 
 Vec2 = tuple[float, float]
 

@@ -7,7 +7,8 @@ import random
 import pytest
 
 from autopilot.battery import ChargeState
-from autopilot.commander.types import Guidance, GuidanceKind, Observation, fast_frozen_init
+from autopilot.commander.types import Guidance, GuidanceKind, Observation
+from autopilot.frozen_init import fast_frozen_init
 
 
 def plain(cls):

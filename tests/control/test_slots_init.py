@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
-from autopilot.control.slots_init import fast_slots_init
+from autopilot.frozen_init import fast_slots_init
 from autopilot.navigation.position_control import HorizontalCommand
 from autopilot.navigation.types import HorizontalTarget
 

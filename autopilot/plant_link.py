@@ -318,19 +318,7 @@ class PlantLink:
         values = (float(c0), float(c1), float(c2), float(c3))
         mode, flags = MODE_ARMED if armed else MODE_DISARMED, HIL_LOCKSTEP_FLAG if lockstep else 0
         self._last_actuator = (time_us, values, mode, flags)
-        if not self.fast:
-            self._send_actuator(time_us, values, mode, flags)
-            return
-        link = self.link  # `_send_actuator`'s fast path, inline (once per step)
-        encoder = link.encoder
-        seq = encoder.seq
-        data = actuator_frame(seq, link.sysid, link.compid, time_us, flags, values, mode)
-        encoder.seq = (seq + 1) % 256
-        try:
-            link.transport.write(data)
-            link.counters.frames_out += 1
-        except OSError:
-            link.counters.send_errors += 1
+        self._send_actuator(time_us, values, mode, flags)
 
     def _send_actuator(self, time_us: int, controls: tuple[float, ...], mode: int, flags: int) -> None:
         link = self.link

@@ -20,7 +20,7 @@ from typing import Callable
 
 from autopilot.battery import BatteryMonitor
 from autopilot.clock import LockstepClock, RealtimeClock, VehicleClock
-from autopilot.commander.commander import Commander
+from autopilot.commander.commander import COMMANDER_INTERVAL_US, Commander
 from autopilot.commander.types import observation_from_fields
 from autopilot.control_step import ControlStep
 from autopilot.failure_injection import FailureRelay
@@ -46,10 +46,19 @@ from autopilot.params.store import ParamStore
 from autopilot.plant_link import PlantLink
 from autopilot.rotor_watch import RotorWatch
 from autopilot.timing.meter import LoopMeter
+from autopilot.timing.passes import PassSchedule
 from px4.wire import Severity
 from quadrotor.frames import GeodeticOrigin, euler_zyx_from_quat_wxyz, quat_from_euler_zyx
 from quadrotor.state import VehicleState
 from quadrotor.airframe import VehicleParams
+
+# The service tick's housekeeping (design jobs, failure-injection and mission-protocol timeouts,
+# the signing store's writes) waits for events of tens of milliseconds or more: it runs in passes
+# 10 ms apart, as the commander does (docs/architecture.md, "Rates").
+HOUSEKEEPING_INTERVAL_US = 10_000
+
+# the messages a commander pass runs before (`Vehicle.poll_gcs`): the requests it judges on its observation
+_COMMANDER_REQUESTS = frozenset({"COMMAND_LONG", "COMMAND_INT", "SET_MODE"})
 
 # Default geodetic origin when the plant gives none (PX4 SITL's default home).
 DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
@@ -99,6 +108,8 @@ class Vehicle:
         self.clock: VehicleClock = LockstepClock(wall_us(), timeout_us) if config.lockstep else RealtimeClock(wall_us())
         self.missions = MissionStore()
         self.commander = Commander(self.now_us, params, missions=self.missions)
+        self._commander_pass = PassSchedule(COMMANDER_INTERVAL_US)  # PX4's rate (docs/architecture.md, "Rates")
+        self._housekeeping_pass = PassSchedule(HOUSEKEEPING_INTERVAL_US)
         self.position = PositionController(config.vehicle_params.gravity_m_s2)
         self._loop_params = HorizontalLoopParams(params)
         self.faults = FaultCounter()
@@ -265,10 +276,20 @@ class Vehicle:
         return 0 if self.plant is None else self.plant.poll(self.control_step)
 
     def poll_gcs(self, max_chunks: int = 32) -> None:
+        """Read and handle the ground stations' input. The first request to the commander
+        (COMMAND_LONG, COMMAND_INT, SET_MODE) of the call is preceded by a commander pass, so it is
+        judged on this moment's observation, not on one up to an interval old (PX4's commander
+        handles commands in a pass after its checks; docs/architecture.md, "Rates")."""
         ctx = self.handler_context
+        fresh = False
         for link in self.gcs.links:
             before = link.counters.bad_frames
             for msg in link.poll(max_chunks):
+                if not fresh and msg.get_type() in _COMMANDER_REQUESTS:
+                    fresh = True
+                    now = self.now_us()
+                    self._commander_pass.ran(now)
+                    self.observe(now)
                 router.route(ctx, link, msg)
             self.faults.record(InputFault.BAD_FRAME, n=link.counters.bad_frames - before)
         self.gcs.flush_notices()
@@ -311,37 +332,47 @@ class Vehicle:
 
     def after_step(self) -> None:
         """After the answer left: the rotor monitor gets the period's sample, the commander
-        observes the period's estimate (their decisions reach the next period: a degraded motor's
-        compensation, a failsafe), the loop meter and the flight log get the period's figures."""
+        observes the period's estimate when its pass is due (PX4's 10 ms between passes; their
+        decisions reach the next period: a degraded motor's compensation, a failsafe), the loop
+        meter and the flight log get the period's figures."""
         now, armed = self._step_time_us, self._step_armed
         self.watch_rotors()
-        self.observe(now)
+        if self._commander_pass.due(now):
+            self.observe(now)
         self.meter.record(now, self._compute_us)
         if self.log.enabled:
             state = self.state()
             self.log.on_step(now, state, self.control.setpoint, self.control.output if armed else None,
-                             self.plant.last_imu if self.plant is not None else None, self._health, self._compute_us,
+                             self.plant.last_imu if self.plant is not None else None, self.estimator_health(),
+                             self._compute_us,
                              armed, self._step_mode, self.flight.estimator.origin, self.meter.period_us,
                              self.meter.stats_overruns, self.offboard.kinds_in_use)
 
     def service(self) -> None:
-        """Streams, queued parameters, design jobs, notices; bounded work per call."""
+        """Streams, queued parameters, notices, the flight log's writes on every call; the
+        housekeeping (design jobs, failure-injection and mission-protocol timeouts, signing
+        writes) in passes 10 ms apart; bounded work per call."""
         now = self.now_us()
-        if not self.config.lockstep or not self.plant_alive(now):
+        if (not self.config.lockstep or not self.plant_alive(now)) and self._commander_pass.due(now):
             self.observe(now)  # commander timeouts also run without control steps
-        self.flight.poll_designs()
+        housekeeping = self._housekeeping_pass.due(now)
+        if housekeeping:
+            self.flight.poll_designs()
         self.gcs.flush_notices()  # the commander's account of a change goes out before the HEARTBEAT showing it
         frame = self.gcs.send_streams(now)
         if self.plant is not None:
             if self._plant_heartbeat.due(now):
                 self.plant.send(telemetry.heartbeat(frame or self.telemetry_frame())[0])
             self.plant.keepalive()
-        self.failures.service(now)
+        if housekeeping:
+            self.failures.service(now)
         self.gcs.send_param_lists()
-        self.mission_service.service(now)
+        if housekeeping:
+            self.mission_service.service(now)
         self.log.service()
         self.gcs.flush_notices()
-        self.signing.service(may_write=not self.commander.armed)
+        if housekeeping:
+            self.signing.service(may_write=not self.commander.armed)
 
     def close(self) -> None:
         self.log.close(self.now_us())

@@ -35,6 +35,10 @@ _SAFETY_FAILSAFES = {SafetyFailsafe.DATA_LINK: Failsafe.DATA_LINK, SafetyFailsaf
 _OFFBOARD, _AUTO_LAND, _AUTO_TAKEOFF = FlightMode.OFFBOARD, FlightMode.AUTO_LAND, FlightMode.AUTO_TAKEOFF
 _PLANT_LOSS, _ESTIMATOR, _ATTITUDE = Failsafe.PLANT_LOSS, Failsafe.ESTIMATOR, Failsafe.ATTITUDE
 
+# PX4's commander makes a pass, then sleeps COMMANDER_MONITORING_INTERVAL (Commander.cpp): the
+# vehicle runs `observe` on that schedule (`autopilot.timing.passes`, docs/architecture.md "Rates")
+COMMANDER_INTERVAL_US = 10_000
+
 ARMABLE_MODES = frozenset({FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF,
                            FlightMode.AUTO_MISSION, FlightMode.OFFBOARD})
 

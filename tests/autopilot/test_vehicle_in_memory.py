@@ -197,7 +197,30 @@ def test_observation_follows_the_plant_timeout_and_the_plant_step():
     v.plant.plant_step_us -= 2
     v.observe(last)
     assert v.commander.observation.plant_rate_ok and v.plant_rate_ok()
-    assert len(checked) == 300 + 5
+    # the 300 steps' passes (every third: PX4's 10 ms between commander passes), then the 5 above
+    steps, direct = checked[:-5], checked[-5:]
+    assert len(steps) == 100 and {b - a for a, b in zip(steps, steps[1:])} == {12_000}
+    assert direct == [last + 60_000] * 3 + [last] * 2
+
+
+def test_a_command_is_judged_on_an_observation_of_its_own_moment():
+    # the commander's passes are 12 ms apart; a COMMAND_LONG or SET_MODE gets one first
+    f = InMemoryFlight()
+    checked = _spy_observations(f)
+    f.step(301)  # the last step was a pass (steps 0, 3, ..., 300)
+    v = f.vehicle
+    assert checked[-1] == v.now_us()
+    f.step()
+    n = len(checked)
+    ack = f.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, max_steps=1)  # disarm while disarmed
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+    # the step ran no scheduled pass (4 ms after the last), the command got its own
+    assert len(checked) == n + 1 and checked[-1] == v.now_us()
+    f.send(f.gcs.heartbeat_encode(6, 8, 0, 0, 0))  # not a request: no pass
+    f.step(2)
+    assert len(checked) == n + 1
+    f.step()  # the schedule goes on from the command's pass
+    assert len(checked) == n + 2 and checked[-1] - checked[-2] == 12_000
 
 
 def test_gains_verified_follows_the_design_manager():

@@ -23,6 +23,7 @@ from autopilot.mavlink.signing import SigningControl
 from autopilot.mavlink.signing_store import CorruptSigningStore, SigningStore, store_path_for
 from autopilot.params.store import ParamStore
 from autopilot.timing import runner
+from autopilot.timing.answer_wait import AnswerWait
 from autopilot.timing.meter import LoopMeter
 from autopilot.timing.stats import TimingWindow
 from autopilot.vehicle import Vehicle, VehicleConfig
@@ -98,7 +99,10 @@ def build_links(args, sysid: int, compid: int) -> tuple[list[Link], Link | None]
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not args.answer_poll_us >= 0.0:  # also NaN
+        parser.error(f"--answer-poll-us must be >= 0, got {args.answer_poll_us}")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, stream=sys.stderr,
                         format="%(name)s: %(message)s")
     try:
@@ -145,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.realtime:
             runner.run_realtime(vehicle, meter, args, args.max_wall_s, stop)
         else:
-            runner.run_lockstep(vehicle, meter, args.max_wall_s, stop)
+            runner.run_lockstep(vehicle, meter, args.max_wall_s, stop, AnswerWait(int(args.answer_poll_us * 1000)))
     finally:
         vehicle.close()
     return 0

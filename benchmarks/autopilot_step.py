@@ -10,9 +10,12 @@ with the EKF (LPV_EST = 1, the default) and a GCS link with the default 'normal'
 (`--onboard`: the heavier 'onboard' streams). The plant (`lpv-sitl`'s own plant, sensors, codec
 and sampler, no socket) runs between the steps and is not timed. The fast HIL path
 (`PlantLink(fast=True)`, `px4.hil_frames`) and the pymavlink reference path (`fast=False`) are
-timed in alternating blocks of the same run, so their ratio is fair on a shared machine.
+timed in alternating blocks of the same run, so their ratio is fair on a shared machine; a third
+block, "every_step", runs the fast path with the commander's pass and the service tick's
+housekeeping on every step instead of in 10 ms passes (docs/architecture.md, "Rates"), for the
+ratio of their means (the passes make the step's distribution bimodal: the mean is the cost).
 
-Prints median / p90 / p99 of the step [µs] for both paths, and of its critical path (from the
+Prints median / p90 / p99 / mean of the step [µs] for the three paths, and of its critical path (from the
 sample's arrival to the HIL_ACTUATOR_CONTROLS written: what the plant waits for; the rest of the
 step runs while the plant flies the commands), the median of each part of the fast
 step (estimator, controller, the flight log's `on_step`, the HIL encode + decode, service), and the
@@ -147,7 +150,8 @@ class Bench:
 
 def _q(ns: list[int]) -> dict:
     s = sorted(ns)
-    return {"median_us": statistics.median(s) / 1000, "p90_us": s[int(0.90 * (len(s) - 1))] / 1000,
+    return {"median_us": statistics.median(s) / 1000, "mean_us": statistics.fmean(s) / 1000,
+            "p90_us": s[int(0.90 * (len(s) - 1))] / 1000,
             "p99_us": s[int(0.99 * (len(s) - 1))] / 1000, "n": len(s)}
 
 
@@ -241,42 +245,58 @@ def main(argv: list[str] | None = None) -> int:
         gc.freeze()
         plant = bench.vehicle.plant
         writer = getattr(bench.vehicle.log.logger, "_thread", None)
-        samples: dict[bool, list[int]] = {True: [], False: []}
-        critical: dict[bool, list[int]] = {True: [], False: []}
+        v = bench.vehicle
+        passes = (v._commander_pass, v._housekeeping_pass)
+        intervals = [p.interval_us for p in passes]
+        # the paths, timed in alternating blocks: "fast" (as the vehicle runs), "reference" (the
+        # pymavlink HIL path), "every_step" (the fast path with the commander's pass and the
+        # housekeeping on every step, as before they ran in 10 ms passes)
+        paths = {"fast": (True, intervals), "reference": (False, intervals), "every_step": (True, [1, 1])}
+        samples: dict[str, list[int]] = {k: [] for k in paths}
+        critical: dict[str, list[int]] = {k: [] for k in paths}
         writer_cpu_ns, fast_steps = 0, 0
         for _ in range(args.blocks):
-            for fast in (True, False):
+            for name, (fast, block_intervals) in paths.items():
                 plant.fast = fast
+                for p, interval in zip(passes, block_intervals):
+                    p.interval_us = interval
                 w0 = _thread_cpu_ns(writer)
                 for _ in range(args.steps):
                     whole, answer = bench.step(timed=True)
-                    samples[fast].append(whole)
-                    critical[fast].append(answer)
-                if fast:
+                    samples[name].append(whole)
+                    critical[name].append(answer)
+                if name == "fast":
                     writer_cpu_ns += _thread_cpu_ns(writer) - w0
                     fast_steps += args.steps
         plant.fast = True
+        for p, interval in zip(passes, intervals):
+            p.interval_us = interval
         parts = _parts(bench, args.steps)
         altitude = -float(bench.plant.truth().pos_ned_m[2])
         armed = bench.vehicle.commander.armed
-    out = {"fast": _q(samples[True]), "reference": _q(samples[False]),
-           "fast_critical": _q(critical[True]), "reference_critical": _q(critical[False]), "parts_median_us": parts,
+    out = {"fast": _q(samples["fast"]), "reference": _q(samples["reference"]), "every_step": _q(samples["every_step"]),
+           "fast_critical": _q(critical["fast"]), "reference_critical": _q(critical["reference"]),
+           "parts_median_us": parts,
            "log_writer_cpu_us_per_step": writer_cpu_ns / 1000 / max(fast_steps, 1) if writer is not None else None,
            "armed": armed, "altitude_m": altitude, "noise": args.noise, "log": not args.no_log,
            "ground_truth": not args.no_ground_truth,
            "streams": "onboard" if args.onboard else "normal",
            "machine": f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared)"}
     out["ratio_reference_over_fast"] = out["reference"]["median_us"] / out["fast"]["median_us"]
+    out["ratio_every_step_over_fast_mean"] = out["every_step"]["mean_us"] / out["fast"]["mean_us"]
     if args.json:
         print(json.dumps(out))
         return 0
     print(f"autopilot lockstep step, {args.blocks} x {args.steps} steps per path, armed={armed}, "
           f"altitude {altitude:.2f} m, noise {args.noise}, log {'on' if not args.no_log else 'off'}, "
           f"{out['streams']} streams; {out['machine']}")
-    for name in ("fast", "reference", "fast_critical", "reference_critical"):
+    for name in ("fast", "reference", "every_step", "fast_critical", "reference_critical"):
         q = out[name]
-        print(f"  {name:18s}: median {q['median_us']:6.1f}  p90 {q['p90_us']:6.1f}  p99 {q['p99_us']:6.1f} µs")
+        print(f"  {name:18s}: median {q['median_us']:6.1f}  p90 {q['p90_us']:6.1f}  p99 {q['p99_us']:6.1f}"
+              f"  mean {q['mean_us']:6.1f} µs")
     print(f"  reference / fast (medians): {out['ratio_reference_over_fast']:.2f}")
+    print(f"  every_step / fast (means: the commander's pass and the housekeeping on every step): "
+          f"{out['ratio_every_step_over_fast_mean']:.2f}")
     print("  parts of the fast step (medians, µs):")
     for k, v in parts.items():
         print(f"    {k:58s} {v:6.1f}")

@@ -281,6 +281,8 @@ def measure(args) -> dict:
                     "--timing-window", str(window)]
             if not args.lockstep:
                 argv += ["--realtime", "--rt-priority", str(args.rt_priority), "--cpu", str(args.cpu)]
+            elif args.answer_poll_us is not None:
+                argv += ["--answer-poll-us", str(args.answer_poll_us)]
             ap = Child(argv, "READY ")
             vehicle = connect(f"udpin:127.0.0.1:{gcs_port}", timeout_s=30)
             try:
@@ -386,6 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--physics-hz", type=float, default=1000.0)
     p.add_argument("--rt-priority", type=int, default=50, help="autopilot SCHED_FIFO priority if granted (0: off)")
     p.add_argument("--cpu", type=int, default=-1, help="pin the autopilot to this CPU (-1: no)")
+    p.add_argument("--answer-poll-us", type=float, default=None,
+                   help="lockstep: the autopilot's poll for the plant's sample [us] (0: off; default: the autopilot's)")
     p.add_argument("--altitude", type=float, default=2.0, help="takeoff altitude [m]")
     p.add_argument("--fly", action=argparse.BooleanOptionalAction, default=True, help="arm and hover while measuring")
     p.add_argument("--ground-truth", action=argparse.BooleanOptionalAction, default=None,

@@ -2,7 +2,8 @@
 rate loop (`lpv-autopilot --realtime`: a `RateLoop` at LPV_RATE_HZ around `Vehicle.control_step`,
 with input, telemetry and GC in the slack between steps).
 
-Lockstep: one `select.select` on every link (µs timeout, no epoll millisecond rounding); the
+Lockstep: one `select.select` on every link (µs timeout, no epoll millisecond rounding; after a
+control step it polls first while the plant's samples come within the budget, `answer_wait`); the
 control step runs inside `Vehicle.poll_plant`, once per HIL_SENSOR, and its answer leaves before
 anything else is done; GCS links are read only when they are readable; the service tick after
 each control step, GCS input or timed-out wait (it also encodes the flight log: in lockstep the vehicle's logger has no thread of
@@ -27,6 +28,7 @@ import select
 import sys
 import time
 
+from autopilot.timing.answer_wait import DEFAULT_BUDGET_NS, AnswerWait
 from autopilot.timing.meter import LoopMeter
 from autopilot.timing.monotonic import SystemClock
 from autopilot.timing.rate_loop import RateLoop
@@ -41,6 +43,10 @@ SEND_MARGIN_NS = 50_000  # the send offset: the decaying maximum of the compute 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    lockstep = parser.add_argument_group("lockstep loop (see docs/timing.md)")
+    lockstep.add_argument("--answer-poll-us", type=float, default=DEFAULT_BUDGET_NS / 1000,
+                          help="after a control step, poll this long for the plant's next sample before "
+                               "sleeping, while samples come within it [us] (0: never poll; default: %(default)s)")
     g = parser.add_argument_group("real-time loop (with --realtime; see docs/timing.md)")
     g.add_argument("--rt-priority", type=int, default=0, help="SCHED_FIFO priority 1..99 if granted (0: normal)")
     g.add_argument("--cpu", type=int, default=-1, help="pin the process to this CPU if granted (-1: no)")
@@ -77,22 +83,45 @@ class _Cost:
 LOCKSTEP_WAIT_S = 0.002  # lockstep: the longest wait for input (then the service tick runs anyway)
 
 
-def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool]) -> TimingSummary:
+MAX_POLLS = 100_000  # a bound on the polls of one wait for the plant's answer (the budget ends it first)
+
+
+def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool],
+                 answer: AnswerWait | None = None) -> TimingSummary:
     """Serve the vehicle until `stop[0]` or `max_wall_s`; print the `TIMING` line on exit (the
-    meter's lockstep window: period in vehicle time, compute in wall time)."""
+    meter's lockstep window: period in vehicle time, compute in wall time). After a control step
+    the wait for the plant's next sample polls first, as `answer` says (default: `AnswerWait()`)."""
     plant_fd = vehicle.plant.fileno() if vehicle.plant is not None else None
     fds = [link.fileno() for link in vehicle.gcs.links] + ([plant_fd] if plant_fd is not None else [])
     no_fds: list = []
     wait = select.select
     poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
+    answer = answer if answer is not None else AnswerWait()
+    clock_ns = time.perf_counter_ns
     end = time.monotonic() + max_wall_s
+    stepped = 0
     # start-up objects (numba, scipy, the design) leave the collector's view: its automatic
     # collections then scan only what the flight made, not the whole heap
     gc.collect()
     gc.freeze()
     try:
         while not stop[0] and time.monotonic() < end:
-            readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
+            if stepped:  # the plant's next sample is on its way: poll, then block, and time it
+                t0 = clock_ns()
+                readable, _, _ = wait(fds, no_fds, no_fds, 0.0)
+                if not readable:
+                    poll_end = t0 + answer.poll_ns()
+                    for _ in range(MAX_POLLS):
+                        if clock_ns() >= poll_end:
+                            break
+                        readable, _, _ = wait(fds, no_fds, no_fds, 0.0)
+                        if readable:
+                            break
+                    if not readable:
+                        readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
+                answer.record(clock_ns() - t0)
+            else:
+                readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
             stepped = poll_plant()
             other = len(readable) != 1 or readable[0] != plant_fd  # GCS input, or the wait timed out
             if other:

@@ -190,7 +190,10 @@ class VehicleConnection:
             except VehicleError:
                 if time.monotonic() > deadline:
                     raise
-                time.sleep(0.5)
+                # wait by reading, not sleeping: a lockstep vehicle streams at many times real
+                # time, and a socket left unread for 0.5 s overflows and drops what comes next
+                # (the ACK, the armed HEARTBEATs), while COM_DISARM_PRFLT runs on vehicle time
+                self.recv(None, 0.5, lambda m: False)
         self.wait_heartbeat(lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 10.0)
 
     def disarm(self, force: bool = False) -> None:

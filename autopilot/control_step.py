@@ -16,23 +16,19 @@ from autopilot.control.interface import AttitudeAltitudeSetpoint, ControlOutput
 from quadrotor.state import VehicleState
 
 _F8 = np.dtype(np.float64)  # native: `is` tells it from any other dtype in one comparison
-_FOUR = (4,)
 
 
 def normalised_controls(omega_rad_s, omega_max_rad_s: float) -> list[float]:
     """clip(nan_to_num(omega, nan=0) / omega_max, 0, 1) in plain floats (NaN -> 0, ±inf -> 1 / 0)."""
-    if type(omega_rad_s) is np.ndarray and omega_rad_s.dtype is _F8 and omega_rad_s.shape == _FOUR:
-        a, b, c, d = omega_rad_s.tolist()  # Python floats already: the unrolled branch below without float()
-        a = a / omega_max_rad_s if a == a else 0.0
-        b = b / omega_max_rad_s if b == b else 0.0
-        c = c / omega_max_rad_s if c == c else 0.0
-        d = d / omega_max_rad_s if d == d else 0.0
-        return [0.0 if a < 0.0 else 1.0 if a > 1.0 else a, 0.0 if b < 0.0 else 1.0 if b > 1.0 else b,
-                0.0 if c < 0.0 else 1.0 if c > 1.0 else c, 0.0 if d < 0.0 else 1.0 if d > 1.0 else d]
-    values = omega_rad_s.tolist() if type(omega_rad_s) is np.ndarray else np.asarray(omega_rad_s, float).tolist()
+    if type(omega_rad_s) is np.ndarray:
+        values = omega_rad_s.tolist()
+        plain = omega_rad_s.dtype is _F8  # Python floats already: no float() below
+    else:
+        values, plain = np.asarray(omega_rad_s, float).tolist(), False
     if len(values) == 4:  # the quadrotor's four, unrolled (the loop below, value for value)
         a, b, c, d = values
-        a, b, c, d = float(a), float(b), float(c), float(d)
+        if not plain:
+            a, b, c, d = float(a), float(b), float(c), float(d)
         a = a / omega_max_rad_s if a == a else 0.0
         b = b / omega_max_rad_s if b == b else 0.0
         c = c / omega_max_rad_s if c == c else 0.0

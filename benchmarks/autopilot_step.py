@@ -38,6 +38,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -164,6 +165,28 @@ def _thread_cpu_ns(thread: threading.Thread | None) -> int:
         return 0
 
 
+def timed_method(obj, name: str, record: Callable[[int], None]):
+    """Replace `obj.name` by a wrapper that gives each call's duration [ns] to `record`. Returns
+    the original method, or None when `obj` has no such method or it cannot be replaced (a slotted
+    object): a part this build does not have, not timed."""
+    fn = getattr(obj, name, None) if obj is not None else None
+    if fn is None:
+        return None
+
+    @functools.wraps(fn)
+    def timed(*a, **k):
+        t = time.perf_counter_ns()
+        try:
+            return fn(*a, **k)
+        finally:
+            record(time.perf_counter_ns() - t)
+    try:
+        setattr(obj, name, timed)
+    except AttributeError:
+        return None
+    return fn
+
+
 def _parts(bench: Bench, steps: int) -> dict:
     """Each part of the fast step per step: its median call times its calls per step (method
     wrappers add ~0.2 µs each; indented parts run inside the ones above them)."""
@@ -173,23 +196,10 @@ def _parts(bench: Bench, steps: int) -> dict:
     order: list[str] = []
 
     def wrap(obj, name, label):
-        fn = getattr(obj, name, None)
-        if obj is None or fn is None:  # a part this build does not have
-            return
-
-        @functools.wraps(fn)
-        def timed(*a, **k):
-            t = time.perf_counter_ns()
-            try:
-                return fn(*a, **k)
-            finally:
-                times[label].append(time.perf_counter_ns() - t)
-        try:
-            setattr(obj, name, timed)
-        except AttributeError:  # a slotted object: not timed
-            return
-        saved.append((obj, name, fn))
-        order.append(label)
+        fn = timed_method(obj, name, times[label].append)
+        if fn is not None:
+            saved.append((obj, name, fn))
+            order.append(label)
 
     # in the step's order; an indented part runs inside the one above it
     wrap(v.plant.estimator, "on_imu", "estimator (on_imu)")

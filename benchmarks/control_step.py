@@ -54,7 +54,6 @@ def _quantiles_us(samples: list[float]) -> dict:
 def _in_vehicle(steps: int) -> dict:
     """Medians [µs] of the control period's parts in the autopilot's step, per flight (docstring)."""
     import collections
-    import functools
     import math
     import sys
     from pathlib import Path
@@ -62,7 +61,7 @@ def _in_vehicle(steps: int) -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from pymavlink.dialects.v20 import common as mavlink
 
-    from benchmarks.autopilot_step import Bench
+    from benchmarks.autopilot_step import Bench, timed_method
 
     out = {}
     for flight in ("hover", "goto", "takeoff"):
@@ -71,16 +70,8 @@ def _in_vehicle(steps: int) -> dict:
         times: dict[str, list[int]] = collections.defaultdict(list)
 
         def wrap(obj, name, label):
-            fn = getattr(obj, name)
-
-            @functools.wraps(fn)
-            def timed(*a, **k):
-                t = time.perf_counter_ns()
-                try:
-                    return fn(*a, **k)
-                finally:
-                    times[label].append(time.perf_counter_ns() - t)
-            setattr(obj, name, timed)
+            if timed_method(obj, name, times[label].append) is None:
+                raise AttributeError(f"{type(obj).__name__}.{name} cannot be timed")
 
         def timers():
             wrap(v.control, "run", "ControlStep.run")

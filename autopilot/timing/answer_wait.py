@@ -32,7 +32,7 @@ class AnswerWait:
             raise ValueError(f"poll budget must be >= 0 ns, got {budget_ns!r}")
         self.budget_ns = int(budget_ns)
         self.hit_rate = 1.0  # the recent share of waits that ended within the budget
-        self.polling = budget_ns > 0
+        self.polling = True  # (a zero budget polls for 0 ns: `poll_ns` is 0 either way)
 
     def poll_ns(self) -> int:
         """How long to poll before the blocking wait [ns] (0: wait blocking at once)."""
@@ -43,5 +43,4 @@ class AnswerWait:
         the wait's timeout)."""
         hit = 1.0 if waited_ns <= self.budget_ns else 0.0
         rate = self.hit_rate = self.hit_rate + (hit - self.hit_rate) * HIT_WEIGHT
-        if self.budget_ns > 0:
-            self.polling = rate >= (STOP_HIT_RATE if self.polling else RESUME_HIT_RATE)
+        self.polling = rate >= (STOP_HIT_RATE if self.polling else RESUME_HIT_RATE)

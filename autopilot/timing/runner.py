@@ -86,6 +86,24 @@ LOCKSTEP_WAIT_S = 0.002  # lockstep: the longest wait for input (then the servic
 MAX_POLLS = 100_000  # a bound on the polls of one wait for the plant's answer (the budget ends it first)
 
 
+def _await_sample(fds: list, answer: AnswerWait) -> list:
+    """The wait after a control step: poll (`select` with a zero timeout) for up to
+    `answer.poll_ns()`, then block up to LOCKSTEP_WAIT_S; the wait's length goes to `answer`.
+    Returns the readable fds."""
+    clock_ns, wait = time.perf_counter_ns, select.select
+    t0 = clock_ns()
+    poll_end = t0 + answer.poll_ns()
+    readable, _, _ = wait(fds, [], [], 0.0)
+    for _ in range(MAX_POLLS):
+        if readable or clock_ns() >= poll_end:
+            break
+        readable, _, _ = wait(fds, [], [], 0.0)
+    if not readable:
+        readable, _, _ = wait(fds, [], [], LOCKSTEP_WAIT_S)
+    answer.record(clock_ns() - t0)
+    return readable
+
+
 def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool],
                  answer: AnswerWait | None = None) -> TimingSummary:
     """Serve the vehicle until `stop[0]` or `max_wall_s`; print the `TIMING` line on exit (the
@@ -97,7 +115,6 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool],
     wait = select.select
     poll_plant, poll_gcs, service = vehicle.poll_plant, vehicle.poll_gcs, vehicle.service
     answer = answer if answer is not None else AnswerWait()
-    clock_ns = time.perf_counter_ns
     end = time.monotonic() + max_wall_s
     stepped = 0
     # start-up objects (numba, scipy, the design) leave the collector's view: its automatic
@@ -106,20 +123,8 @@ def run_lockstep(vehicle, meter: LoopMeter, max_wall_s: float, stop: list[bool],
     gc.freeze()
     try:
         while not stop[0] and time.monotonic() < end:
-            if stepped:  # the plant's next sample is on its way: poll, then block, and time it
-                t0 = clock_ns()
-                readable, _, _ = wait(fds, no_fds, no_fds, 0.0)
-                if not readable:
-                    poll_end = t0 + answer.poll_ns()
-                    for _ in range(MAX_POLLS):
-                        if clock_ns() >= poll_end:
-                            break
-                        readable, _, _ = wait(fds, no_fds, no_fds, 0.0)
-                        if readable:
-                            break
-                    if not readable:
-                        readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
-                answer.record(clock_ns() - t0)
+            if stepped:  # the plant's next sample is on its way
+                readable = _await_sample(fds, answer)
             else:
                 readable, _, _ = wait(fds, no_fds, no_fds, LOCKSTEP_WAIT_S)
             stepped = poll_plant()
